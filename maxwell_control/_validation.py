@@ -1,0 +1,83 @@
+"""Argument checks shared by the public constructors (never ``assert``)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .exceptions import ParameterError
+
+
+def as_finite_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
+    """Return ``value`` as a 1-D float array, checking its size and finiteness."""
+    try:
+        arr = np.array(value, dtype=float).reshape(-1) if np.ndim(value) <= 1 else None
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(name, value, "must be a vector of numbers") from exc
+    if arr is None:
+        raise ParameterError(name, value, f"must be a vector, not an array of shape {np.shape(value)}")
+    if size is not None and arr.shape != (size,):
+        raise ParameterError(name, value, f"must have shape ({size},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(name, value, "must be finite (no NaN or Inf)")
+    return arr
+
+
+def as_positive_scalar(name: str, value: Any) -> float:
+    """Return ``value`` as a finite float > 0."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(name, value, "must be a number") from exc
+    if not np.isfinite(x) or x <= 0.0:
+        raise ParameterError(name, value, "must be finite and > 0")
+    return x
+
+
+def as_matrix(name: str, value: Any, n: int, *, spd: bool, allow_zero: bool = False) -> np.ndarray:
+    """Return an (n, n) matrix from a scalar, a length-n diagonal or an (n, n) matrix.
+
+    Args:
+        name: Parameter name used in error messages.
+        value: Scalar (isotropic), vector (diagonal) or square matrix.
+        n: Task dimension.
+        spd: Require symmetric positive definite. Otherwise symmetric positive
+            semi-definite (gains), with ``allow_zero`` deciding whether all-zero is accepted.
+        allow_zero: With ``spd=False``, accept the zero matrix.
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(name, value, "must be numeric") from exc
+    if arr.ndim == 0:
+        mat = float(arr) * np.eye(n)
+    elif arr.ndim == 1:
+        if arr.shape != (n,):
+            raise ParameterError(name, value, f"a diagonal must have {n} entries, got {arr.shape[0]}")
+        mat = np.diag(arr)
+    elif arr.ndim == 2:
+        if arr.shape != (n, n):
+            raise ParameterError(name, value, f"must have shape ({n}, {n}), got {arr.shape}")
+        mat = arr.copy()
+    else:
+        raise ParameterError(name, value, f"must be a scalar, a vector or a matrix, got ndim={arr.ndim}")
+    if not np.all(np.isfinite(mat)):
+        raise ParameterError(name, value, "must be finite (no NaN or Inf)")
+    if not np.allclose(mat, mat.T, rtol=1e-9, atol=1e-12 * max(1.0, np.abs(mat).max())):
+        raise ParameterError(name, value, "must be symmetric")
+    mat = 0.5 * (mat + mat.T)
+    eig = np.linalg.eigvalsh(mat)
+    if spd:
+        if eig.min() <= 0.0:
+            raise ParameterError(
+                name, value, f"must be positive definite (smallest eigenvalue {eig.min():.3g})"
+            )
+    else:
+        if eig.min() < -1e-12 * max(1.0, abs(eig.max())):
+            raise ParameterError(
+                name, value, f"must be positive semi-definite (smallest eigenvalue {eig.min():.3g})"
+            )
+        if not allow_zero and np.all(mat == 0.0):
+            raise ParameterError(name, value, "must not be zero")
+    return mat

@@ -1,0 +1,68 @@
+"""Command line: ``maxwell-sim reproduce | run | list``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from maxwell_control import MaxwellControlError
+
+from .scenarios import CONTROLLERS, get_scenario, section4_scenarios
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="maxwell-sim", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("reproduce", help="run the paper's Section 4; write figures and metrics.json")
+    r.add_argument("--out", type=Path, default=Path("out"), help="output folder (default: out)")
+    r.add_argument("--only", nargs="*", help="scenario names or name/case keys to run")
+    r.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores, <= 4)")
+    r.add_argument("--quiet", action="store_true", help="print nothing")
+    r.add_argument("--save-results", action="store_true", help="also write every run as .npz")
+    u = sub.add_parser("run", help="run one scenario with one or both controllers")
+    u.add_argument("--scenario", required=True, help="e.g. fig5 or fig7/cd4 (see `list`)")
+    u.add_argument("--controller", choices=(*CONTROLLERS, "both"), default="both")
+    u.add_argument("--out", type=Path, default=Path("out"), help="output folder")
+    u.add_argument("--quiet", action="store_true")
+    sub.add_parser("list", help="list the scenarios")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "list":
+            for s in section4_scenarios():
+                print(f"{s.key:20s} {s.title}")
+            return 0
+        if args.command == "reproduce":
+            from .reproduce import reproduce
+
+            reproduce(args.out, args.only, args.jobs, args.quiet, args.save_results)
+            return 0
+        if args.command == "run":
+            from .reproduce import format_table, record, write_figures
+
+            scenario = get_scenario(args.scenario)
+            controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
+            args.out.mkdir(parents=True, exist_ok=True)
+            results = {(scenario.key, c): scenario.run(c) for c in controllers}
+            records = [record(scenario, c, results[(scenario.key, c)]) for c in controllers]
+            for (key, c), res in results.items():
+                res.save(args.out / f"{key.replace('/', '_')}_{c}.npz")
+            (args.out / "metrics.json").write_text(json.dumps(records, indent=2))
+            if len(controllers) == 2:
+                write_figures(results, [scenario], args.out)
+            if not args.quiet:
+                print(format_table(records))
+            return 0
+    except MaxwellControlError as exc:
+        print(f"maxwell-sim: error: {exc}", file=sys.stderr)
+        return 2
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

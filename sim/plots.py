@@ -1,0 +1,164 @@
+"""Figures in one style: desired, nominal and proposed always look the same.
+
+Desired (the RK4 reference r_c): black dashed. Nominal (eq. 9): red. Proposed (IPL,
+eq. 12): blue. Axes are labelled with units; displacements are shown in millimetres.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
+
+from maxwell_control import RobotModel  # noqa: E402
+
+from .runner import SimulationResult  # noqa: E402
+
+STYLE = {
+    "desired": {"color": "black", "linestyle": "--", "linewidth": 1.6, "label": "desired"},
+    "nominal": {"color": "#d62728", "linestyle": "-", "linewidth": 1.6, "label": "nominal"},
+    "ipl": {"color": "#1f77b4", "linestyle": "-", "linewidth": 1.6, "label": "proposed (IPL)"},
+}
+CASE_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf"]
+RC = {
+    "figure.dpi": 110,
+    "savefig.dpi": 130,
+    "font.size": 10,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "legend.frameon": False,
+}
+
+
+def _xy(ax, xy_m: np.ndarray, **kw) -> None:
+    ax.plot(1e3 * xy_m[:, 0], 1e3 * xy_m[:, 1], **kw)
+
+
+def _xy_axes(ax, title: str) -> None:
+    ax.set_xlabel("X displacement [mm]")
+    ax.set_ylabel("Y displacement [mm]")
+    ax.set_title(title)
+    ax.set_aspect("equal", adjustable="box")
+
+
+def trajectory_figure(runs: dict[str, SimulationResult], title: str):
+    """XY trajectory: desired, nominal and proposed (Figs. 5, 8b, 9b)."""
+    with plt.rc_context(RC):
+        fig, ax = plt.subplots(figsize=(5.0, 4.6))
+        ref = runs.get("ipl") or next(iter(runs.values()))
+        _xy(ax, ref.r_c_world, **STYLE["desired"])
+        for c in ("nominal", "ipl"):
+            if c in runs:
+                _xy(ax, runs[c].r_e_model_world, **STYLE[c])
+        _xy_axes(ax, title)
+        ax.legend(loc="best")
+        fig.tight_layout()
+    return fig
+
+
+def desired_joint_path(robot: RobotModel, q0: np.ndarray, r_c_world: np.ndarray) -> np.ndarray:
+    """Joint angles that put the model's endpoint on r_0 + r_c (damped Newton IK), rad."""
+    data = robot.model.createData()
+    rows, fid = robot.task_rows, robot.frame_id
+    pin.framesForwardKinematics(robot.model, data, q0)
+    r0 = data.oMf[fid].translation[rows].copy()
+    q = np.array(q0, dtype=float)
+    out = np.empty((len(r_c_world), robot.nq))
+    for k, target in enumerate(r_c_world):
+        for _ in range(20):
+            pin.framesForwardKinematics(robot.model, data, q)
+            err = r0 + target - data.oMf[fid].translation[rows]
+            if np.linalg.norm(err) < 1e-10:
+                break
+            J = pin.computeFrameJacobian(robot.model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+            J = J[rows]
+            dq = J.T @ np.linalg.solve(J @ J.T + 1e-10 * np.eye(len(rows)), err)
+            q = pin.integrate(robot.model, q, dq)
+        out[k] = q
+    return out
+
+
+def joint_figure(runs: dict[str, SimulationResult], q_desired: np.ndarray, title: str):
+    """Joint angles against time (Fig. 6): (a) joint 1, (b) joint 2, in degrees."""
+    with plt.rc_context(RC):
+        nq = q_desired.shape[1]
+        fig, axes = plt.subplots(1, nq, figsize=(4.2 * nq, 3.6))
+        t = next(iter(runs.values())).t
+        for j, ax in enumerate(np.atleast_1d(axes)):
+            ax.plot(t, np.degrees(q_desired[:, j]), **STYLE["desired"])
+            for c in ("nominal", "ipl"):
+                if c in runs:
+                    ax.plot(runs[c].t, np.degrees(runs[c].q[:, j]), **STYLE[c])
+            ax.set_xlabel("time [s]")
+            ax.set_ylabel(f"joint {j + 1} angle [deg]")
+            ax.set_title(f"({chr(97 + j)}) joint {j + 1}")
+            ax.set_xlim(0, min(t[-1], 2.0))
+        np.atleast_1d(axes)[0].legend(loc="best")
+        fig.suptitle(title)
+        fig.tight_layout()
+    return fig
+
+
+def cases_figure(
+    cases: Sequence[tuple[str, dict[str, SimulationResult]]], title: str, show_desired_each=True
+):
+    """(a) nominal, (b) proposed; one colour per case, desired dashed (Figs. 7, 10)."""
+    with plt.rc_context(RC):
+        fig, axes = plt.subplots(1, 2, figsize=(9.6, 4.4), sharex=True, sharey=True)
+        for ax, c, label in zip(axes, ("nominal", "ipl"), ("(a) nominal", "(b) proposed (IPL)"), strict=True):
+            for i, (case, runs) in enumerate(cases):
+                color = CASE_COLORS[i % len(CASE_COLORS)]
+                if show_desired_each or i == 0:
+                    lab = "desired" if not show_desired_each else f"desired {case}"
+                    _xy(ax, runs[c].r_c_world, color=color if show_desired_each else "black",
+                        linestyle="--", linewidth=1.2, label=lab)  # fmt: skip
+                _xy(ax, runs[c].r_e_model_world, color=color, linewidth=1.6, label=case)
+            _xy_axes(ax, label)
+            ax.legend(loc="best", fontsize=8)
+        fig.suptitle(title)
+        fig.tight_layout()
+    return fig
+
+
+def force_and_trajectory_figure(
+    runs: dict[str, SimulationResult],
+    title: str,
+    extra: tuple[str, SimulationResult] | None = None,
+):
+    """(a) applied force against time, (b) trajectories (Figs. 8, 9)."""
+    with plt.rc_context(RC):
+        fig, (ax_f, ax_xy) = plt.subplots(1, 2, figsize=(9.6, 4.2))
+        ref = runs["ipl"]
+        end = min(ref.t[-1], 1.5)
+        ax_f.plot(ref.t, ref.force_world[:, 0], color="#1f77b4", label="$F_x$")
+        ax_f.plot(ref.t, ref.force_world[:, 1], color="#ff7f0e", label="$F_y$")
+        ax_f.set_xlim(0, end)
+        ax_f.set_xlabel("time [s]")
+        ax_f.set_ylabel("force [N]")
+        ax_f.set_title("(a) applied force")
+        ax_f.legend(loc="best")
+        _xy(ax_xy, ref.r_c_world, **STYLE["desired"])
+        for c in ("nominal", "ipl"):
+            _xy(ax_xy, runs[c].r_e_model_world, **STYLE[c])
+        if extra is not None:
+            label, res = extra
+            _xy(ax_xy, res.r_c_world, color="grey", linestyle=":", linewidth=1.6, label=label)
+        _xy_axes(ax_xy, "(b) endpoint trajectory")
+        ax_xy.legend(loc="best", fontsize=8)
+        fig.suptitle(title)
+        fig.tight_layout()
+    return fig
+
+
+def save(fig, path: Path) -> Path:
+    fig.savefig(path)
+    plt.close(fig)
+    return path

@@ -1,0 +1,137 @@
+"""Run the paper's Section 4 and write its figures and metrics."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from collections.abc import Iterable
+from concurrent.futures import Executor, ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import plots
+from .finger import finger_model
+from .errors import apply_errors
+from .metrics import deviation_metrics
+from .runner import SimulationResult
+from .scenarios import CONTROLLERS, Scenario, get_scenario, section4_scenarios
+
+TABLE_COLUMNS = ("scenario", "case", "controller", "max_dev_mm", "rms_dev_mm", "max_dev_true_mm")
+
+
+def _run_one(key: str, controller: str) -> SimulationResult:
+    return get_scenario(key).run(controller)
+
+
+def run_all(
+    scenarios: Iterable[Scenario], jobs: int = 1, progress=None
+) -> dict[tuple[str, str], SimulationResult]:
+    """Run every (scenario, controller); ``jobs > 1`` uses a process pool."""
+    tasks = [(s.key, c) for s in scenarios for c in CONTROLLERS]
+    results: dict[tuple[str, str], SimulationResult] = {}
+    if jobs <= 1:
+        for i, t in enumerate(tasks):
+            results[t] = _run_one(*t)
+            if progress:
+                progress(i + 1, len(tasks))
+        return results
+    pool: Executor
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = {t: pool.submit(_run_one, *t) for t in tasks}
+        for i, (t, fut) in enumerate(futures.items()):
+            results[t] = fut.result()
+            if progress:
+                progress(i + 1, len(tasks))
+    return results
+
+
+def record(scenario: Scenario, controller: str, result: SimulationResult) -> dict[str, Any]:
+    rec: dict[str, Any] = {"scenario": scenario.name, "case": scenario.case, "controller": controller}
+    rec.update(deviation_metrics(result, np.diag(scenario.C_d)))
+    return rec
+
+
+def format_table(records: list[dict[str, Any]]) -> str:
+    head = (*TABLE_COLUMNS, "final_true_m", "predicted_final_m")
+    lines = [" | ".join(head), " | ".join("---" for _ in head)]
+    for r in records:
+        cells = [str(r[c]) if isinstance(r[c], str) else f"{r[c]:.3f}" for c in TABLE_COLUMNS]
+        cells.append("[" + ", ".join(f"{v:.4f}" for v in r["final_true_m"]) + "]")
+        cells.append("[" + ", ".join(f"{v:.4f}" for v in r["predicted_final_m"]) + "]")
+        lines.append(" | ".join(cells))
+    return "\n".join(lines)
+
+
+def write_figures(
+    results: dict[tuple[str, str], SimulationResult], scenarios: list[Scenario], out: Path
+) -> list[Path]:
+    by_key = {s.key: s for s in scenarios}
+
+    def runs(key: str) -> dict[str, SimulationResult]:
+        return {c: results[(key, c)] for c in CONTROLLERS if (key, c) in results}
+
+    paths = []
+    if "fig5/friction" in by_key:
+        r = runs("fig5/friction")
+        paths.append(plots.save(plots.trajectory_figure(r, "Fig. 5: friction error"), out / "fig5.png"))
+        s = by_key["fig5/friction"]
+        model = finger_model(apply_errors(s.true_params, s.errors))
+        q_des = plots.desired_joint_path(model, np.array(s.q0), r["ipl"].r_c_world)
+        np.save(out / "fig6_q_desired.npy", q_des)
+        fig = plots.joint_figure(r, q_des, "Fig. 6: joint angles, friction error")
+        paths.append(plots.save(fig, out / "fig6.png"))
+    cases7 = [(k.split("/")[1], runs(k)) for k in ("fig5/friction", "fig7/mdkd", "fig7/cd4") if k in by_key]
+    if len(cases7) > 1:
+        names = {"friction": "Md=0.5, Kd=100, Cd=2", "mdkd": "Md=2, Kd=1000, Cd=2",
+                 "cd4": "Md=2, Kd=1000, Cd=4"}  # fmt: skip
+        cases7 = [(names[c], r) for c, r in cases7]
+        fig = plots.cases_figure(cases7, "Fig. 7: varying M_d, K_d, C_d")
+        paths.append(plots.save(fig, out / "fig7.png"))
+    if "fig8/sequential" in by_key:
+        extra = ("desired SIMUL.", results[("fig8/simultaneous", "ipl")]) if "fig8/simultaneous" in by_key else None
+        fig = plots.force_and_trajectory_figure(runs("fig8/sequential"), "Fig. 8: Y then X", extra)
+        paths.append(plots.save(fig, out / "fig8.png"))
+    if "fig9/circular" in by_key:
+        fig = plots.force_and_trajectory_figure(runs("fig9/circular"), "Fig. 9: turning force")
+        paths.append(plots.save(fig, out / "fig9.png"))
+    cases10 = [(k.split("/")[1], runs(k)) for k in by_key if k.startswith("fig10/")]
+    if cases10:
+        fig = plots.cases_figure(cases10, "Fig. 10: 20% parameter errors", show_desired_each=False)
+        paths.append(plots.save(fig, out / "fig10.png"))
+    return paths
+
+
+def reproduce(
+    out: Path, only: list[str] | None = None, jobs: int | None = None, quiet: bool = False,
+    save_results: bool = False,
+) -> list[dict[str, Any]]:
+    """Run Section 4, write ``figN.png`` and ``metrics.json`` to ``out``, print the table."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    scenarios = section4_scenarios()
+    if only:
+        scenarios = [s for s in scenarios if s.name in only or s.key in only]
+    jobs = jobs or min(os.cpu_count() or 1, 4)
+    t0 = time.perf_counter()
+    show = (not quiet) and sys.stderr.isatty()
+
+    def progress(i: int, n: int) -> None:
+        if show:
+            bar = "#" * int(30 * i / n)
+            print(f"\r[{bar:<30}] {i}/{n} runs", end="" if i < n else "\n", file=sys.stderr, flush=True)
+
+    results = run_all(scenarios, jobs=jobs, progress=progress)
+    records = [record(s, c, results[(s.key, c)]) for s in scenarios for c in CONTROLLERS]
+    (out / "metrics.json").write_text(json.dumps(records, indent=2))
+    write_figures(results, scenarios, out)
+    if save_results:
+        for (key, c), res in results.items():
+            res.save(out / f"{key.replace('/', '_')}_{c}.npz")
+    if not quiet:
+        print(format_table(records))
+        print(f"wrote {len(records)} records and figures to {out} in {time.perf_counter() - t0:.1f} s")
+    return records
