@@ -16,7 +16,9 @@ def as_finite_vector(name: str, value: Any, size: int | None = None) -> np.ndarr
     except (TypeError, ValueError) as exc:
         raise ParameterError(name, value, "must be a vector of numbers") from exc
     if arr is None:
-        raise ParameterError(name, value, f"must be a vector, not an array of shape {np.shape(value)}")
+        raise ParameterError(
+            name, value, f"must be a vector, not an array of shape {np.shape(value)}"
+        )
     if size is not None and arr.shape != (size,):
         raise ParameterError(name, value, f"must have shape ({size},), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -54,14 +56,18 @@ def as_matrix(name: str, value: Any, n: int, *, spd: bool, allow_zero: bool = Fa
         mat = float(arr) * np.eye(n)
     elif arr.ndim == 1:
         if arr.shape != (n,):
-            raise ParameterError(name, value, f"a diagonal must have {n} entries, got {arr.shape[0]}")
+            raise ParameterError(
+                name, value, f"a diagonal must have {n} entries, got {arr.shape[0]}"
+            )
         mat = np.diag(arr)
     elif arr.ndim == 2:
         if arr.shape != (n, n):
             raise ParameterError(name, value, f"must have shape ({n}, {n}), got {arr.shape}")
         mat = arr.copy()
     else:
-        raise ParameterError(name, value, f"must be a scalar, a vector or a matrix, got ndim={arr.ndim}")
+        raise ParameterError(
+            name, value, f"must be a scalar, a vector or a matrix, got ndim={arr.ndim}"
+        )
     if not np.all(np.isfinite(mat)):
         raise ParameterError(name, value, "must be finite (no NaN or Inf)")
     if not np.allclose(mat, mat.T, rtol=1e-9, atol=1e-12 * max(1.0, np.abs(mat).max())):

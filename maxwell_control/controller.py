@@ -102,9 +102,13 @@ class PlasticDeformationController:
         try:
             thr = float(singular_threshold)
         except (TypeError, ValueError) as exc:
-            raise ParameterError("singular_threshold", singular_threshold, "must be a number") from exc
+            raise ParameterError(
+                "singular_threshold", singular_threshold, "must be a number"
+            ) from exc
         if not np.isfinite(thr) or thr < 0.0:
-            raise ParameterError("singular_threshold", singular_threshold, "must be finite and >= 0")
+            raise ParameterError(
+                "singular_threshold", singular_threshold, "must be finite and >= 0"
+            )
         self.singular_threshold = thr
         self.damping_max = as_positive_scalar("damping_max", damping_max)
         self._phi, self._gamma = deformation.transition(self.dt)

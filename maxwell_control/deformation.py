@@ -57,7 +57,9 @@ class ReferenceState:
     impulse: np.ndarray
 
     def copy(self) -> ReferenceState:
-        return ReferenceState(self.x.copy(), self.dx.copy(), self.internal.copy(), self.impulse.copy())
+        return ReferenceState(
+            self.x.copy(), self.dx.copy(), self.internal.copy(), self.impulse.copy()
+        )
 
 
 def rk4_step(

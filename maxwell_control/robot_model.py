@@ -46,7 +46,9 @@ def _read_urdf(urdf: str | os.PathLike) -> tuple[str, str]:
     return text, "<urdf string>"
 
 
-def armature_from_transmissions(xml_text: str, model: pin.Model, source: str = "urdf") -> np.ndarray:
+def armature_from_transmissions(
+    xml_text: str, model: pin.Model, source: str = "urdf"
+) -> np.ndarray:
     """Reflected rotor inertia per velocity index, N^2 I_r, kg m^2, from ``<transmission>``."""
     try:
         root = ET.fromstring(xml_text)
@@ -59,7 +61,9 @@ def armature_from_transmissions(xml_text: str, model: pin.Model, source: str = "
         if joint is None or actuator is None:
             continue
         name = joint.get("name")
-        reduction = actuator.findtext("mechanicalReduction") or trans.findtext("mechanicalReduction")
+        reduction = actuator.findtext("mechanicalReduction") or trans.findtext(
+            "mechanicalReduction"
+        )
         rotor = actuator.findtext("rotorInertia")
         if rotor is None or name is None or not model.existJointName(name):
             continue
@@ -95,6 +99,7 @@ class RobotModel:
     ) -> None:
         self.model = pin.Model(model)
         self.data = self.model.createData()
+        self._fk_data = self.model.createData()
         self.source = source
         if not self.model.existFrame(ee_frame):
             raise FrameNotFoundError(ee_frame, [f.name for f in self.model.frames])
@@ -187,7 +192,8 @@ class RobotModel:
 
     def tip_position_world(self, q: np.ndarray) -> np.ndarray:
         """Position of the end-effector frame in the world, m (forward kinematics only)."""
-        data = self.model.createData()
+        q, _ = self.check_configuration("q", q)
+        data = self._fk_data
         pin.framesForwardKinematics(self.model, data, q)
         return data.oMf[self.frame_id].translation.copy()
 

@@ -15,7 +15,9 @@ from .scenarios import CONTROLLERS, get_scenario, section4_scenarios
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="maxwell-sim", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("reproduce", help="run the paper's Section 4; write figures and metrics.json")
+    r = sub.add_parser(
+        "reproduce", help="run the paper's Section 4; write figures and metrics.json"
+    )
     r.add_argument("--out", type=Path, default=Path("out"), help="output folder (default: out)")
     r.add_argument("--only", nargs="*", help="scenario names or name/case keys to run")
     r.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores, <= 4)")

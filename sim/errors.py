@@ -65,9 +65,7 @@ class InjectedError:
         return f"{self.kind}{self.value:+g}"
 
 
-def apply_errors(
-    params: FingerParameters, errors: Iterable[InjectedError]
-) -> FingerParameters:
+def apply_errors(params: FingerParameters, errors: Iterable[InjectedError]) -> FingerParameters:
     """The parameters the controller believes in: ``params`` with ``errors`` applied."""
     links = list(params.links)
     for err in errors:

@@ -113,7 +113,9 @@ def cases_figure(
     """(a) nominal, (b) proposed; one colour per case, desired dashed (Figs. 7, 10)."""
     with plt.rc_context(RC):
         fig, axes = plt.subplots(1, 2, figsize=(9.6, 4.4), sharex=True, sharey=True)
-        for ax, c, label in zip(axes, ("nominal", "ipl"), ("(a) nominal", "(b) proposed (IPL)"), strict=True):
+        for ax, c, label in zip(
+            axes, ("nominal", "ipl"), ("(a) nominal", "(b) proposed (IPL)"), strict=True
+        ):
             for i, (case, runs) in enumerate(cases):
                 color = CASE_COLORS[i % len(CASE_COLORS)]
                 if show_desired_each or i == 0:

@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from . import plots
-from .finger import finger_model
 from .errors import apply_errors
+from .finger import finger_model
 from .metrics import deviation_metrics
 from .runner import SimulationResult
 from .scenarios import CONTROLLERS, Scenario, get_scenario, section4_scenarios
@@ -50,9 +50,26 @@ def run_all(
 
 
 def record(scenario: Scenario, controller: str, result: SimulationResult) -> dict[str, Any]:
-    rec: dict[str, Any] = {"scenario": scenario.name, "case": scenario.case, "controller": controller}
+    rec: dict[str, Any] = {
+        "scenario": scenario.name,
+        "case": scenario.case,
+        "controller": controller,
+    }
     rec.update(deviation_metrics(result, np.diag(scenario.C_d)))
     return rec
+
+
+def add_joint_deviation(records, results, scenarios) -> None:
+    """Fig. 6's measure: max |q - q_desired| per joint (deg), q_desired the IK of r_c."""
+    for s in scenarios:
+        if s.name != "fig5":
+            continue
+        model = finger_model(apply_errors(s.true_params, s.errors))
+        q_des = plots.desired_joint_path(model, np.array(s.q0), results[(s.key, "ipl")].r_c_world)
+        for rec in records:
+            if rec["scenario"] == s.name and rec["case"] == s.case:
+                dev = np.abs(results[(s.key, rec["controller"])].q - q_des).max(axis=0)
+                rec["max_joint_dev_deg"] = np.degrees(dev).tolist()
 
 
 def format_table(records: list[dict[str, Any]]) -> str:
@@ -77,14 +94,20 @@ def write_figures(
     paths = []
     if "fig5/friction" in by_key:
         r = runs("fig5/friction")
-        paths.append(plots.save(plots.trajectory_figure(r, "Fig. 5: friction error"), out / "fig5.png"))
+        paths.append(
+            plots.save(plots.trajectory_figure(r, "Fig. 5: friction error"), out / "fig5.png")
+        )
         s = by_key["fig5/friction"]
         model = finger_model(apply_errors(s.true_params, s.errors))
         q_des = plots.desired_joint_path(model, np.array(s.q0), r["ipl"].r_c_world)
         np.save(out / "fig6_q_desired.npy", q_des)
         fig = plots.joint_figure(r, q_des, "Fig. 6: joint angles, friction error")
         paths.append(plots.save(fig, out / "fig6.png"))
-    cases7 = [(k.split("/")[1], runs(k)) for k in ("fig5/friction", "fig7/mdkd", "fig7/cd4") if k in by_key]
+    cases7 = [
+        (k.split("/")[1], runs(k))
+        for k in ("fig5/friction", "fig7/mdkd", "fig7/cd4")
+        if k in by_key
+    ]
     if len(cases7) > 1:
         names = {"friction": "Md=0.5, Kd=100, Cd=2", "mdkd": "Md=2, Kd=1000, Cd=2",
                  "cd4": "Md=2, Kd=1000, Cd=4"}  # fmt: skip
@@ -92,7 +115,11 @@ def write_figures(
         fig = plots.cases_figure(cases7, "Fig. 7: varying M_d, K_d, C_d")
         paths.append(plots.save(fig, out / "fig7.png"))
     if "fig8/sequential" in by_key:
-        extra = ("desired SIMUL.", results[("fig8/simultaneous", "ipl")]) if "fig8/simultaneous" in by_key else None
+        extra = (
+            ("desired SIMUL.", results[("fig8/simultaneous", "ipl")])
+            if "fig8/simultaneous" in by_key
+            else None
+        )
         fig = plots.force_and_trajectory_figure(runs("fig8/sequential"), "Fig. 8: Y then X", extra)
         paths.append(plots.save(fig, out / "fig8.png"))
     if "fig9/circular" in by_key:
@@ -106,7 +133,10 @@ def write_figures(
 
 
 def reproduce(
-    out: Path, only: list[str] | None = None, jobs: int | None = None, quiet: bool = False,
+    out: Path,
+    only: list[str] | None = None,
+    jobs: int | None = None,
+    quiet: bool = False,
     save_results: bool = False,
 ) -> list[dict[str, Any]]:
     """Run Section 4, write ``figN.png`` and ``metrics.json`` to ``out``, print the table."""
@@ -122,10 +152,16 @@ def reproduce(
     def progress(i: int, n: int) -> None:
         if show:
             bar = "#" * int(30 * i / n)
-            print(f"\r[{bar:<30}] {i}/{n} runs", end="" if i < n else "\n", file=sys.stderr, flush=True)
+            print(
+                f"\r[{bar:<30}] {i}/{n} runs",
+                end="" if i < n else "\n",
+                file=sys.stderr,
+                flush=True,
+            )
 
     results = run_all(scenarios, jobs=jobs, progress=progress)
     records = [record(s, c, results[(s.key, c)]) for s in scenarios for c in CONTROLLERS]
+    add_joint_deviation(records, results, scenarios)
     (out / "metrics.json").write_text(json.dumps(records, indent=2))
     write_figures(results, scenarios, out)
     if save_results:
@@ -133,5 +169,7 @@ def reproduce(
             res.save(out / f"{key.replace('/', '_')}_{c}.npz")
     if not quiet:
         print(format_table(records))
-        print(f"wrote {len(records)} records and figures to {out} in {time.perf_counter() - t0:.1f} s")
+        print(
+            f"wrote {len(records)} records and figures to {out} in {time.perf_counter() - t0:.1f} s"
+        )
     return records

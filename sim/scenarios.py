@@ -12,7 +12,8 @@ leaves open are marked *assumption*:
   +20% on mass, COM position, link length or link radius of both links alone
   (*assumption*: the paper's wording "similar to the viscous friction coefficient error"
   is read as "in place of").
-- Durations are long enough for the slowest Maxwell pole to settle within 0.1 mm.
+- Durations (8 s; 10 s and 8 s for Fig. 7) let the slowest pole settle: the IPL runs end
+  within 0.01 mm of C_d^-1 ∫F dt; nominal control, slowed by its friction error, within 0.3 mm.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ class Scenario:
     K_d: tuple[float, float] = (100.0, 100.0)
     C_d: tuple[float, float] = (2.0, 2.0)
     errors: tuple[InjectedError, ...] = (FRICTION_ERROR,)
-    duration: float = 5.0
+    duration: float = 8.0
     G_p: tuple[float, float] = (10000.0, 10000.0)
     G_v: tuple[float, float] = (1000.0, 1000.0)
     q0: tuple[float, ...] = tuple(Q_INITIAL)

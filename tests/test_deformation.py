@@ -1,0 +1,139 @@
+"""Deformation models: RK4 against the exact solution, rest positions, validation."""
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from maxwell_control import MaxwellModel, ParameterError, VoigtModel, ZenerModel, rk4_step
+
+PAPER = dict(M_d=[0.5, 0.5], K_d=[100.0, 100.0], C_d=[2.0, 2.0])
+
+
+def exact_step(model, s, force, dt):
+    """Exact solution of ds = A s + B F over dt with F held (augmented exponential)."""
+    n3, n = model.A.shape[0], model.B.shape[1]
+    aug = np.zeros((n3 + n, n3 + n))
+    aug[:n3, :n3] = model.A
+    aug[:n3, n3:] = model.B
+    E = expm(aug * dt)
+    return E[:n3, :n3] @ s + E[:n3, n3:] @ force
+
+
+def piecewise_force(k, dt):
+    t = k * dt
+    if t < 0.5:
+        return np.array([0.2, 0.2])
+    if t < 0.8:
+        return np.array([-0.1, 0.3])
+    return np.zeros(2)
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        PAPER,
+        dict(M_d=[2, 2], K_d=[1000, 1000], C_d=[2, 2]),
+        dict(M_d=[2, 2], K_d=[1000, 1000], C_d=[4, 4]),
+    ],
+)
+def test_rk4_reference_matches_exact_maxwell_solution(params):
+    model = MaxwellModel(**params)
+    dt = 1e-3
+    state = model.initial_state()
+    s_exact = np.zeros(6)
+    worst = 0.0
+    for k in range(3000):
+        F = piecewise_force(k, dt)
+        state = model.step(state, F, dt)
+        s_exact = exact_step(model, s_exact, F, dt)
+        worst = max(worst, np.abs(state.x - s_exact[:2]).max())
+    assert worst < 1e-6
+    assert np.abs(state.x).max() > 0.01  # it moved: the comparison is not vacuous
+
+
+def test_cached_transition_equals_textbook_rk4(rng):
+    model = MaxwellModel(**PAPER)
+    s = rng.normal(size=6)
+    F = rng.normal(size=2)
+    phi, gamma = model.transition(1e-3)
+    assert np.allclose(phi @ s + gamma @ F, rk4_step(model.derivative, s, F, 1e-3), atol=1e-14)
+
+
+def test_rk4_error_shrinks_with_fourth_order():
+    model = MaxwellModel(**PAPER)
+    s0 = np.array([0.01, -0.02, 0.1, 0.05, 0.3, 0.1])
+    F = np.array([0.2, -0.1])
+    errs = []
+    for dt in (4e-3, 2e-3):
+        s = s0.copy()
+        for _ in range(int(round(0.2 / dt))):
+            s = rk4_step(model.derivative, s, F, dt)
+        errs.append(np.abs(s - exact_step(model, s0, F, 0.2)).max())
+    assert 12.0 < errs[0] / errs[1] < 20.0
+
+
+def _settle(model, force_steps, total_steps, dt=1e-3, F=(0.2, 0.2)):
+    state = model.initial_state()
+    for k in range(total_steps):
+        state = model.step(state, np.array(F) if k < force_steps else np.zeros(2), dt)
+    return state
+
+
+def test_maxwell_rest_position_is_Cinv_impulse():
+    model = MaxwellModel(**PAPER)
+    state = _settle(model, 500, 500)
+    predicted = model.rest_position(state)
+    assert np.allclose(predicted, [0.05, 0.05], atol=1e-9)
+    state = _settle(model, 500, 6000)
+    assert np.allclose(state.x, predicted, atol=1e-6)
+    assert np.allclose(model.rest_position(state), predicted, atol=1e-9)
+
+
+def test_maxwell_rest_position_does_not_depend_on_M_and_K():
+    a = _settle(MaxwellModel(**PAPER), 500, 8000).x
+    b = _settle(MaxwellModel([2, 2], [1000, 1000], [2, 2]), 500, 12000).x
+    c = _settle(MaxwellModel([2, 2], [1000, 1000], [4, 4]), 500, 12000).x
+    assert np.allclose(a, b, atol=1e-5)
+    assert np.allclose(c, 0.5 * a, atol=1e-5)
+
+
+def test_non_diagonal_spd_maxwell_rest_position():
+    C = np.array([[2.0, 0.5], [0.5, 1.5]])
+    model = MaxwellModel(np.array([[0.5, 0.1], [0.1, 0.4]]), np.array([[100, 20], [20, 80.0]]), C)
+    state = _settle(model, 500, 10000)
+    assert np.allclose(state.x, np.linalg.solve(C, [0.1, 0.1]), atol=1e-5)
+
+
+def test_voigt_springs_back_and_zener_returns_slowly():
+    voigt = VoigtModel(**PAPER)
+    loaded = _settle(voigt, 500, 500)
+    assert np.linalg.norm(loaded.x) > 1e-3
+    assert np.allclose(_settle(voigt, 500, 5000).x, 0.0, atol=1e-6)
+    assert np.allclose(voigt.rest_position(loaded), 0.0)
+    zener = ZenerModel(**PAPER, K_e=[10.0, 10.0])
+    tau = zener.relaxation_time()
+    assert np.allclose(tau, 2.0 * 110.0 / 1000.0)
+    assert np.allclose(_settle(zener, 500, 6000).x, 0.0, atol=1e-5)
+
+
+@pytest.mark.parametrize(
+    "name, kwargs, fragment",
+    [
+        ("M_d", dict(M_d=[0.5, -0.5], K_d=[100, 100], C_d=[2, 2]), "positive definite"),
+        ("K_d", dict(M_d=[0.5, 0.5], K_d=[[100, 1], [0, 100]], C_d=[2, 2]), "symmetric"),
+        ("C_d", dict(M_d=[0.5, 0.5], K_d=[100, 100], C_d=[2, 2, 2]), "2 entries"),
+        ("C_d", dict(M_d=[0.5, 0.5], K_d=[100, 100], C_d=[2, np.nan]), "finite"),
+        ("K_d", dict(M_d=[0.5, 0.5], K_d="stiff", C_d=[2, 2]), "numeric"),
+    ],
+)
+def test_invalid_matrices_raise_value_error_naming_the_parameter(name, kwargs, fragment):
+    with pytest.raises(ValueError) as info:
+        MaxwellModel(**kwargs)
+    assert isinstance(info.value, ParameterError)
+    assert info.value.name == name
+    assert fragment in str(info.value)
+
+
+def test_zero_dt_is_rejected():
+    with pytest.raises(ParameterError, match="dt"):
+        MaxwellModel(**PAPER).transition(0.0)

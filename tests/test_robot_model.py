@@ -1,0 +1,102 @@
+"""The controller's Pinocchio terms against finite differences and against each other."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from maxwell_control import FrameNotFoundError, ModelError, ParameterError, RobotModel
+from sim.finger import FINGER_URDF_PATH, TIP_FRAME, FingerParameters, finger_urdf
+
+
+def random_states(rng, n=10):
+    for _ in range(n):
+        yield rng.uniform(-np.pi, np.pi, 2), rng.uniform(-5.0, 5.0, 2)
+
+
+def test_jacobian_matches_finite_differences(finger, rng):
+    eps = 1e-7
+    for q, dq in random_states(rng):
+        finger.update(q, dq)
+        J = finger.J_task_world.copy()
+        J_fd = np.column_stack(
+            [
+                (
+                    finger.tip_position_world(q + eps * e)[:2]
+                    - finger.tip_position_world(q - eps * e)[:2]
+                )
+                / (2 * eps)
+                for e in np.eye(2)
+            ]
+        )
+        assert np.allclose(J, J_fd, atol=1e-7)
+        assert np.allclose(finger.dr_task_world, J @ dq)
+
+
+def test_dJdq_matches_finite_differences(finger, rng):
+    eps = 1e-6
+    for q, dq in random_states(rng):
+        finger.update(q, dq)
+        dJdq = finger.dJdq_task_world.copy()
+        finger.update(q + eps * dq, dq)
+        Jp = finger.J_task_world.copy()
+        finger.update(q - eps * dq, dq)
+        Jm = finger.J_task_world.copy()
+        assert np.allclose(dJdq, (Jp - Jm) @ dq / (2 * eps), atol=1e-6 * max(1, np.abs(dJdq).max()))
+
+
+def test_mass_matrix_from_crba_agrees_with_rnea(finger, rng):
+    model, data = finger.model, finger.model.createData()
+    for q, dq in random_states(rng):
+        finger.update(q, dq)
+        M = finger.M_q
+        assert np.allclose(M, M.T)
+        g = pin.rnea(model, data, q, np.zeros(2), np.zeros(2))
+        M_rnea = np.column_stack([pin.rnea(model, data, q, np.zeros(2), e) - g for e in np.eye(2)])
+        assert np.allclose(M, M_rnea, atol=1e-12)
+        assert np.all(np.diag(M) > model.armature)  # rotor inertia is in
+        h_rnea = pin.rnea(model, data, q, dq, np.zeros(2)) + model.damping * dq
+        assert np.allclose(finger.h, h_rnea, atol=1e-12)
+
+
+def test_armature_is_read_from_the_transmissions(finger):
+    p = FingerParameters()
+    assert np.allclose(
+        finger.model.armature, [50**2 * p.links[0].rotor_inertia, 50**2 * p.links[1].rotor_inertia]
+    )
+    assert np.allclose(finger.viscous_friction, [0.05, 0.05])
+    assert np.allclose(finger.effort_limit, [0.9, 0.21])
+    assert np.allclose(finger.model.velocityLimit, 200 * 2 * np.pi / 60)
+
+
+def test_committed_urdf_is_the_generated_one():
+    assert FINGER_URDF_PATH.read_text() == finger_urdf(), "run sim.finger.write_finger_urdf()"
+
+
+def test_link_geometry_matches_the_paper(finger):
+    q = np.zeros(2)
+    assert np.allclose(finger.tip_position_world(q), [0.125, 0.0, 0.0])
+    assert np.allclose(finger.tip_position_world([0.0, np.pi / 2]), [0.065, 0.060, 0.0])
+
+
+def test_unknown_frame_lists_the_frames():
+    with pytest.raises(FrameNotFoundError) as info:
+        RobotModel.from_urdf(finger_urdf(), "no_such_frame")
+    assert TIP_FRAME in info.value.available
+    assert "no_such_frame" in str(info.value)
+
+
+def test_missing_and_malformed_urdf_raise_model_error(tmp_path):
+    with pytest.raises(ModelError, match="not found"):
+        RobotModel.from_urdf(tmp_path / "missing.urdf", TIP_FRAME)
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'></robot>")
+    with pytest.raises(ModelError, match="malformed XML") as info:
+        RobotModel.from_urdf(bad, TIP_FRAME)
+    assert str(bad) in str(info.value)
+
+
+def test_bad_task_rows():
+    with pytest.raises(ParameterError, match="task_rows"):
+        RobotModel.from_urdf(finger_urdf(), TIP_FRAME, ("x", "x"))
+    with pytest.raises(ParameterError, match="task_rows"):
+        RobotModel.from_urdf(finger_urdf(), TIP_FRAME, ("w",))
