@@ -1,4 +1,4 @@
-"""Command line: ``maxwell-sim reproduce | run | list``."""
+"""Command line: ``maxwell-sim reproduce | run | list | sweep``."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from pathlib import Path
 from maxwell_control import MaxwellControlError
 
 from .scenarios import CONTROLLERS, get_scenario, section4_scenarios
+from .sweep import add_parser as add_sweep_parser
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -29,6 +30,7 @@ def _parser() -> argparse.ArgumentParser:
     u.add_argument("--out", type=Path, default=Path("out"), help="output folder")
     u.add_argument("--quiet", action="store_true")
     sub.add_parser("list", help="list the scenarios")
+    add_sweep_parser(sub)
     return p
 
 
@@ -44,6 +46,10 @@ def main(argv: list[str] | None = None) -> int:
 
             reproduce(args.out, args.only, args.jobs, args.quiet, args.save_results)
             return 0
+        if args.command == "sweep":
+            from .sweep import main as sweep_main
+
+            return sweep_main(args)
         if args.command == "run":
             from .reproduce import format_table, record, write_figures
 

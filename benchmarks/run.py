@@ -1,0 +1,393 @@
+"""What is measured, how, and where it is written.
+
+``python -m benchmarks [--json PATH] [--quick] [--only GROUP ...] [--repeats N]``
+
+Groups (all by default):
+
+- ``control``: one :meth:`PlasticDeformationController.step` (median and 99th percentile,
+  µs) for the finger, nominal and with IPL (the Fig. 5 controller), for a UR5 with a 3-D
+  position task and a Panda (fingers locked, 7 DoF) with a 6-D task. A case the library
+  cannot build yet is printed as ``not available yet: <reason>``.
+- ``rk4``: one reference step: the textbook :func:`maxwell_control.deformation.rk4_step`
+  and the cached linear map ``Phi s + Gamma F`` the controller uses (µs).
+- ``plant``: one plant sub-step (0.5 ms of :meth:`sim.plant.Plant.step`, with and without
+  the external force), µs.
+- ``closed_loop``: the Fig. 5 case (8 s simulated, nominal and IPL, as ``maxwell-sim run``
+  does it, logging included), ms of wall time per simulated second.
+- ``reproduce``: wall time of ``maxwell-sim reproduce`` (Section 4), s, in a subprocess.
+- ``sweep``: throughput of :func:`sim.sweep.sweep` on a local process pool with 1 and 2
+  workers (runs/s) and their ratio, repeated and interleaved (1, 2, 1, 2, ...).
+
+Method: ``time.perf_counter_ns`` around each call (the timer's own cost is printed),
+a warm-up before timing, many repetitions, the garbage collector left on (as in a real
+loop). The machine's load average is printed before and after: numbers from a loaded
+machine are slower and the sweep ratio lower.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+GROUPS = ("control", "rk4", "plant", "closed_loop", "reproduce", "sweep")
+ROOT = Path(__file__).resolve().parent.parent
+
+
+# -- machine ----------------------------------------------------------------------------
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine_info() -> dict[str, Any]:
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+    return {
+        "cpu": cpu_model(),
+        "cores": os.cpu_count(),
+        "usable_cores": usable,
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "pinocchio": pin.__version__,
+        "maxwell_control": importlib.metadata.version("maxwell-control"),
+    }
+
+
+def load_average() -> list[float]:
+    return [round(v, 2) for v in os.getloadavg()] if hasattr(os, "getloadavg") else []
+
+
+# -- timing -----------------------------------------------------------------------------
+def time_calls(fn: Callable, args: tuple, n: int, warmup: int) -> np.ndarray:
+    """Wall time of ``n`` calls of ``fn(*args)``, ns each, after ``warmup`` untimed calls."""
+    now = time.perf_counter_ns
+    for _ in range(warmup):
+        fn(*args)
+    out = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        t0 = now()
+        fn(*args)
+        out[i] = now() - t0
+    return out
+
+
+def timer_overhead_ns(n: int = 20000) -> float:
+    now = time.perf_counter_ns
+    out = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        t0 = now()
+        out[i] = now() - t0
+    return float(np.median(out))
+
+
+def stats_us(ns: np.ndarray) -> dict[str, float]:
+    us = ns / 1e3
+    return {
+        "median_us": float(np.median(us)),
+        "p99_us": float(np.percentile(us, 99)),
+        "mean_us": float(np.mean(us)),
+        "min_us": float(np.min(us)),
+        "n": int(len(us)),
+    }
+
+
+class Report:
+    """Prints each line as it is measured and keeps everything for the JSON file."""
+
+    def __init__(self) -> None:
+        self.data: dict[str, Any] = {}
+
+    def line(self, text: str) -> None:
+        print(text, flush=True)
+
+    def timing(self, key: str, label: str, st: dict[str, float]) -> None:
+        self.data[key] = st
+        self.line(
+            f"{label:<44s} median {st['median_us']:9.2f} µs   p99 {st['p99_us']:9.2f} µs"
+            f"   (n={st['n']})"
+        )
+
+    def unavailable(self, key: str, label: str, reason: str) -> None:
+        self.data[key] = {"available": False, "reason": reason}
+        self.line(f"{label:<44s} not available yet: {reason}")
+
+
+# -- robots -----------------------------------------------------------------------------
+def example_robot_urdf(relative: str) -> Path:
+    """A URDF shipped by the example-robot-data distribution (found via its metadata)."""
+    dist = importlib.metadata.distribution("example-robot-data")
+    path = Path(dist.locate_file(f"cmeel.prefix/share/example-robot-data/robots/{relative}"))
+    if not path.is_file():
+        raise FileNotFoundError(f"{relative} not in example-robot-data {dist.version}")
+    return path
+
+
+def ur5_case():
+    """UR5, 3-D position task at ``tool0``, IPL; returns (controller, q, dq, F)."""
+    from maxwell_control import MaxwellModel, PlasticDeformationController, RobotModel
+
+    model = pin.buildModelFromUrdf(str(example_robot_urdf("ur_description/urdf/ur5_robot.urdf")))
+    robot = RobotModel(model, "tool0", ("x", "y", "z"), source="ur5_robot.urdf")
+    deformation = MaxwellModel([0.5] * 3, [100.0] * 3, [2.0] * 3, dim=3)
+    ctrl = PlasticDeformationController(robot, deformation, dt=1e-3, ipl=True)
+    q = np.array([0.0, -1.0, 1.2, -1.7, -1.57, 0.0])
+    return ctrl, q, np.full(6, 0.05), np.array([0.2, 0.2, 0.1])
+
+
+def panda_case():
+    """Panda (finger joints locked, 7 DoF), 6-D task at ``panda_hand_tcp``, IPL."""
+    from maxwell_control import MaxwellModel, PlasticDeformationController, RobotModel
+
+    full = pin.buildModelFromUrdf(str(example_robot_urdf("panda_description/urdf/panda.urdf")))
+    lock = [full.getJointId(n) for n in ("panda_finger_joint1", "panda_finger_joint2")]
+    model = pin.buildReducedModel(full, lock, pin.neutral(full))
+    rows = ("x", "y", "z", "rx", "ry", "rz")
+    robot = RobotModel(model, "panda_hand_tcp", rows, source="panda.urdf")
+    deformation = MaxwellModel([0.5] * 6, [100.0] * 6, [2.0] * 6, dim=6)
+    ctrl = PlasticDeformationController(robot, deformation, dt=1e-3, ipl=True)
+    q = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    return ctrl, q, np.full(7, 0.05), np.array([0.2, 0.2, 0.1, 0.01, 0.0, 0.0])
+
+
+def finger_case(controller: str):
+    from sim.scenarios import get_scenario
+
+    ctrl, _ = get_scenario("fig5/friction").build(controller)
+    q = np.array(get_scenario("fig5/friction").q0) + np.array([0.05, -0.08])
+    return ctrl, q, np.array([0.1, -0.2]), np.array([0.2, 0.2])
+
+
+def finger_nominal_case():
+    """The Fig. 5 finger controller, nominal (eq. 9), at a pose near q0, moving."""
+    return finger_case("nominal")
+
+
+def finger_ipl_case():
+    """The Fig. 5 finger controller with IPL (eq. 12)."""
+    return finger_case("ipl")
+
+
+# -- groups -----------------------------------------------------------------------------
+def bench_control(rep: Report, n: int, warmup: int) -> None:
+    cases = [
+        ("control_finger_nominal", "control step, finger nominal (2-D)", finger_nominal_case),
+        ("control_finger_ipl", "control step, finger IPL (2-D)", finger_ipl_case),
+        ("control_ur5_3d", "control step, UR5 IPL (3-D)", ur5_case),
+        ("control_panda_6d", "control step, Panda IPL (6-D)", panda_case),
+    ]
+    for key, label, make in cases:
+        try:
+            ctrl, q, dq, F = make()
+            ctrl.reset(q)
+            ctrl.step(q, dq, F)
+        except Exception as exc:  # the API does not support this case (yet)
+            rep.unavailable(key, label, f"{type(exc).__name__}: {exc}")
+            continue
+        rep.timing(key, label, stats_us(time_calls(ctrl.step, (q, dq, F), n, warmup)))
+
+
+def bench_rk4(rep: Report, n: int, warmup: int) -> None:
+    from maxwell_control.deformation import rk4_step
+    from sim.scenarios import get_scenario
+
+    model = get_scenario("fig5/friction").deformation()
+    s = np.array([0.01, 0.02, 0.1, 0.05, 0.02, 0.03])
+    F = np.array([0.2, 0.2])
+    rep.timing(
+        "rk4_textbook",
+        "reference RK4 step (textbook rk4_step)",
+        stats_us(time_calls(rk4_step, (model.derivative, s, F, 1e-3), n, warmup)),
+    )
+    phi, gamma = model.transition(1e-3)
+
+    def linear_map(s, F):
+        return phi @ s + gamma @ F
+
+    rep.timing(
+        "rk4_cached_map",
+        "reference RK4 step (cached Phi s + Gamma F)",
+        stats_us(time_calls(linear_map, (s, F), n, warmup)),
+    )
+
+
+def bench_plant(rep: Report, n: int, warmup: int) -> None:
+    from sim.finger import Q_INITIAL, finger_model
+    from sim.plant import Plant
+
+    plant = Plant(finger_model(), dt_sub=5e-4)
+    tau = np.array([0.001, -0.001])
+    for key, label, F in (
+        ("plant_substep_force", "plant sub-step 0.5 ms, with force", np.array([0.2, 0.2, 0.0])),
+        ("plant_substep_noforce", "plant sub-step 0.5 ms, no force", np.zeros(3)),
+    ):
+        chunks = []
+        plant.reset(Q_INITIAL)
+        time_calls(plant.step, (tau, F, 5e-4), warmup, 0)
+        for _ in range(max(n // 1000, 1)):  # restart now and then so the finger stays near q0
+            plant.reset(Q_INITIAL)
+            chunks.append(time_calls(plant.step, (tau, F, 5e-4), 1000, 0))
+        rep.timing(key, label, stats_us(np.concatenate(chunks)))
+
+
+def bench_closed_loop(rep: Report, repeats: int, duration: float | None) -> None:
+    import dataclasses
+
+    from sim.scenarios import get_scenario
+
+    s = get_scenario("fig5/friction")
+    if duration is not None:
+        s = dataclasses.replace(s, duration=duration)
+    for c in ("nominal", "ipl"):
+        dataclasses.replace(s, duration=0.2).run(c)  # warm-up (imports, caches)
+        per_s = []
+        for _ in range(repeats):
+            t0 = time.perf_counter_ns()
+            s.run(c)
+            per_s.append((time.perf_counter_ns() - t0) / 1e6 / s.duration)
+        st = {
+            "median_ms_per_sim_s": float(np.median(per_s)),
+            "min_ms_per_sim_s": float(np.min(per_s)),
+            "all_ms_per_sim_s": [float(v) for v in per_s],
+            "duration_s": s.duration,
+        }
+        rep.data[f"closed_loop_fig5_{c}"] = st
+        rep.line(
+            f"{'closed loop Fig. 5, ' + c:<44s} median {st['median_ms_per_sim_s']:9.1f} ms per "
+            f"simulated s   min {st['min_ms_per_sim_s']:.1f}   ({repeats} x {s.duration:g} s)"
+        )
+
+
+def bench_reproduce(rep: Report) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "sim.cli", "reproduce", "--out", tmp, "--quiet"]
+        t0 = time.perf_counter_ns()
+        proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False)
+        wall = (time.perf_counter_ns() - t0) / 1e9
+    if proc.returncode != 0:
+        rep.unavailable("reproduce", "maxwell-sim reproduce", proc.stderr.strip()[-300:])
+        return
+    jobs = min(os.cpu_count() or 1, 4)
+    rep.data["reproduce"] = {"wall_s": wall, "jobs": jobs}
+    rep.line(f"{'maxwell-sim reproduce (Section 4)':<44s} wall {wall:9.2f} s  ({jobs} workers)")
+
+
+def bench_sweep(rep: Report, repeats: int, runs: int, duration: float) -> None:
+    from sim.sweep import grid, sweep
+
+    sizes = np.linspace(-0.3, 0.3, runs)
+    specs = grid(["fig10/friction"], ["friction"], sizes, ["ipl"], (0,), duration)
+    times: dict[int, list[float]] = {1: [], 2: []}
+    for _ in range(repeats):
+        for workers in (1, 2):
+            t0 = time.perf_counter_ns()
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                rows = sweep(specs, pool, progress=False)
+            times[workers].append((time.perf_counter_ns() - t0) / 1e9)
+            failed = [r for r in rows if r["error"]]
+            if failed:
+                raise RuntimeError(f"sweep benchmark run failed: {failed[0]['error']}")
+    ratios = [a / b for a, b in zip(times[1], times[2], strict=True)]
+    out = {
+        "runs": len(specs),
+        "duration_s": duration,
+        "wall_s_1_worker": times[1],
+        "wall_s_2_workers": times[2],
+        "runs_per_s_1_worker": float(len(specs) / np.median(times[1])),
+        "runs_per_s_2_workers": float(len(specs) / np.median(times[2])),
+        "speedup_each": ratios,
+        "speedup_median": float(np.median(ratios)),
+    }
+    rep.data["sweep"] = out
+    rep.line(
+        f"{'sweep, 1 worker':<44s} {out['runs_per_s_1_worker']:9.2f} runs/s   "
+        f"({len(specs)} runs of {duration:g} s simulated; wall "
+        + ", ".join(f"{t:.2f}" for t in times[1])
+        + " s)"
+    )
+    rep.line(
+        f"{'sweep, 2 workers':<44s} {out['runs_per_s_2_workers']:9.2f} runs/s   (wall "
+        + ", ".join(f"{t:.2f}" for t in times[2])
+        + " s)"
+    )
+    rep.line(
+        f"{'sweep speedup 2 vs 1 workers':<44s} median {out['speedup_median']:.2f}x   (each: "
+        + ", ".join(f"{r:.2f}" for r in ratios)
+        + ")"
+    )
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n")[0])
+    p.add_argument(
+        "--json", type=Path, default=Path("out/benchmarks.json"), help="where to write results"
+    )
+    p.add_argument("--only", nargs="+", choices=GROUPS, default=list(GROUPS), help="groups to run")
+    p.add_argument("--quick", action="store_true", help="few repetitions (a smoke run)")
+    p.add_argument("--repeats", type=int, default=3, help="repeats of closed loop and sweep")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    rep = Report()
+    info = machine_info()
+    rep.data["machine"] = info
+    rep.line(
+        f"machine: {info['cpu']}, {info['cores']} cores ({info['usable_cores']} usable), "
+        f"{info['platform']}; Python {info['python']}, numpy {info['numpy']}, "
+        f"pinocchio {info['pinocchio']}"
+    )
+    rep.data["load_average_start"] = load_average()
+    overhead = timer_overhead_ns()
+    rep.data["timer_overhead_ns"] = overhead
+    rep.line(
+        f"load average at start (1, 5, 15 min): {rep.data['load_average_start']}; "
+        f"perf_counter_ns overhead {overhead:.0f} ns (included in every µs below)"
+    )
+    n, warmup = (2000, 200) if args.quick else (20000, 2000)
+    repeats = 1 if args.quick else max(args.repeats, 1)
+    t0 = time.perf_counter()
+    if "control" in args.only:
+        bench_control(rep, n, warmup)
+    if "rk4" in args.only:
+        bench_rk4(rep, n, warmup)
+    if "plant" in args.only:
+        bench_plant(rep, n, warmup)
+    if "closed_loop" in args.only:
+        bench_closed_loop(rep, repeats, 0.5 if args.quick else None)
+    if "reproduce" in args.only:
+        bench_reproduce(rep)
+    if "sweep" in args.only:
+        if args.quick:
+            bench_sweep(rep, 1, 4, 0.2)
+        else:
+            bench_sweep(rep, repeats, 8, 2.0)
+    rep.data["load_average_end"] = load_average()
+    rep.data["benchmark_wall_s"] = time.perf_counter() - t0
+    rep.line(
+        f"load average at end: {rep.data['load_average_end']}; "
+        f"benchmark took {rep.data['benchmark_wall_s']:.0f} s"
+    )
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(rep.data, indent=2))
+    rep.line(f"wrote {args.json}")
+    return 0
