@@ -72,6 +72,25 @@ def machine_info() -> dict[str, Any]:
     }
 
 
+def cpu_idle_fraction(seconds: float = 2.0) -> float | None:
+    """Fraction of all cores' time that was idle over the next ``seconds`` (/proc/stat)."""
+
+    def sample() -> tuple[int, int] | None:
+        try:
+            fields = Path("/proc/stat").read_text().splitlines()[0].split()[1:]
+        except OSError:
+            return None
+        ticks = [int(v) for v in fields]
+        return sum(ticks), ticks[3] + ticks[4]  # idle + iowait
+
+    a = sample()
+    time.sleep(seconds)
+    b = sample()
+    if a is None or b is None or b[0] == a[0]:
+        return None
+    return (b[1] - a[1]) / (b[0] - a[0])
+
+
 def load_average() -> list[float]:
     return [round(v, 2) for v in os.getloadavg()] if hasattr(os, "getloadavg") else []
 
@@ -357,10 +376,14 @@ def main(argv: list[str] | None = None) -> int:
         f"pinocchio {info['pinocchio']}"
     )
     rep.data["load_average_start"] = load_average()
+    idle = cpu_idle_fraction()
+    rep.data["cpu_idle_before_start"] = idle
     overhead = timer_overhead_ns()
     rep.data["timer_overhead_ns"] = overhead
+    idle_text = "unknown" if idle is None else f"{100 * idle:.0f}%"
     rep.line(
         f"load average at start (1, 5, 15 min): {rep.data['load_average_start']}; "
+        f"CPU idle over the 2 s before: {idle_text}; "
         f"perf_counter_ns overhead {overhead:.0f} ns (included in every µs below)"
     )
     n, warmup = (2000, 200) if args.quick else (20000, 2000)
@@ -382,9 +405,12 @@ def main(argv: list[str] | None = None) -> int:
         else:
             bench_sweep(rep, repeats, 8, 2.0)
     rep.data["load_average_end"] = load_average()
+    idle_end = cpu_idle_fraction()
+    rep.data["cpu_idle_after_end"] = idle_end
     rep.data["benchmark_wall_s"] = time.perf_counter() - t0
     rep.line(
-        f"load average at end: {rep.data['load_average_end']}; "
+        f"load average at end: {rep.data['load_average_end']}; CPU idle over the 2 s after: "
+        f"{'unknown' if idle_end is None else f'{100 * idle_end:.0f}%'}; "
         f"benchmark took {rep.data['benchmark_wall_s']:.0f} s"
     )
     args.json.parent.mkdir(parents=True, exist_ok=True)
