@@ -41,17 +41,18 @@ def growth(step: Callable[[int], None], steps: int = STEPS, warmup: int = WARMUP
     """(bytes kept over ``steps`` calls after ``warmup``, top growing source lines)."""
     for k in range(warmup):
         step(k)
-    ignore = [tracemalloc.Filter(False, tracemalloc.__file__)]
     tracemalloc.start()
     try:
         for k in range(warmup):  # once more, traced: allocations made once are not growth
             step(k)
-        before = tracemalloc.take_snapshot().filter_traces(ignore)
+        before = tracemalloc.take_snapshot()
         for k in range(steps):
             step(k)
-        after = tracemalloc.take_snapshot().filter_traces(ignore)
+        after = tracemalloc.take_snapshot()
     finally:
         tracemalloc.stop()
+    ignore = [tracemalloc.Filter(False, tracemalloc.__file__)]  # the snapshots themselves
+    before, after = before.filter_traces(ignore), after.filter_traces(ignore)
     diff = after.compare_to(before, "lineno")
     total = sum(d.size_diff for d in diff)
     top = [str(d) for d in diff if d.size_diff > 0][:5]
