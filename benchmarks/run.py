@@ -16,7 +16,8 @@ Groups (all by default):
   does it, logging included), ms of wall time per simulated second.
 - ``reproduce``: wall time of ``maxwell-sim reproduce`` (Section 4), s, in a subprocess.
 - ``sweep``: throughput of :func:`sim.sweep.sweep` on a local process pool with 1 and 2
-  workers (runs/s) and their ratio, repeated and interleaved (1, 2, 1, 2, ...).
+  workers (runs/s, from the best of the repeats) and their ratio, repeated and interleaved
+  (1, 2, 1, 2, ...), each repeat with the CPU share other processes took meanwhile.
 
 Method: ``time.perf_counter_ns`` around each call (the timer's own cost is printed),
 a warm-up before timing, many repetitions, the garbage collector left on (as in a real
@@ -309,48 +310,110 @@ def bench_reproduce(rep: Report) -> None:
     rep.line(f"{'maxwell-sim reproduce (Section 4)':<44s} wall {wall:9.2f} s  ({jobs} workers)")
 
 
+class OthersCpu:
+    """Share of the machine's CPU that *other* processes used while a block ran.
+
+    ``(busy jiffies of all cores from /proc/stat - this process's and its reaped
+    children's CPU time) / (wall time x cores)``; None where /proc/stat is missing.
+    """
+
+    def __enter__(self) -> OthersCpu:
+        self._t = time.perf_counter()
+        self._busy = _busy_seconds()
+        self._ours = _our_cpu_seconds()
+        self.share: float | None = None
+        return self
+
+    def __exit__(self, *exc) -> None:
+        wall = time.perf_counter() - self._t
+        busy = _busy_seconds()
+        if busy is None or self._busy is None or wall <= 0.0:
+            return
+        ours = _our_cpu_seconds() - self._ours
+        others = max(0.0, busy - self._busy - ours)
+        self.share = min(1.0, others / (wall * (os.cpu_count() or 1)))
+
+
+def _busy_seconds() -> float | None:
+    try:
+        ticks = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    except OSError:
+        return None
+    idle = ticks[3] + ticks[4]
+    return (sum(ticks[:8]) - idle) / os.sysconf("SC_CLK_TCK")
+
+
+def _our_cpu_seconds() -> float:
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
 def bench_sweep(rep: Report, repeats: int, runs: int, duration: float) -> None:
+    """Interleaved repeats of the same sweep with 1 and 2 workers.
+
+    Each repeat also records the CPU share other processes took meanwhile; the speedup is
+    given as the median over all repeats, as best-time ratio (min over min: the usual
+    estimate of the uncontended time) and over the quiet pairs (others < 10% in both).
+    """
     from sim.sweep import grid, sweep
 
     sizes = np.linspace(-0.3, 0.3, runs)
     specs = grid(["fig10/friction"], ["friction"], sizes, ["ipl"], (0,), duration)
     times: dict[int, list[float]] = {1: [], 2: []}
+    others: dict[int, list[float | None]] = {1: [], 2: []}
     for _ in range(repeats):
         for workers in (1, 2):
-            t0 = time.perf_counter_ns()
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                rows = sweep(specs, pool, progress=False)
-            times[workers].append((time.perf_counter_ns() - t0) / 1e9)
+            with OthersCpu() as load:
+                t0 = time.perf_counter_ns()
+                with ProcessPoolExecutor(max_workers=workers) as pool:
+                    rows = sweep(specs, pool, progress=False)
+                times[workers].append((time.perf_counter_ns() - t0) / 1e9)
+            others[workers].append(load.share)
             failed = [r for r in rows if r["error"]]
             if failed:
                 raise RuntimeError(f"sweep benchmark run failed: {failed[0]['error']}")
     ratios = [a / b for a, b in zip(times[1], times[2], strict=True)]
+    quiet = [
+        r
+        for r, o1, o2 in zip(ratios, others[1], others[2], strict=True)
+        if o1 is not None and o2 is not None and max(o1, o2) < 0.10
+    ]
     out = {
         "runs": len(specs),
         "duration_s": duration,
         "wall_s_1_worker": times[1],
         "wall_s_2_workers": times[2],
-        "runs_per_s_1_worker": float(len(specs) / np.median(times[1])),
-        "runs_per_s_2_workers": float(len(specs) / np.median(times[2])),
+        "others_cpu_share_1_worker": others[1],
+        "others_cpu_share_2_workers": others[2],
+        "runs_per_s_1_worker": float(len(specs) / np.min(times[1])),
+        "runs_per_s_2_workers": float(len(specs) / np.min(times[2])),
         "speedup_each": ratios,
         "speedup_median": float(np.median(ratios)),
+        "speedup_best_times": float(np.min(times[1]) / np.min(times[2])),
+        "speedup_quiet_pairs": quiet,
     }
     rep.data["sweep"] = out
+
+    def each(w: int) -> str:
+        return ", ".join(
+            f"{t:.2f}" + ("" if o is None else f" [{100 * o:.0f}%]")
+            for t, o in zip(times[w], others[w], strict=True)
+        )
+
     rep.line(
         f"{'sweep, 1 worker':<44s} {out['runs_per_s_1_worker']:9.2f} runs/s   "
-        f"({len(specs)} runs of {duration:g} s simulated; wall "
-        + ", ".join(f"{t:.2f}" for t in times[1])
-        + " s)"
+        f"({len(specs)} runs of {duration:g} s simulated; wall s [others' CPU share]: {each(1)})"
     )
     rep.line(
-        f"{'sweep, 2 workers':<44s} {out['runs_per_s_2_workers']:9.2f} runs/s   (wall "
-        + ", ".join(f"{t:.2f}" for t in times[2])
-        + " s)"
+        f"{'sweep, 2 workers':<44s} {out['runs_per_s_2_workers']:9.2f} runs/s   "
+        f"(wall s [others' CPU share]: {each(2)})"
     )
+    quiet_text = ", ".join(f"{r:.2f}" for r in quiet) if quiet else "none"
     rep.line(
-        f"{'sweep speedup 2 vs 1 workers':<44s} median {out['speedup_median']:.2f}x   (each: "
+        f"{'sweep speedup 2 vs 1 workers':<44s} best times {out['speedup_best_times']:.2f}x, "
+        f"median {out['speedup_median']:.2f}x (each: "
         + ", ".join(f"{r:.2f}" for r in ratios)
-        + ")"
+        + f"); quiet pairs (others < 10%): {quiet_text}"
     )
 
 
@@ -403,7 +466,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.quick:
             bench_sweep(rep, 1, 4, 0.2)
         else:
-            bench_sweep(rep, repeats, 8, 2.0)
+            bench_sweep(rep, max(repeats, 5), 8, 1.0)
     rep.data["load_average_end"] = load_average()
     idle_end = cpu_idle_fraction()
     rep.data["cpu_idle_after_end"] = idle_end
