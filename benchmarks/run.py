@@ -466,7 +466,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.quick:
             bench_sweep(rep, 1, 4, 0.2)
         else:
-            bench_sweep(rep, max(repeats, 5), 8, 1.0)
+            bench_sweep(rep, max(repeats, 5), 16, 1.0)
     rep.data["load_average_end"] = load_average()
     idle_end = cpu_idle_fraction()
     rep.data["cpu_idle_after_end"] = idle_end
