@@ -220,3 +220,17 @@ class PlasticDeformationController:
         self._s = self._phi @ s + self._gamma @ F
         self._impulse += self.dt * F
         return tau
+
+    def set_reference(self, state: ReferenceState) -> None:
+        """Overwrite the reference state (r_c m, dr_c m/s, internal, ∫F dt N s; world axes).
+
+        The next :meth:`step` uses it as the state at t_k. For bumpless activation,
+        anti-windup and online parameter changes (:mod:`maxwell_control.safety`).
+        """
+        m = self.robot.task_dim
+        parts = [
+            as_finite_vector(f"state.{k}", getattr(state, k), m)
+            for k in ("x", "dx", "internal", "impulse")
+        ]
+        self._s = np.concatenate(parts[:3])
+        self._impulse = parts[3].copy()

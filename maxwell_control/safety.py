@@ -1,0 +1,619 @@
+"""A safety guard around :class:`PlasticDeformationController`.
+
+A controller that integrates the measured force (``∫F dt`` in the Maxwell model) runs
+away on any sensor bias, and one non-finite or jumping torque can hurt a person. The
+:class:`SafetyGuard` sits between the sensors and the controller and between the
+controller and the motors. Per control period (``dt`` of the controller) it
+
+1. **rejects non-finite samples**: a NaN (quiet or signalling) or ±Inf in any element of
+   ``q``, ``dq`` or the force leaves the controller's state (``r_c``, ``dr_c``, ``∫F``)
+   untouched and emits the *safe torque* (below). After ``max_bad_samples`` consecutive
+   bad samples (default 10, i.e. 10 ms at 1 kHz) it latches a fault;
+2. **watches the force sensor's freshness**: a sample is new when ``force_world`` is not
+   None and (if given) ``force_seq`` changed. Older than ``stale_timeout`` (10 ms): the
+   controller runs on ``F = 0``, so ``∫F`` stops and the plastic rest point
+   ``C_d^-1 ∫F dt`` holds (the reference settles onto it along the force-free model, no
+   jump). Older than ``stale_fault_timeout`` (100 ms): a latched fault. Before the first
+   sample the controller does not start (the safe torque is emitted);
+3. **tares** the sensor at start: the first ``tare_time`` (0.2 s) of samples, taken while
+   the safe torque holds the robot, give the bias ``b`` (their mean). A window whose
+   samples spread more than ``tare_max_spread`` (0.05 N) on an axis is discarded and
+   started again (the robot was touched);
+4. **conditions the force**: ``F_c = F - b``; while ``|F_c| < deadband`` the bias tracks
+   the reading, ``b += (F - b) dt / bias_tracking_time`` (drift compensation); the
+   controller sees the soft deadband ``F_c max(0, 1 - deadband / |F_c|)`` (continuous);
+   optionally the Maxwell integral leaks, ``w <- w exp(-dt / leak_time)``;
+5. **limits the torque**: optional rate limit ``|tau_k - tau_{k-1}| <= max_torque_rate dt``
+   per joint (libfranka: 1000 N m/s) and clipping at the model's effort limits;
+6. **anti-windup**: while the emitted torque differs from the controller's (saturation or
+   rate limit) the reference is kept on a leash of ``windup_leash`` (0.5 mm) per axis
+   around the robot and moves with the robot's velocity; for the Maxwell model the
+   damper position ``p = C_d^-1 (w - M_d dx)`` is kept, so the plastic state stays
+   consistent (``w`` then includes the impulse of the constraint);
+7. **bumpless transfer**: activation (after the tare, after :meth:`clear_fault`) starts
+   the controller at the measured pose with the reference moving at the measured
+   velocity; there, after a run of bad samples, and after :meth:`set_parameters` the
+   difference ``delta`` between the last emitted torque and the controller's is faded out
+   linearly over ``ramp_time`` (20 ms): the emitted torque then changes per step by at
+   most ``|delta| / N_ramp`` plus the controller's own change (``N_ramp = ramp_time/dt``).
+
+Safe torque: ``tau_safe = g(q_good) - safe_damping * dq_good`` (gravity at the last finite
+``q``, joint damping on the last finite ``dq``, element by element), clipped like every
+output. It holds the arm against gravity and brakes it; it never uses the force.
+
+The numbers, the defaults and the test that shows each are in ``docs/safety.md``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ._validation import as_finite_vector, as_positive_scalar
+from .controller import PlasticDeformationController
+from .deformation import DeformationModel, MaxwellModel
+from .exceptions import MaxwellControlError, ParameterError
+
+MODES = ("waiting", "taring", "active", "fault")
+
+
+class SafetyFault(MaxwellControlError):
+    """The guard latched a fault (raised only with ``raise_on_fault=True``).
+
+    Attributes:
+        reason: What happened (``"non-finite samples"``, ``"stale force sensor"``).
+    """
+
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+        super().__init__(f"safety fault: {reason}")
+
+
+@dataclass(frozen=True)
+class GuardSettings:
+    """Settings of :class:`SafetyGuard` (SI units; ``None`` turns a protection off).
+
+    Attributes:
+        max_bad_samples: Consecutive non-finite samples before a fault (>= 1).
+        safe_damping: Joint damping of the safe torque, N m s/rad (>= 0).
+        stale_timeout: Force age after which integration stops, s.
+        stale_fault_timeout: Force age after which a fault latches, s (> stale_timeout).
+        tare_time: Length of the tare window, s (None: no tare, bias 0).
+        tare_max_spread: Largest max-min spread per axis accepted in the window, N.
+        deadband: Soft deadband on the bias-corrected force norm, N (None: off).
+        bias_tracking_time: Time constant of the drift tracker, s (None: off; needs a
+            deadband, which gates it).
+        leak_time: Leak time constant of the Maxwell integral, s (None: off).
+        max_torque_rate: Per-joint torque rate limit, N m/s (None: off).
+        saturate: Clip the output at the robot model's effort limits.
+        windup_leash: Anti-windup leash of the reference around the robot, m (None: off).
+        ramp_time: Fade-out time of a torque offset at a bumpless transfer, s (None: off).
+        raise_on_fault: Raise :class:`SafetyFault` when a fault latches.
+    """
+
+    max_bad_samples: int = 10
+    safe_damping: float = 0.02
+    stale_timeout: float = 0.010
+    stale_fault_timeout: float = 0.100
+    tare_time: float | None = 0.2
+    tare_max_spread: float = 0.05
+    deadband: float | None = 0.02
+    bias_tracking_time: float | None = 2.0
+    leak_time: float | None = None
+    max_torque_rate: float | None = 1000.0
+    saturate: bool = True
+    windup_leash: float | None = 5e-4
+    ramp_time: float | None = 0.02
+    raise_on_fault: bool = False
+
+    def __post_init__(self) -> None:
+        n = self.max_bad_samples
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+            raise ParameterError("max_bad_samples", n, "must be an integer >= 1")
+        as_positive_scalar("stale_timeout", self.stale_timeout)
+        as_positive_scalar("stale_fault_timeout", self.stale_fault_timeout)
+        as_positive_scalar("tare_max_spread", self.tare_max_spread)
+        if not self.stale_fault_timeout > self.stale_timeout:
+            raise ParameterError(
+                "stale_fault_timeout",
+                self.stale_fault_timeout,
+                f"must be > stale_timeout={self.stale_timeout}",
+            )
+        d = float(self.safe_damping) if _is_number(self.safe_damping) else np.nan
+        if not np.isfinite(d) or d < 0.0:
+            raise ParameterError("safe_damping", self.safe_damping, "must be finite and >= 0")
+        for name in (
+            "tare_time",
+            "deadband",
+            "bias_tracking_time",
+            "leak_time",
+            "max_torque_rate",
+            "windup_leash",
+            "ramp_time",
+        ):
+            value = getattr(self, name)
+            if value is not None:
+                as_positive_scalar(name, value)
+        if self.bias_tracking_time is not None and self.deadband is None:
+            raise ParameterError(
+                "bias_tracking_time",
+                self.bias_tracking_time,
+                "needs a deadband (it tracks only while |F - b| < deadband)",
+            )
+        for name in ("saturate", "raise_on_fault"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(name, getattr(self, name), "must be True or False")
+
+    @classmethod
+    def off(cls) -> GuardSettings:
+        """Every conditioning and limiting protection off (the bare controller's behaviour
+        on finite samples); the non-finite and stale checks stay."""
+        return cls(
+            tare_time=None,
+            deadband=None,
+            bias_tracking_time=None,
+            leak_time=None,
+            max_torque_rate=None,
+            saturate=False,
+            windup_leash=None,
+            ramp_time=None,
+        )
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> GuardSettings:
+        """Settings from a plain mapping; unknown keys are an error naming the key."""
+        if not isinstance(data, dict):
+            raise ParameterError("settings", data, "must be a mapping of setting names")
+        known = {f.name for f in fields(cls)}
+        for key in data:
+            if key not in known:
+                raise ParameterError(
+                    str(key), data[key], f"unknown setting; known: {sorted(known)}"
+                )
+        return cls(**data)
+
+    @classmethod
+    def from_json_file(cls, path: str | Path) -> GuardSettings:
+        """Settings from a JSON file (parsed with :func:`json.loads`: data only, no code).
+
+        Raises:
+            ParameterError: unreadable file, invalid JSON, an unknown key or a bad value.
+        """
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ParameterError("path", str(path), f"cannot read the file: {exc}") from exc
+        try:
+            data = json.loads(text, parse_constant=_reject_constant)
+        except (json.JSONDecodeError, ValueError) as exc:
+            raise ParameterError("path", str(path), f"not valid JSON: {exc}") from exc
+        return cls.from_dict(data)
+
+
+def _reject_constant(name: str) -> float:
+    raise ValueError(f"{name} is not allowed in a settings file")
+
+
+def _is_number(x: Any) -> bool:
+    return isinstance(x, int | float | np.integer | np.floating) and not isinstance(x, bool)
+
+
+@dataclass
+class GuardStatus:
+    """What the guard is doing (a copy; reading it changes nothing).
+
+    Attributes:
+        mode: ``"waiting"`` (no force sample yet), ``"taring"``, ``"active"``, ``"fault"``.
+        fault: Why the fault latched, or None.
+        bad_samples: Current run of consecutive non-finite samples.
+        bad_samples_total: All non-finite samples since construction.
+        force_age: Age of the last force sample, s (inf before the first).
+        stale: The force is older than ``stale_timeout``.
+        bias_world: Current bias estimate, N (task rows, world axes).
+        tare_restarts: Tare windows discarded for too much spread.
+        limited: The last output was changed by saturation or the rate limit.
+        steps: Control periods since construction.
+    """
+
+    mode: str
+    fault: str | None
+    bad_samples: int
+    bad_samples_total: int
+    force_age: float
+    stale: bool
+    bias_world: np.ndarray
+    tare_restarts: int
+    limited: bool
+    steps: int
+
+
+class SafetyGuard:
+    """Input checks, sensor conditioning, torque limits and bumpless transfer.
+
+    Args:
+        controller: The controller to guard (the guard calls its ``reset`` and ``step``).
+        settings: Protections and their parameters (see :class:`GuardSettings`).
+
+    Raises:
+        ParameterError: ``controller`` is not a PlasticDeformationController, or a leak is
+            asked for with a model other than Maxwell.
+    """
+
+    def __init__(
+        self, controller: PlasticDeformationController, settings: GuardSettings | None = None
+    ) -> None:
+        if not isinstance(controller, PlasticDeformationController):
+            raise ParameterError("controller", controller, "must be a PlasticDeformationController")
+        self.settings = settings if settings is not None else GuardSettings()
+        if not isinstance(self.settings, GuardSettings):
+            raise ParameterError("settings", settings, "must be a GuardSettings")
+        self.controller = controller
+        self._check_leak(controller.deformation)
+        robot = controller.robot
+        self.robot = robot
+        self.dt = controller.dt
+        nv, m = robot.nv, robot.task_dim
+        self._gravity_data = robot.model.createData()
+        self._limit = robot.effort_limit
+        s = self.settings
+        self._tare_steps = 0 if s.tare_time is None else max(1, int(round(s.tare_time / self.dt)))
+        self._ramp_steps = 0 if s.ramp_time is None else max(1, int(round(s.ramp_time / self.dt)))
+        self._max_dtau = None if s.max_torque_rate is None else s.max_torque_rate * self.dt
+        self._leak = None if s.leak_time is None else float(np.exp(-self.dt / s.leak_time))
+        self._track = None if s.bias_tracking_time is None else self.dt / s.bias_tracking_time
+        self._steps = 0
+        self._mode = "waiting"
+        self._fault: str | None = None
+        self._bad = 0
+        self._bad_total = 0
+        self._age_steps: int | None = None
+        self._last_seq: Any = None
+        self._force = np.zeros(m)
+        self._bias = np.zeros(m)
+        self._tare_sum = np.zeros(m)
+        self._tare_min = np.full(m, np.inf)
+        self._tare_max = np.full(m, -np.inf)
+        self._tare_count = 0
+        self._tare_restarts = 0
+        self._tare_done = False
+        self._q_good = robot.neutral()
+        self._dq_good = np.zeros(nv)
+        self._have_good = False
+        self._tau = np.zeros(nv)
+        self._limited = False
+        self._ramp_offset = np.zeros(nv)
+        self._ramp_left = 0
+        self._pending_ramp = False
+        self._stale = False
+
+    # -- queries (none of them changes state) ---------------------------------------
+    @property
+    def status(self) -> GuardStatus:
+        """A snapshot of the guard's state (see :class:`GuardStatus`)."""
+        age = np.inf if self._age_steps is None else self._age_steps * self.dt
+        return GuardStatus(
+            mode=self._mode,
+            fault=self._fault,
+            bad_samples=self._bad,
+            bad_samples_total=self._bad_total,
+            force_age=age,
+            stale=self._stale,
+            bias_world=self._bias.copy(),
+            tare_restarts=self._tare_restarts,
+            limited=self._limited,
+            steps=self._steps,
+        )
+
+    @property
+    def mode(self) -> str:
+        return self._mode
+
+    @property
+    def tau(self) -> np.ndarray:
+        """The last emitted torque, N m (copy)."""
+        return self._tau.copy()
+
+    def safe_torque(self, q=None, dq=None) -> np.ndarray:
+        """``g(q) - safe_damping dq`` clipped at the effort limits, N m (see the module).
+
+        Non-finite or missing elements of q (rad) and dq (rad/s) are replaced by the last
+        finite sample's (the neutral pose and rest before any).
+        """
+        q_use = self._merge(q, self._q_good)
+        dq_use = self._merge(dq, self._dq_good)
+        g = pin.computeGeneralizedGravity(self.robot.model, self._gravity_data, q_use)
+        tau = g - self.settings.safe_damping * dq_use
+        return np.clip(tau, -self._limit, self._limit)
+
+    # -- commands --------------------------------------------------------------------
+    def reset(self, q=None) -> None:
+        """Start over: no force sample seen, no fault, tare again; q (rad) is the pose now."""
+        if q is not None:
+            q = as_finite_vector("q", q, self.robot.nq)
+            self._q_good = q.copy()
+            self._have_good = True
+        self._mode = "waiting"
+        self._fault = None
+        self._bad = 0
+        self._age_steps = None
+        self._last_seq = None
+        self._tare_done = False
+        self._bias[:] = 0.0
+        self._restart_tare()
+        self._ramp_left = 0
+        self._pending_ramp = False
+        self._stale = False
+
+    def clear_fault(self) -> None:
+        """Leave a latched fault. The controller restarts (at the pose then measured, with
+        the bias already found) on the next fresh, finite sample, bumplessly."""
+        if self._mode == "fault":
+            self._mode = "waiting"
+            self._fault = None
+            self._bad = 0
+            self._age_steps = None
+            self._last_seq = None
+
+    def set_parameters(
+        self, deformation: DeformationModel | None = None, G_p=None, G_v=None
+    ) -> None:
+        """Change the deformation model (M_d, K_d, C_d) and/or the IPL gains online.
+
+        A new controller of the same kind replaces the guarded one. Its reference keeps
+        r_0, the position x and velocity dx; for the Maxwell model also the damper
+        position ``p = C_d^-1 (w - M_d dx)`` (so the plastic deformation made so far stays
+        where it is): ``w_new = C_new p + M_new dx``. The torque offset at the switch is
+        faded out over ``ramp_time``.
+
+        Args:
+            deformation: New model of the same class (None: keep).
+            G_p: New position gain, 1/s^2 (None: keep). G_v: velocity gain, 1/s (None: keep).
+
+        Raises:
+            ParameterError: a model of another class or dimension, or bad gains.
+        """
+        old = self.controller
+        new_model = old.deformation if deformation is None else deformation
+        if type(new_model) is not type(old.deformation):
+            raise ParameterError(
+                "deformation",
+                deformation,
+                f"must be a {type(old.deformation).__name__} like the running one",
+            )
+        self._check_leak(new_model)
+        new = PlasticDeformationController(
+            old.robot,
+            new_model,
+            dt=old.dt,
+            ipl=old.ipl,
+            G_p=old.G_p if G_p is None else G_p,
+            G_v=old.G_v if G_v is None else G_v,
+            singular_threshold=old.singular_threshold,
+            damping_max=old.damping_max,
+        )
+        if self._mode == "active":
+            ref = old.reference
+            if isinstance(new_model, MaxwellModel):
+                om = old.deformation
+                p = om.C_d_inv @ (ref.internal - om.M_d @ ref.dx)
+                ref.internal = new_model.C_d @ p + new_model.M_d @ ref.dx
+            new.reset(self._q_good)
+            new.r_0_world = old.r_0_world.copy()
+            new.set_reference(ref)
+            self._pending_ramp = True
+        self.controller = new
+
+    def step(self, q, dq, force_world, force_seq: Any = None) -> np.ndarray:
+        """One control period: the torque to send, N m (nv,), always finite.
+
+        Args:
+            q: Measured joint positions, rad (nq,).
+            dq: Measured joint velocities, rad/s (nv,).
+            force_world: The force sensor's sample, N, task rows in world axes (m,), or
+                None when no new sample arrived this period.
+            force_seq: Optional sequence number (or timestamp) of the sample; a sample
+                whose ``force_seq`` equals the previous one is not new.
+
+        Raises:
+            ParameterError: an argument has the wrong size (a programming error, unlike
+                non-finite values, which are handled).
+            SafetyFault: a fault latched and ``raise_on_fault`` is set.
+        """
+        self._steps += 1
+        robot = self.robot
+        q_arr = self._shaped("q", q, robot.nq)
+        dq_arr = self._shaped("dq", dq, robot.nv)
+        f_arr = (
+            None
+            if force_world is None
+            else self._shaped("force_world", force_world, robot.task_dim)
+        )
+        finite = bool(
+            np.isfinite(q_arr).all()
+            and np.isfinite(dq_arr).all()
+            and (f_arr is None or np.isfinite(f_arr).all())
+        )
+        if not finite:
+            return self._bad_sample(q_arr, dq_arr)
+        self._bad = 0
+        self._q_good, self._dq_good, self._have_good = q_arr, dq_arr, True
+        new = f_arr is not None and (force_seq is None or force_seq != self._last_seq)
+        if new:
+            self._last_seq = force_seq
+            self._age_steps = 0
+            self._force = f_arr
+        elif self._age_steps is not None:
+            self._age_steps += 1
+        if self._mode == "fault":
+            return self._emit(self.safe_torque(), safe=True)
+        if self._mode == "waiting":
+            if not new:
+                return self._emit(self.safe_torque(), safe=True)
+            self._mode = "taring" if self._tare_steps and not self._tare_done else "active"
+            if self._mode == "active":
+                self._activate(q_arr, dq_arr)
+        if self._mode == "taring":
+            if new and self._tare(f_arr):
+                self._activate(q_arr, dq_arr)
+            else:
+                return self._emit(self.safe_torque(), safe=True)
+        # active
+        age = self._age_steps * self.dt
+        if age > self.settings.stale_fault_timeout:
+            return self._latch("stale force sensor", f"no new force sample for {age:.3f} s")
+        self._stale = age > self.settings.stale_timeout
+        F = np.zeros(robot.task_dim) if self._stale else self._condition(self._force, new)
+        ctrl = self.controller
+        tau_ctrl = ctrl.step(q_arr, dq_arr, F)
+        if self._leak is not None:
+            ref = ctrl.reference
+            ref.internal = ref.internal * self._leak
+            ctrl.set_reference(ref)
+        tau = self._emit(tau_ctrl, safe=False)
+        if self._limited and self.settings.windup_leash is not None:
+            self._leash()
+        return tau
+
+    # -- internals -------------------------------------------------------------------
+    def _check_leak(self, model: DeformationModel) -> None:
+        if self.settings.leak_time is not None and not isinstance(model, MaxwellModel):
+            raise ParameterError(
+                "leak_time", self.settings.leak_time, "a leak is defined for MaxwellModel only"
+            )
+
+    @staticmethod
+    def _shaped(name: str, value, size: int) -> np.ndarray:
+        try:
+            arr = np.array(value, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(name, value, "must be a vector of numbers") from exc
+        if arr.shape != (size,):
+            raise ParameterError(name, value, f"must have shape ({size},), got {arr.shape}")
+        return arr
+
+    @staticmethod
+    def _merge(value, good: np.ndarray) -> np.ndarray:
+        if value is None:
+            return good.copy()
+        arr = np.array(value, dtype=float).reshape(-1)
+        if arr.shape != good.shape:
+            return good.copy()
+        return np.where(np.isfinite(arr), arr, good)
+
+    def _bad_sample(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        self._bad += 1
+        self._bad_total += 1
+        if self._age_steps is not None:
+            self._age_steps += 1
+        self._q_good = self._merge(q, self._q_good)
+        self._dq_good = self._merge(dq, self._dq_good)
+        if self._bad >= self.settings.max_bad_samples and self._mode != "fault":
+            return self._latch("non-finite samples", f"{self._bad} consecutive non-finite samples")
+        return self._emit(self.safe_torque(), safe=True)
+
+    def _latch(self, reason: str, detail: str) -> np.ndarray:
+        self._mode = "fault"
+        self._fault = f"{reason}: {detail}"
+        tau = self._emit(self.safe_torque(), safe=True)
+        if self.settings.raise_on_fault:
+            raise SafetyFault(self._fault)
+        return tau
+
+    def _restart_tare(self) -> None:
+        self._tare_sum[:] = 0.0
+        self._tare_min[:] = np.inf
+        self._tare_max[:] = -np.inf
+        self._tare_count = 0
+
+    def _tare(self, f: np.ndarray) -> bool:
+        """Add a sample to the window; True when the bias is known."""
+        self._tare_sum += f
+        np.minimum(self._tare_min, f, out=self._tare_min)
+        np.maximum(self._tare_max, f, out=self._tare_max)
+        self._tare_count += 1
+        if np.any(self._tare_max - self._tare_min > self.settings.tare_max_spread):
+            self._tare_restarts += 1
+            self._restart_tare()
+            return False
+        if self._tare_count < self._tare_steps:
+            return False
+        self._bias = self._tare_sum / self._tare_count
+        self._tare_done = True
+        return True
+
+    def _activate(self, q: np.ndarray, dq: np.ndarray) -> None:
+        """Start the controller at the measured pose, the reference moving with the robot."""
+        ctrl = self.controller
+        ctrl.reset(q)
+        robot = self.robot
+        robot.update(q, dq)
+        ref = ctrl.reference
+        ref.dx = robot.dr_task_world.copy()
+        if isinstance(ctrl.deformation, MaxwellModel):
+            ref.internal = ctrl.deformation.M_d @ ref.dx  # damper at r_0: p = 0
+        ctrl.set_reference(ref)
+        self._mode = "active"
+        self._pending_ramp = True
+
+    def _condition(self, f_raw: np.ndarray, new: bool) -> np.ndarray:
+        s = self.settings
+        fc = f_raw - self._bias
+        if s.deadband is None:
+            return fc
+        norm = float(np.sqrt(fc @ fc))
+        if norm < s.deadband:
+            if new and self._track is not None:
+                self._bias += self._track * (f_raw - self._bias)
+            return np.zeros_like(fc)
+        return fc * (1.0 - s.deadband / norm)
+
+    def _emit(self, tau_target: np.ndarray, safe: bool) -> np.ndarray:
+        if safe:
+            self._pending_ramp = True
+            self._ramp_left = 0
+        elif self._pending_ramp:
+            self._pending_ramp = False
+            if self._ramp_steps:
+                self._ramp_offset = self._tau - tau_target
+                self._ramp_left = self._ramp_steps
+        target = tau_target
+        if not safe and self._ramp_left > 0:
+            target = tau_target + self._ramp_offset * (self._ramp_left / self._ramp_steps)
+            self._ramp_left -= 1
+        tau = target
+        if self._max_dtau is not None:
+            step = tau - self._tau
+            over = np.abs(step) > self._max_dtau
+            if over.any():
+                tau = np.where(over, self._tau + np.copysign(self._max_dtau, step), tau)
+        if self.settings.saturate:
+            tau = np.clip(tau, -self._limit, self._limit)
+        if not np.all(np.isfinite(tau)):  # cannot happen; never emit it
+            tau = self.safe_torque()
+        self._limited = bool(np.any(tau != target))
+        self._tau = tau
+        return tau.copy()
+
+    def _leash(self) -> None:
+        """Anti-windup: keep the reference within windup_leash of the robot (see module)."""
+        ctrl = self.controller
+        leash = self.settings.windup_leash
+        r_e_next = ctrl.r_e_world + self.dt * ctrl.dr_e_world
+        ref = ctrl.reference
+        x = r_e_next + np.clip(ref.x - r_e_next, -leash, leash)
+        dx = ctrl.dr_e_world.copy()
+        model = ctrl.deformation
+        if isinstance(model, MaxwellModel):
+            p = model.C_d_inv @ (ref.internal - model.M_d @ ref.dx)
+            ref.internal = model.C_d @ p + model.M_d @ dx
+        ref.x, ref.dx = x, dx
+        ctrl.set_reference(ref)
+
+
+__all__ = ["MODES", "GuardSettings", "GuardStatus", "SafetyFault", "SafetyGuard"]
