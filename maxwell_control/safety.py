@@ -32,10 +32,13 @@ controller and the motors. Per control period (``dt`` of the controller) it
    consistent (``w`` then includes the impulse of the constraint);
 7. **bumpless transfer**: activation (after the tare, after :meth:`clear_fault`) starts
    the controller at the measured pose with the reference moving at the measured
-   velocity; there, after a run of bad samples, and after :meth:`set_parameters` the
-   difference ``delta`` between the last emitted torque and the controller's is faded out
-   linearly over ``ramp_time`` (20 ms): the emitted torque then changes per step by at
-   most ``|delta| / N_ramp`` plus the controller's own change (``N_ramp = ramp_time/dt``).
+   velocity. There, after a run of bad samples and after :meth:`set_parameters`, the
+   output blends from the last emitted torque ``tau_hold`` to the controller's over
+   ``N = ramp_time / dt`` periods (20 ms): ``tau_k = (1 - a_k) tau_hold + a_k tau_ctrl,k``
+   with ``a_k = k / N``, k = 0..N. The first output equals ``tau_hold``; per step the
+   output then changes by at most ``|tau_ctrl,k - tau_hold| / N + a_k |tau_ctrl,k -
+   tau_ctrl,k-1|``: the offset fades linearly and the controller's own transient right
+   after the switch (fast, the IPL's velocity loop has G_v dt = 1) is scaled down.
 
 Safe torque: ``tau_safe = g(q_good) - safe_damping * dq_good`` (gravity at the last finite
 ``q``, joint damping on the last finite ``dq``, element by element), clipped like every
@@ -57,7 +60,7 @@ import pinocchio as pin
 from ._validation import as_finite_vector, as_positive_scalar
 from .controller import PlasticDeformationController
 from .deformation import DeformationModel, MaxwellModel
-from .exceptions import MaxwellControlError, ParameterError
+from .exceptions import MaxwellControlError, NumericalError, ParameterError
 
 MODES = ("waiting", "taring", "active", "fault")
 
@@ -81,7 +84,7 @@ class GuardSettings:
     Attributes:
         max_bad_samples: Consecutive non-finite samples before a fault (>= 1).
         safe_damping: Joint damping of the safe torque, N m s/rad (>= 0).
-        stale_timeout: Force age after which integration stops, s.
+        stale_timeout: Force age after which integration stops, s (rounded to periods).
         stale_fault_timeout: Force age after which a fault latches, s (> stale_timeout).
         tare_time: Length of the tare window, s (None: no tare, bias 0).
         tare_max_spread: Largest max-min spread per axis accepted in the window, N.
@@ -267,6 +270,8 @@ class SafetyGuard:
         self._max_dtau = None if s.max_torque_rate is None else s.max_torque_rate * self.dt
         self._leak = None if s.leak_time is None else float(np.exp(-self.dt / s.leak_time))
         self._track = None if s.bias_tracking_time is None else self.dt / s.bias_tracking_time
+        self._stale_steps = int(round(s.stale_timeout / self.dt))
+        self._fault_steps = int(round(s.stale_fault_timeout / self.dt))
         self._steps = 0
         self._mode = "waiting"
         self._fault: str | None = None
@@ -287,7 +292,7 @@ class SafetyGuard:
         self._have_good = False
         self._tau = np.zeros(nv)
         self._limited = False
-        self._ramp_offset = np.zeros(nv)
+        self._ramp_hold = np.zeros(nv)
         self._ramp_left = 0
         self._pending_ramp = False
         self._stale = False
@@ -368,8 +373,8 @@ class SafetyGuard:
         A new controller of the same kind replaces the guarded one. Its reference keeps
         r_0, the position x and velocity dx; for the Maxwell model also the damper
         position ``p = C_d^-1 (w - M_d dx)`` (so the plastic deformation made so far stays
-        where it is): ``w_new = C_new p + M_new dx``. The torque offset at the switch is
-        faded out over ``ramp_time``.
+        where it is): ``w_new = C_new p + M_new dx``. The output blends from the last
+        emitted torque to the new controller's over ``ramp_time`` (see the module, 7.).
 
         Args:
             deformation: New model of the same class (None: keep).
@@ -464,13 +469,16 @@ class SafetyGuard:
             else:
                 return self._emit(self.safe_torque(), safe=True)
         # active
-        age = self._age_steps * self.dt
-        if age > self.settings.stale_fault_timeout:
-            return self._latch("stale force sensor", f"no new force sample for {age:.3f} s")
-        self._stale = age > self.settings.stale_timeout
+        age = self._age_steps
+        if age > self._fault_steps:
+            return self._latch("stale force sensor", f"no new force sample for {age} periods")
+        self._stale = age > self._stale_steps
         F = np.zeros(robot.task_dim) if self._stale else self._condition(self._force, new)
         ctrl = self.controller
-        tau_ctrl = ctrl.step(q_arr, dq_arr, F)
+        try:
+            tau_ctrl = ctrl.step(q_arr, dq_arr, F)
+        except NumericalError:  # finite but absurd sample (e.g. dq = 1e300): reject it
+            return self._bad_sample(q_arr, dq_arr)
         if self._leak is not None:
             ref = ctrl.reference
             ref.internal = ref.internal * self._leak
@@ -580,11 +588,12 @@ class SafetyGuard:
         elif self._pending_ramp:
             self._pending_ramp = False
             if self._ramp_steps:
-                self._ramp_offset = self._tau - tau_target
+                self._ramp_hold = self._tau.copy()
                 self._ramp_left = self._ramp_steps
         target = tau_target
         if not safe and self._ramp_left > 0:
-            target = tau_target + self._ramp_offset * (self._ramp_left / self._ramp_steps)
+            beta = self._ramp_left / self._ramp_steps  # 1 -> 1/N; alpha = 1 - beta
+            target = tau_target + beta * (self._ramp_hold - tau_target)
             self._ramp_left -= 1
         tau = target
         if self._max_dtau is not None:
