@@ -38,6 +38,7 @@ import numpy as np
 from ._validation import as_finite_vector, as_matrix, as_positive_scalar
 from .deformation import DeformationModel, ReferenceState
 from .exceptions import NumericalError, ParameterError
+from .model_checks import check_rk4_stability
 from .robot_model import RobotModel
 
 
@@ -95,6 +96,7 @@ class PlasticDeformationController:
         self.robot = robot
         self.deformation = deformation
         self.dt = as_positive_scalar("dt", dt)
+        check_rk4_stability(deformation, self.dt)
         self.ipl = bool(ipl)
         m = robot.task_dim
         self.G_p = as_matrix("G_p", G_p, m, spd=False, allow_zero=True)

@@ -48,10 +48,10 @@ class FrameNotFoundError(ModelError, KeyError):
         available: The frame names the model has.
     """
 
-    def __init__(self, frame: str, available: list[str]) -> None:
+    def __init__(self, frame: str, available: list[str], source: str = "robot model") -> None:
         self.frame = frame
         self.available = list(available)
-        super().__init__("robot model", f"no frame named {frame!r}; frames: {self.available}")
+        super().__init__(source, f"no frame named {frame!r}; frames: {self.available}")
 
     def __str__(self) -> str:  # KeyError would otherwise quote the message
         return f"{self.source}: {self.problem}"

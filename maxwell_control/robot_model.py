@@ -31,6 +31,7 @@ import pinocchio as pin
 
 from ._validation import as_finite_vector
 from .exceptions import FrameNotFoundError, ModelError, ParameterError
+from .model_checks import check_urdf_physics
 
 TASK_AXES = {"x": 0, "y": 1, "z": 2, "rx": 3, "ry": 4, "rz": 5}
 
@@ -102,7 +103,7 @@ class RobotModel:
         self._fk_data = self.model.createData()
         self.source = source
         if not self.model.existFrame(ee_frame):
-            raise FrameNotFoundError(ee_frame, [f.name for f in self.model.frames])
+            raise FrameNotFoundError(ee_frame, [f.name for f in self.model.frames], source)
         self.ee_frame = ee_frame
         self.frame_id = self.model.getFrameId(ee_frame)
         rows = []
@@ -151,6 +152,7 @@ class RobotModel:
             model.armature = armature_from_transmissions(xml_text, model, source)
         else:
             model.armature = as_finite_vector("armature", armature, model.nv)
+        check_urdf_physics(xml_text, model, source)
         return cls(model, ee_frame, task_rows, source=source)
 
     # -- quantities -------------------------------------------------------------------
