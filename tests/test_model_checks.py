@@ -1,7 +1,6 @@
 """Bad robot files, non-physical models, unstable deformation models, safe loading."""
 
 import json
-import pickle
 
 import numpy as np
 import pytest
@@ -190,7 +189,7 @@ def test_saved_results_load_without_pickle(tmp_path, finger):
     arrays["tau"] = np.array([Evil()], dtype=object)
     evil = tmp_path / "evil.npz"
     np.savez(evil, meta_json=np.array(json.dumps({})), **arrays)
-    assert b"pwned" in evil.read_bytes() or pickle.dumps(Evil())  # the payload is in there
+    assert b"pwned" in evil.read_bytes()  # the payload is in the file
     with pytest.raises((ValueError, ParameterError)):
         SimulationResult.load(evil)
     assert not marker.exists()
