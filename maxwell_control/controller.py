@@ -38,7 +38,7 @@ import numpy as np
 from ._validation import as_finite_vector, as_matrix, as_positive_scalar
 from .deformation import DeformationModel, ReferenceState
 from .exceptions import NumericalError, ParameterError
-from .model_checks import check_rk4_stability
+from .model_checks import check_rk4_stability, check_velocity_loop
 from .robot_model import RobotModel
 
 
@@ -101,6 +101,7 @@ class PlasticDeformationController:
         m = robot.task_dim
         self.G_p = as_matrix("G_p", G_p, m, spd=False, allow_zero=True)
         self.G_v = as_matrix("G_v", G_v, m, spd=False, allow_zero=True)
+        check_velocity_loop(deformation, self.G_v if self.ipl else None, self.dt)
         try:
             thr = float(singular_threshold)
         except (TypeError, ValueError) as exc:

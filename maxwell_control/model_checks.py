@@ -23,8 +23,11 @@ base). To use such a file knowingly, build the ``pin.Model`` yourself and pass i
 ``RobotModel(model, ee_frame)``, which does not run them.
 
 :func:`check_rk4_stability` checks that the reference model integrated by RK4 at the
-control period does not blow up (the stability map in ``sim/stability.py`` and
-``docs/safety.md`` show where that matters).
+control period does not blow up, :func:`check_velocity_loop` that the sampled endpoint
+velocity feedback is not too fast for the period (both run by the controller), and
+:func:`check_contact_stability` that the model damps a stiff contact enough (run by the
+safety guard). The stability map in ``sim/stability.py`` and ``docs/safety.md`` shows
+where each matters.
 """
 
 from __future__ import annotations
@@ -202,10 +205,87 @@ def check_rk4_stability(model: DeformationModel, dt: float) -> None:
         )
 
 
+#: Largest accepted dt * (velocity feedback gain): explicit sampled feedback is unstable at 2.
+VELOCITY_LOOP_LIMIT = 2.0
+
+
+def check_velocity_loop(model: DeformationModel, G_v: np.ndarray | None, dt: float) -> None:
+    """Reject a sampled endpoint-velocity feedback that is too fast for the period dt (s).
+
+    The control law feeds the measured endpoint velocity back twice: through the model,
+    ``ddx = -G_m dx + ...`` with ``G_m = -A_{dx,dx}`` (Maxwell ``M_d^-1 K_d C_d^-1 M_d``,
+    Voigt ``M_d^-1 C_d``; 1/s), and through the IPL, ``G_v (dr_c - dr_e)``. Sampled and
+    held over dt this is explicit Euler on ``dv = -(G_m + G_v) v``, unstable once
+    ``dt rho(G_m + G_v) >= 2``. Required: ``dt rho(G_m + G_v) < 2``. The paper's sets
+    (K_d/C_d = 50, 500, 250 1/s; G_v = 1000 1/s; dt = 1 ms) give 1.05, 1.5 and 1.25; on the
+    finger K_d = 3000 N/m with C_d = 2 N s/m (3.5 with G_v) diverges even in free space.
+
+    Args:
+        G_v: The IPL velocity gain (m, m), 1/s, or None for nominal control.
+
+    Raises:
+        ParameterError: named ``"deformation"``, with dt rho and the limit.
+    """
+    n = model.dim
+    gain = -model.A[n : 2 * n, n : 2 * n]
+    if G_v is not None:
+        gain = gain + np.asarray(G_v, dtype=float)
+    rho = float(np.max(np.abs(np.linalg.eigvals(gain))))
+    if not dt * rho < VELOCITY_LOOP_LIMIT:
+        raise ParameterError(
+            "deformation",
+            model,
+            f"its endpoint velocity feedback is too fast for dt={dt} s: dt * rho(G_m + G_v) = "
+            f"{dt * rho:.4g} >= {VELOCITY_LOOP_LIMIT:g} (G_m = M_d^-1 K_d C_d^-1 M_d for "
+            "Maxwell); lower K_d C_d^-1 or G_v (see docs/safety.md, stability map)",
+        )
+
+
+def endpoint_damping(model: DeformationModel) -> np.ndarray:
+    """B_eff (N s/m): the coefficient of -dx in M_d ddx (Maxwell K_d C_d^-1 M_d, Voigt C_d,
+    Zener 0), from the model's state matrix."""
+    n = model.dim
+    return -model.M_d @ model.A[n : 2 * n, n : 2 * n]
+
+
+def check_contact_stability(model: DeformationModel, dt: float, contact_stiffness: float) -> None:
+    """Reject a model too lightly damped for contact with a spring of contact_stiffness.
+
+    A stiff contact k (N/m) seen through a force sensor sampled every dt (s) and held
+    gains energy (for a sampled spring about ``k dt / 2`` N s/m of negative damping; Colgate
+    and Schenkel, "Passivity of a class of sampled-data systems", 1997). The reference's own
+    damping on the endpoint velocity must outweigh it:
+
+        lambda_min(sym(B_eff)) >= k dt / 2,    B_eff = K_d C_d^-1 M_d (Maxwell).
+
+    On the finger at 1 kHz against a 1e4 N/m wall this needs M_d K_d / C_d >= 5 N s/m per
+    axis; the paper's sets give 25, 1000 and 500 N s/m. The stability map
+    (``sim/stability.py``, ``docs/safety.md``) shows the runs this rejects diverging or
+    bouncing and no accepted run diverging.
+
+    Raises:
+        ParameterError: named ``"deformation"``, with B_eff's smallest eigenvalue and the bound.
+    """
+    B = endpoint_damping(model)
+    b_min = float(np.linalg.eigvalsh(0.5 * (B + B.T))[0])
+    need = 0.5 * contact_stiffness * dt
+    if not b_min >= need:
+        raise ParameterError(
+            "deformation",
+            model,
+            f"too lightly damped for contact: endpoint damping {b_min:.4g} N s/m < "
+            f"k dt / 2 = {need:.4g} N s/m (contact stiffness {contact_stiffness:g} N/m, "
+            f"dt={dt} s); raise M_d K_d C_d^-1 (see docs/safety.md, stability map)",
+        )
+
+
 __all__ = [
     "INERTIA_KEYS",
+    "check_contact_stability",
+    "endpoint_damping",
     "check_inertial",
     "check_rk4_stability",
+    "check_velocity_loop",
     "check_urdf_physics",
     "rk4_spectral_radius",
 ]

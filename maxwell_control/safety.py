@@ -40,6 +40,11 @@ controller and the motors. Per control period (``dt`` of the controller) it
    tau_ctrl,k-1|``: the offset fades linearly and the controller's own transient right
    after the switch (fast, the IPL's velocity loop has G_v dt = 1) is scaled down.
 
+8. **contact stability**: the deformation model must damp the endpoint enough for the
+   stiffest contact expected (``contact_stiffness``, 1e4 N/m), see
+   :func:`maxwell_control.model_checks.check_contact_stability`; checked at construction
+   and by :meth:`set_parameters`.
+
 Safe torque: ``tau_safe = g(q_good) - safe_damping * dq_good`` (gravity at the last finite
 ``q``, joint damping on the last finite ``dq``, element by element), clipped like every
 output. It holds the arm against gravity and brakes it; it never uses the force.
@@ -50,6 +55,7 @@ The numbers, the defaults and the test that shows each are in ``docs/safety.md``
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -61,6 +67,7 @@ from ._validation import as_finite_vector, as_positive_scalar
 from .controller import PlasticDeformationController
 from .deformation import DeformationModel, MaxwellModel
 from .exceptions import MaxwellControlError, NumericalError, ParameterError
+from .model_checks import check_contact_stability
 
 MODES = ("waiting", "taring", "active", "fault")
 
@@ -97,6 +104,8 @@ class GuardSettings:
         windup_leash: Anti-windup leash of the reference around the robot, m (None: off).
         ramp_time: Fade-out time of a torque offset at a bumpless transfer, s (None: off).
         raise_on_fault: Raise :class:`SafetyFault` when a fault latches.
+        contact_stiffness: Stiffest contact the robot is expected to meet, N/m; the
+            model must be damped enough for it (:func:`check_contact_stability`; None: off).
     """
 
     max_bad_samples: int = 10
@@ -113,6 +122,7 @@ class GuardSettings:
     windup_leash: float | None = 5e-4
     ramp_time: float | None = 0.02
     raise_on_fault: bool = False
+    contact_stiffness: float | None = 1e4
 
     def __post_init__(self) -> None:
         n = self.max_bad_samples
@@ -138,6 +148,7 @@ class GuardSettings:
             "max_torque_rate",
             "windup_leash",
             "ramp_time",
+            "contact_stiffness",
         ):
             value = getattr(self, name)
             if value is not None:
@@ -244,8 +255,9 @@ class SafetyGuard:
         settings: Protections and their parameters (see :class:`GuardSettings`).
 
     Raises:
-        ParameterError: ``controller`` is not a PlasticDeformationController, or a leak is
-            asked for with a model other than Maxwell.
+        ParameterError: ``controller`` is not a PlasticDeformationController, its model is
+            too lightly damped for ``contact_stiffness``, or a leak is asked for with a
+            model other than Maxwell.
     """
 
     def __init__(
@@ -257,7 +269,7 @@ class SafetyGuard:
         if not isinstance(self.settings, GuardSettings):
             raise ParameterError("settings", settings, "must be a GuardSettings")
         self.controller = controller
-        self._check_leak(controller.deformation)
+        self._check_model(controller.deformation, controller.dt)
         robot = controller.robot
         self.robot = robot
         self.dt = controller.dt
@@ -391,7 +403,7 @@ class SafetyGuard:
                 deformation,
                 f"must be a {type(old.deformation).__name__} like the running one",
             )
-        self._check_leak(new_model)
+        self._check_model(new_model, old.dt)
         new = PlasticDeformationController(
             old.robot,
             new_model,
@@ -439,6 +451,7 @@ class SafetyGuard:
             if force_world is None
             else self._shaped("force_world", force_world, robot.task_dim)
         )
+        # element-wise (isfinite raises no FP exception on a signalling NaN; a sum would)
         finite = bool(
             np.isfinite(q_arr).all()
             and np.isfinite(dq_arr).all()
@@ -489,7 +502,9 @@ class SafetyGuard:
         return tau
 
     # -- internals -------------------------------------------------------------------
-    def _check_leak(self, model: DeformationModel) -> None:
+    def _check_model(self, model: DeformationModel, dt: float) -> None:
+        if self.settings.contact_stiffness is not None:
+            check_contact_stability(model, dt, self.settings.contact_stiffness)
         if self.settings.leak_time is not None and not isinstance(model, MaxwellModel):
             raise ParameterError(
                 "leak_time", self.settings.leak_time, "a leak is defined for MaxwellModel only"
@@ -602,10 +617,10 @@ class SafetyGuard:
             if over.any():
                 tau = np.where(over, self._tau + np.copysign(self._max_dtau, step), tau)
         if self.settings.saturate:
-            tau = np.clip(tau, -self._limit, self._limit)
-        if not np.all(np.isfinite(tau)):  # cannot happen; never emit it
+            tau = np.minimum(np.maximum(tau, -self._limit), self._limit)
+        if not math.isfinite(tau.sum()):  # cannot happen; never emit it
             tau = self.safe_torque()
-        self._limited = bool(np.any(tau != target))
+        self._limited = not np.array_equal(tau, target)
         self._tau = tau
         return tau.copy()
 

@@ -54,6 +54,27 @@ def creep_mm(run: GuardedRun) -> float:
     return float(np.max(np.linalg.norm(d, axis=1)) * 1e3)
 
 
+def noisy_rest(
+    duration: float,
+    seed: int,
+    noise_std: float = 0.005,
+    bias: float = 0.01,
+    drift: float = 0.001,
+    record_every: int = 1000,
+    dt_sub: float = 1e-3,
+    events=None,
+) -> tuple[GuardedRun, SafetyGuard]:
+    """At rest, no real force, the guard's defaults; the sensor has white noise
+    (noise_std N per axis, from ``default_rng(seed)``), a bias (N) and a drift (N/s).
+    One plant sub-step per period (``dt_sub`` = 1 ms: nothing moves, so the 0.5 ms
+    accuracy of the Section 4 runs is not needed, and it halves the plant's cost)."""
+    guard, plant = build(GuardSettings(), dt_sub=dt_sub)
+    rng = np.random.default_rng(seed)
+    sensor = FaultySensor(2, bias=bias, drift=drift, noise_std=noise_std, rng=rng)
+    run = run_guarded(guard, plant, no_force, duration, Q_INITIAL, sensor, record_every, events)
+    return run, guard
+
+
 def windup_push(
     leash: float | None, force_n: float = 8.0, t_push: float = 0.015, duration: float = 1.5
 ) -> tuple[GuardedRun, int]:

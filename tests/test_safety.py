@@ -339,7 +339,7 @@ def test_leak_returns_the_rest_point_towards_zero():
         from maxwell_control import VoigtModel
 
         ctrl = PlasticDeformationController(finger_model(), VoigtModel(0.5, 100.0, 2.0))
-        SafetyGuard(ctrl, replace(GuardSettings(), leak_time=1.0))
+        SafetyGuard(ctrl, replace(GuardSettings(), leak_time=1.0, contact_stiffness=None))
 
 
 def test_every_output_is_finite_and_within_limits_under_random_garbage(rng):

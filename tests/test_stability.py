@@ -1,0 +1,64 @@
+"""Stability map against a stiff wall: nothing the validation accepts diverges."""
+
+import numpy as np
+import pytest
+
+from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationController
+from maxwell_control.model_checks import check_contact_stability, check_velocity_loop
+from maxwell_control.safety import GuardSettings, SafetyGuard
+from sim.stability import wall_run
+
+K_WALL = 1e4  # N/m, the guard's default contact_stiffness
+
+
+@pytest.mark.parametrize(
+    ("M_d", "K_d"),
+    [(0.5, 100.0), (2.0, 1000.0), (0.01, 1000.0), (0.1, 100.0), (10.0, 1.0), (0.5, 2000.0)],
+)
+def test_accepted_models_do_not_diverge_against_the_wall(M_d, K_d):
+    r = wall_run(M_d, K_d, 2.0, K_WALL, duration=2.0)
+    if K_d == 2000.0:  # dt (K/C + G_v) = 2: the velocity-loop limit, rejected
+        assert r.outcome == "rejected"
+        return
+    assert r.accepted and r.outcome in ("settled", "moving"), r
+    assert r.max_penetration < 2e-3  # the wall holds the tip
+
+
+@pytest.mark.parametrize(("M_d", "K_d"), [(0.001, 100.0), (0.01, 1.0)])
+def test_lightly_damped_models_diverge_and_the_guard_rejects_them(M_d, K_d):
+    r = wall_run(M_d, K_d, 2.0, K_WALL, duration=2.0)
+    assert r.outcome == "diverged" and not r.accepted
+    ctrl = PlasticDeformationController(
+        _finger(), MaxwellModel(M_d, K_d, 2.0), dt=1e-3, G_p=1e4, G_v=1e3
+    )
+    with pytest.raises(ParameterError, match="too lightly damped"):
+        SafetyGuard(ctrl, GuardSettings(contact_stiffness=K_WALL))
+
+
+def _finger():
+    from sim.finger import finger_model
+
+    return finger_model()
+
+
+def test_fast_models_are_rejected_by_the_controller():
+    finger = _finger()
+    for K_d in (5000.0, 1e4, 1e5):
+        with pytest.raises(ParameterError) as info:
+            PlasticDeformationController(finger, MaxwellModel(0.5, K_d, 2.0), G_v=1e3)
+        assert info.value.name == "deformation"
+    # nominal control has no IPL velocity loop: K_d / C_d = 1500 1/s alone is accepted
+    PlasticDeformationController(finger, MaxwellModel(0.5, 3000.0, 2.0), ipl=False)
+    with pytest.raises(ParameterError, match="velocity feedback"):
+        PlasticDeformationController(finger, MaxwellModel(0.5, 3000.0, 2.0), G_v=1e3)
+
+
+def test_contact_rule_numbers():
+    # Maxwell: B_eff = K_d C_d^-1 M_d; needs >= k dt / 2 = 5 N s/m at 1e4 N/m, 1 kHz
+    check_contact_stability(MaxwellModel(0.5, 100.0, 2.0), 1e-3, 1e4)  # 25 N s/m
+    check_contact_stability(MaxwellModel(0.1, 100.0, 2.0), 1e-3, 1e4)  # 5 N s/m: edge
+    with pytest.raises(ParameterError, match="4.95"):
+        check_contact_stability(MaxwellModel(0.099, 100.0, 2.0), 1e-3, 1e4)
+    with pytest.raises(ParameterError, match="velocity feedback"):
+        check_velocity_loop(MaxwellModel(0.5, 2000.0, 2.0), np.diag([1e3, 1e3]), 1e-3)
+    check_velocity_loop(MaxwellModel(0.5, 1998.0, 2.0), np.diag([1e3, 1e3]), 1e-3)
