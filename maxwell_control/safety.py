@@ -5,9 +5,9 @@ away on any sensor bias, and one non-finite or jumping torque can hurt a person.
 :class:`SafetyGuard` sits between the sensors and the controller and between the
 controller and the motors. Per control period (``dt`` of the controller) it
 
-1. **rejects non-finite samples**: a NaN (quiet or signalling) or ±Inf in any element of
-   ``q``, ``dq`` or the force leaves the controller's state (``r_c``, ``dr_c``, ``∫F``)
-   untouched and emits the *safe torque* (below). After ``max_bad_samples`` consecutive
+1. **rejects non-finite samples**: a NaN (quiet or signalling), ±Inf or a magnitude above
+   ``MAX_ABS_SAMPLE`` (1e6 in SI units) in any element of ``q``, ``dq`` or the force
+   leaves the controller's state (``r_c``, ``dr_c``, ``∫F``) untouched and emits the *safe torque* (below). After ``max_bad_samples`` consecutive
    bad samples (default 10, i.e. 10 ms at 1 kHz) it latches a fault;
 2. **watches the force sensor's freshness**: a sample is new when ``force_world`` is not
    None and (if given) ``force_seq`` changed. Older than ``stale_timeout`` (10 ms): the
@@ -70,6 +70,9 @@ from .exceptions import MaxwellControlError, NumericalError, ParameterError
 from .model_checks import check_contact_stability
 
 MODES = ("waiting", "taring", "active", "fault")
+#: Largest magnitude of any sample element accepted (rad, rad/s, N): beyond it a sample is
+#: as bad as a NaN (no sensor reads 1e300; the torque from it would overflow).
+MAX_ABS_SAMPLE = 1e6
 
 
 class SafetyFault(MaxwellControlError):
@@ -339,8 +342,8 @@ class SafetyGuard:
     def safe_torque(self, q=None, dq=None) -> np.ndarray:
         """``g(q) - safe_damping dq`` clipped at the effort limits, N m (see the module).
 
-        Non-finite or missing elements of q (rad) and dq (rad/s) are replaced by the last
-        finite sample's (the neutral pose and rest before any).
+        Non-finite (or above ``MAX_ABS_SAMPLE``) or missing elements of q (rad) and dq
+        (rad/s) are replaced by the last good sample's (the neutral pose and rest before any).
         """
         q_use = self._merge(q, self._q_good)
         dq_use = self._merge(dq, self._dq_good)
@@ -451,14 +454,16 @@ class SafetyGuard:
             if force_world is None
             else self._shaped("force_world", force_world, robot.task_dim)
         )
-        # element-wise (isfinite raises no FP exception on a signalling NaN; a sum would)
+        # element-wise (isfinite raises no FP exception on a signalling NaN; a sum would);
+        # |x| <= MAX_ABS_SAMPLE also rejects NaN (comparisons with NaN are False)
         finite = bool(
-            np.isfinite(q_arr).all()
-            and np.isfinite(dq_arr).all()
-            and (f_arr is None or np.isfinite(f_arr).all())
+            (np.abs(q_arr) <= MAX_ABS_SAMPLE).all()
+            and (np.abs(dq_arr) <= MAX_ABS_SAMPLE).all()
+            and (f_arr is None or (np.abs(f_arr) <= MAX_ABS_SAMPLE).all())
         )
         if not finite:
             return self._bad_sample(q_arr, dq_arr)
+        prev_good = (self._q_good, self._dq_good)
         self._bad = 0
         self._q_good, self._dq_good, self._have_good = q_arr, dq_arr, True
         new = f_arr is not None and (force_seq is None or force_seq != self._last_seq)
@@ -491,7 +496,9 @@ class SafetyGuard:
         try:
             tau_ctrl = ctrl.step(q_arr, dq_arr, F)
         except NumericalError:  # finite but absurd sample (e.g. dq = 1e300): reject it
-            return self._bad_sample(q_arr, dq_arr)
+            self._q_good, self._dq_good = prev_good
+            self._age_steps -= 1  # _bad_sample counts this period again
+            return self._bad_sample(self._q_good, self._dq_good)
         if self._leak is not None:
             ref = ctrl.reference
             ref.internal = ref.internal * self._leak
@@ -527,7 +534,7 @@ class SafetyGuard:
         arr = np.array(value, dtype=float).reshape(-1)
         if arr.shape != good.shape:
             return good.copy()
-        return np.where(np.isfinite(arr), arr, good)
+        return np.where(np.abs(arr) <= MAX_ABS_SAMPLE, arr, good)
 
     def _bad_sample(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         self._bad += 1

@@ -113,9 +113,11 @@ def main() -> None:
     for leash in (5e-4, None):
         run, k = windup_push(leash)
         e = tracking_error(run)
+        end = run.tip_world[-1, :2] - run.tip_world[0, :2]
         print(
             f"windup push 8 N x 15 ms, leash={leash}: max |r_c - r_e| {e.max() * 1e3:.3f} mm,"
-            f" after release {e[k:].max() * 1e3:.3f} mm, final {e[-1] * 1e3:.4f} mm"
+            f" after release {e[k:].max() * 1e3:.3f} mm, final {e[-1] * 1e3:.4f} mm,"
+            f" tip moved ({end[0]:.4f}, {end[1]:.4f}) m"
         )
     print(f"({time.perf_counter() - t0:.1f} s)")
 

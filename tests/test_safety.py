@@ -405,3 +405,12 @@ def test_wrong_sizes_are_programming_errors():
         g.step(Q_INITIAL, np.zeros(3), Z2)
     with pytest.raises(ParameterError, match="controller"):
         SafetyGuard("not a controller")
+
+
+def test_absurd_finite_sample_is_rejected_like_a_non_finite_one():
+    g = active_guard()
+    before = ref_tuple(g)
+    tau = g.step(Q_INITIAL, np.array([1e300, 0.0]), np.array([0.2, 0.1]))
+    assert np.all(np.isfinite(tau)) and ref_tuple(g) == before
+    assert g.status.bad_samples == 1
+    assert np.allclose(tau, -g.settings.safe_damping * np.array([0.3, 0.0]))  # by element
