@@ -7,8 +7,9 @@ controller and the motors. Per control period (``dt`` of the controller) it
 
 1. **rejects non-finite samples**: a NaN (quiet or signalling), ±Inf or a magnitude above
    ``MAX_ABS_SAMPLE`` (1e6 in SI units) in any element of ``q``, ``dq`` or the force
-   leaves the controller's state (``r_c``, ``dr_c``, ``∫F``) untouched and emits the *safe torque* (below). After ``max_bad_samples`` consecutive
-   bad samples (default 10, i.e. 10 ms at 1 kHz) it latches a fault;
+   leaves the controller's state (``r_c``, ``dr_c``, ``∫F``) untouched and emits the
+   *safe torque* (below). After ``max_bad_samples`` consecutive bad samples (default 10,
+   i.e. 10 ms at 1 kHz) it latches a fault;
 2. **watches the force sensor's freshness**: a sample is new when ``force_world`` is not
    None and (if given) ``force_seq`` changed. Older than ``stale_timeout`` (10 ms): the
    controller runs on ``F = 0``, so ``∫F`` stops and the plastic rest point
