@@ -7,7 +7,8 @@ With ``E = M_q J^+ M_d^-1`` and the deformation model written as
     tau_VE = E f_ve(r_e, dr_e)         (Maxwell: -E (K_d C_d^-1 M_d dr_e + K_d r_e))
     tau_IN = (E - J^T) F
     tau_PL = E f_pl(w)                 (Maxwell: E K_d C_d^-1 ∫F dt)
-    tau    = tau_NC + tau_VE + tau_IN + tau_PL
+    tau_NS = N^T tau_0                 (redundant robots only, see below)
+    tau    = tau_NC + tau_VE + tau_IN + tau_PL + tau_NS
 
 Nominal control (eq. 9) has ``a_fb = 0``. With the inner position loop (eq. 12)
 ``a_fb = G_v (dr_c - dr_e) + G_p (r_c - r_e)``, where ``r_c`` is the deformation model
@@ -15,40 +16,105 @@ integrated by RK4 from the measured force (eq. 10). The paper's printed tau_NC o
 drops ``dJ``; the derivation from eq. 4 gives ``-M_q J^+ dJ dq``, which is used here.
 
 ``r_e`` is the endpoint displacement from ``r_0`` (the pose at :meth:`reset`), computed
-with the controller's own model kinematics, in world axes.
+with the controller's own model kinematics, in world axes: ``p - p_0`` (m) for the
+position rows and, for the rotation rows of a pose task, the world-frame rotation
+vector ``log3(R R_0^T)`` (rad), whose rate is taken as the angular velocity (see
+:mod:`maxwell_control.robot_model`). The rotational part of a 6-D task is a rotational
+Maxwell model: the lower-right 3x3 blocks of M_d (kg m^2), K_d (N m/rad) and C_d
+(N m s/rad) act on the rotation vector and the measured torque (N m), so a torque
+impulse leaves the plastic rotation ``C_d,rot^-1 ∫tau dt`` (rad). The force is then the
+6-D wrench ``[F; tau]`` at the frame origin, world axes, and ``J^T`` maps it to joints.
 
-Pseudo-inverse: the right pseudo-inverse ``J^+ = J^T (J J^T + lambda^2 I)^-1``. Away from
-singularities ``lambda = 0`` and this is the exact inverse of a square J (the finger) or
-the minimum-norm inverse of a wide one. Near a singularity, where the smallest singular
-value ``sigma_min`` of J falls below ``singular_threshold`` (m per rad), a damping
-``lambda^2 = (1 - (sigma_min / threshold)^2) damping_max^2`` grows smoothly from zero
-(damped least squares, Nakamura-Hanafusa / Maciejewski-Klein), so J^+ and the torque stay
-finite at the stretched configuration instead of blowing up.
+Generalised inverse. For a square Jacobian (as many task rows as joints, e.g. the
+finger) ``J^+ = J^-1``. For a redundant robot (nv > m) ``J^+`` is the dynamically
+consistent inverse ``J^# = M_q^-1 J^T Lambda``, ``Lambda = (J M_q^-1 J^T)^-1`` (Khatib),
+so ``M_q J^+ = J^T Lambda``: the task torques make no null-space acceleration, and
+
+    tau_NS = N^T tau_0,  N^T = I - J^T Lambda J M_q^-1,
+    tau_0  = -D_ns dq + K_ns (q_p - q)
+
+damps the self-motion and holds the posture ``q_p`` (the configuration at :meth:`reset`)
+in the dynamically consistent null space; ``J M_q^-1 N^T = 0``, so tau_NS changes no task
+acceleration. Without it a redundant arm's self-motion is undamped and, with a model
+error, drifts without bound.
+
+Singularities. Where the smallest singular value ``sigma_min`` of J falls below
+``singular_threshold`` (m per rad), a damping ``lambda^2 = (1 - (sigma_min /
+threshold)^2) damping_max^2`` grows smoothly from zero (damped least squares, Nakamura-
+Hanafusa / Maciejewski-Klein): ``J^+ = J^T (J J^T + lambda^2 I)^-1`` for a square J and
+``Lambda = (J M_q^-1 J^T + lambda^2 s I)^-1`` with ``s = tr(J M_q^-1 J^T) / tr(J J^T)``
+(the same relative damping) for a redundant one; ``lambda = 0`` elsewhere. The test is
+cheap: Weyl's inequality ``sigma_min(J) >= sigma_min(J_ref) - ||J - J_ref||_F`` against
+the Jacobian of the last exact evaluation decides, and ``sigma_min`` is recomputed
+exactly only when that bound no longer clears the threshold.
 
 Timing: at step k the torque uses the reference state at t_k; then the reference is
 advanced to t_{k+1} under the force sample held over the step.
+
+Implementation: every per-step vector lives in one buffer
+``z = [r_c, dr_c, w, ∫F dt, F, r_e, dr_e, dJ dq]``; the right-hand sides of the four
+terms are one matrix product ``Y = L z`` (the deformation model's linear maps, the IPL
+gains), ``J^+`` is applied once to their sum, the reference advances by one product
+``[Phi Gamma] z`` (RK4 under a held force is linear), and :attr:`terms` are formed from
+the stored ``Y`` only when read.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
+import eigenpy  # Pinocchio's own Eigen bindings (installed with pin): small Cholesky solves
 import numpy as np
+import pinocchio as pin
 
 from ._validation import as_finite_vector, as_matrix, as_positive_scalar
 from .deformation import DeformationModel, ReferenceState
 from .exceptions import NumericalError, ParameterError
 from .robot_model import RobotModel
 
+_F64 = np.dtype(float)
+
 
 @dataclass
 class TorqueTerms:
-    """The four terms of eq. 9 / eq. 12 from the last step, N m, each (nv,)."""
+    """The terms of eq. 9 / eq. 12 from the last step, N m, each (nv,).
+
+    ``ns`` is the null-space term (zero unless the robot is redundant for its task).
+    """
 
     nc: np.ndarray
     ve: np.ndarray
     in_: np.ndarray
     pl: np.ndarray
+    ns: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+class _LiveTorqueTerms(TorqueTerms):
+    """The controller's terms: each attribute is brought up to date when read."""
+
+    def __init__(self, owner: PlasticDeformationController, nv: int) -> None:
+        self._owner = owner
+        self._buf = TorqueTerms(
+            np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(nv)
+        )
+
+    def _get(self, name: str) -> np.ndarray:
+        self._owner._refresh_terms()
+        return getattr(self._buf, name)
+
+    nc = property(lambda self: self._get("nc"), doc="tau_NC, N m (nv,)")
+    ve = property(lambda self: self._get("ve"), doc="tau_VE, N m (nv,)")
+    in_ = property(lambda self: self._get("in_"), doc="tau_IN, N m (nv,)")
+    pl = property(lambda self: self._get("pl"), doc="tau_PL, N m (nv,)")
+    ns = property(lambda self: self._get("ns"), doc="tau_NS, N m (nv,)")
+
+
+def _as_joint_gain(name: str, value, nv: int) -> np.ndarray:
+    arr = as_finite_vector(name, np.broadcast_to(np.asarray(value, dtype=float), (nv,)))
+    if np.any(arr < 0.0):
+        raise ParameterError(name, value, "must be >= 0")
+    return arr.copy()
 
 
 class PlasticDeformationController:
@@ -57,17 +123,23 @@ class PlasticDeformationController:
     Args:
         robot: The controller's model of the robot (its kinematics and dynamics).
         deformation: Target deformation model (:class:`MaxwellModel` for plastic
-            deformation control; Voigt gives impedance control, Zener the SLS).
+            deformation control; Voigt gives impedance control, Zener the SLS); its
+            dimension must be the robot's task dimension m (M_d, K_d, C_d are (m, m)).
         dt: Control period, s (1e-3 at 1 kHz).
         ipl: True for the inner position loop (eq. 12), False for nominal control (eq. 9).
-        G_p: Position gain of the IPL, 1/s^2: scalar, diagonal or (m, m) PSD matrix.
+        G_p: Position gain of the IPL, 1/s^2: scalar, diagonal (m,) or (m, m) PSD matrix.
         G_v: Velocity gain of the IPL, 1/s: same forms.
         singular_threshold: sigma_min of J below which damping starts, m/rad (>= 0; 0
             turns damping off).
         damping_max: Damping lambda at a singularity, m/rad (> 0).
+        nullspace_damping: D_ns, joint damping in the null space, N m s/rad: scalar or
+            (nv,) (redundant robots only).
+        nullspace_stiffness: K_ns, posture stiffness in the null space, N m/rad: scalar
+            or (nv,) (redundant robots only).
 
     Raises:
-        ParameterError: bad sizes, non-positive dt, negative or asymmetric gains.
+        ParameterError: bad sizes (the message names the parameter and the expected
+            shape), non-positive dt, negative or asymmetric gains.
     """
 
     def __init__(
@@ -80,25 +152,17 @@ class PlasticDeformationController:
         G_v=1000.0,
         singular_threshold: float = 0.01,
         damping_max: float = 0.005,
+        nullspace_damping=5.0,
+        nullspace_stiffness=20.0,
     ) -> None:
         if not isinstance(robot, RobotModel):
             raise ParameterError("robot", robot, "must be a RobotModel")
-        if not isinstance(deformation, DeformationModel):
-            raise ParameterError("deformation", deformation, "must be a DeformationModel")
-        if deformation.dim != robot.task_dim:
-            raise ParameterError(
-                "deformation",
-                deformation,
-                f"dimension {deformation.dim} does not match the robot's task dimension "
-                f"{robot.task_dim}",
-            )
         self.robot = robot
-        self.deformation = deformation
+        m, nv = robot.task_dim, robot.nv
         self.dt = as_positive_scalar("dt", dt)
-        self.ipl = bool(ipl)
-        m = robot.task_dim
-        self.G_p = as_matrix("G_p", G_p, m, spd=False, allow_zero=True)
-        self.G_v = as_matrix("G_v", G_v, m, spd=False, allow_zero=True)
+        self._ipl = bool(ipl)
+        self._G_p = as_matrix("G_p", G_p, m, spd=False, allow_zero=True)
+        self._G_v = as_matrix("G_v", G_v, m, spd=False, allow_zero=True)
         try:
             thr = float(singular_threshold)
         except (TypeError, ValueError) as exc:
@@ -111,27 +175,169 @@ class PlasticDeformationController:
             )
         self.singular_threshold = thr
         self.damping_max = as_positive_scalar("damping_max", damping_max)
-        self._phi, self._gamma = deformation.transition(self.dt)
-        nv = robot.nv
-        self.terms = TorqueTerms(np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(nv))
+        self.redundant = nv > m
+        self.nullspace_damping = _as_joint_gain("nullspace_damping", nullspace_damping, nv)
+        self.nullspace_stiffness = _as_joint_gain("nullspace_stiffness", nullspace_stiffness, nv)
+        self._posture_on = bool(np.any(self.nullspace_stiffness > 0.0))
+        # per-step buffers: z = [r_c, dr_c, w, ∫F, F, r_e, dr_e, dJdq]
+        self._z = np.zeros(8 * m)
+        self._s = self._z[: 3 * m]
+        self._impulse = self._z[3 * m : 4 * m]
+        self._zF = self._z[4 * m : 5 * m]
+        self._zre = self._z[5 * m : 6 * m]
+        self._zdre = self._z[6 * m : 7 * m]
+        self._zdJ = self._z[7 * m : 8 * m]
+        self._znext = np.zeros(4 * m)
+        self._n4 = 4 * m
+        self._zhead = self._z[: 5 * m]
+        self._y = np.zeros(5 * m)
+        self._B = np.zeros((m + 1, nv))  # rows [J; tau_0], solved as (nv, m+1)
+        self._llt_M = eigenpy.LLT(np.eye(nv))
+        self._llt_L = eigenpy.LLT(np.eye(m))
+        self._dJ = np.zeros((m, nv))
+        self._J_ref: np.ndarray | None = None
+        self._sigma_ref = 0.0
+        self._sigma_last: float | None = None
+        self._J_last = np.zeros((m, nv))
+        self._A_last: np.ndarray | None = None
+        self._q_posture = robot.neutral()
+        self._dq_last = np.zeros(nv)
         self.tau = np.zeros(nv)
+        self._terms = _LiveTorqueTerms(self, nv)
+        self._terms_fresh = True
+        self._last: tuple | None = None
         self.r_0_world = np.zeros(3)
-        self.r_e_world = np.zeros(m)
-        self.dr_e_world = np.zeros(m)
-        self.sigma_min = np.inf
-        self._s = np.zeros(3 * m)
-        self._impulse = np.zeros(m)
+        self.placement_0 = None
+        self._p0 = np.zeros(len(robot.position_rows))
+        self._R0T = np.eye(3)
+        self._fast2 = (m == 2 and nv == 2) and robot.nq == 2
+        #: viscous friction of the model, read once here, N m s/rad
+        self._damp2 = robot.model.damping.tolist()
+        self._pose6 = robot.task_dim == 6 and robot.rows_sorted
         self._is_reset = False
+        self.deformation = deformation  # validates and builds the linear maps
+
+    # -- parameters (changing one rebuilds the cached maps) --------------------------
+    @property
+    def deformation(self) -> DeformationModel:
+        """The target deformation model; setting it rebuilds the cached maps."""
+        return self._deformation
+
+    @deformation.setter
+    def deformation(self, model: DeformationModel) -> None:
+        if not isinstance(model, DeformationModel):
+            raise ParameterError("deformation", model, "must be a DeformationModel")
+        m = self.robot.task_dim
+        if model.dim != m:
+            raise ParameterError(
+                "deformation",
+                model,
+                f"dimension {model.dim} does not match the robot's task dimension {m}: "
+                f"M_d, K_d, C_d must have shape ({m}, {m}) for task rows "
+                f"{self.robot.task_rows.tolist()}",
+            )
+        self._deformation = model
+        self._build_maps()
+
+    @property
+    def ipl(self) -> bool:
+        """True with the inner position loop (eq. 12)."""
+        return self._ipl
+
+    @ipl.setter
+    def ipl(self, value: bool) -> None:
+        self._ipl = bool(value)
+        self._build_maps()
+
+    @property
+    def G_p(self) -> np.ndarray:
+        """IPL position gain (m, m), 1/s^2."""
+        return self._G_p.copy()
+
+    @G_p.setter
+    def G_p(self, value) -> None:
+        self._G_p = as_matrix("G_p", value, self.robot.task_dim, spd=False, allow_zero=True)
+        self._build_maps()
+
+    @property
+    def G_v(self) -> np.ndarray:
+        """IPL velocity gain (m, m), 1/s."""
+        return self._G_v.copy()
+
+    @G_v.setter
+    def G_v(self, value) -> None:
+        self._G_v = as_matrix("G_v", value, self.robot.task_dim, spd=False, allow_zero=True)
+        self._build_maps()
+
+    def _build_maps(self) -> None:
+        """Cache the linear maps: Y = L z (terms' right-hand sides) and [Phi Gamma]."""
+        model, m = self._deformation, self.robot.task_dim
+        eye = np.eye(m)
+        zero = np.zeros(m)
+        # f_ve and f_pl are linear (every model of maxwell_control.deformation is a
+        # linear network); read their matrices column by column and check linearity.
+        fx = np.column_stack([model.elastic_force(e, zero) for e in eye])
+        fdx = np.column_stack([model.elastic_force(zero, e) for e in eye])
+        fw = np.column_stack([model.plastic_force(e) for e in eye])
+        probe = np.linspace(0.3, 1.1, m)
+        if not (
+            np.allclose(model.elastic_force(probe, 2 * probe), fx @ probe + fdx @ (2 * probe))
+            and np.allclose(model.plastic_force(probe), fw @ probe)
+        ):
+            raise ParameterError("deformation", model, "f_ve and f_pl must be linear")
+        Mi = model.M_d_inv
+        L = np.zeros((5 * m, 8 * m))
+        b = {k: slice(k * m, (k + 1) * m) for k in range(8)}  # z blocks
+        rc, drc, w, _, F, re, dre, dJ = (b[k] for k in range(8))
+        if self._ipl:
+            L[b[0], rc], L[b[0], re] = self._G_p, -self._G_p
+            L[b[0], drc], L[b[0], dre] = self._G_v, -self._G_v
+        L[b[0], dJ] = -eye
+        L[b[1], re], L[b[1], dre] = Mi @ fx, Mi @ fdx
+        L[b[2], F] = Mi
+        L[b[3], w] = Mi @ fw
+        L[b[4]] = L[b[0]] + L[b[1]] + L[b[2]] + L[b[3]]
+        self._L = L
+        phi, gamma = model.transition(self.dt)
+        PG = np.zeros((4 * m, 5 * m))
+        PG[: 3 * m, : 3 * m] = phi
+        PG[: 3 * m, 4 * m :] = gamma
+        PG[3 * m :, 3 * m : 4 * m] = eye
+        PG[3 * m :, 4 * m :] = self.dt * eye
+        self._PG = PG
+        self._phi, self._gamma = phi, gamma
 
     # -- state --------------------------------------------------------------------
     def reset(self, q) -> None:
-        """Set the deformation equilibrium point r_0 at the pose q (rad); zero the reference."""
+        """Set the deformation equilibrium point r_0 at the pose q (rad); zero the reference.
+
+        q is also the null-space posture ``q_p`` of a redundant robot.
+        """
         q, _ = self.robot.check_configuration("q", q)
-        self.r_0_world = self.robot.tip_position_world(q)
-        self._s[:] = 0.0
-        self._impulse[:] = 0.0
-        self.terms.nc[:] = self.terms.ve[:] = self.terms.in_[:] = self.terms.pl[:] = 0.0
+        robot = self.robot
+        self.placement_0 = robot.frame_placement_world(q)
+        self.r_0_world = self.placement_0.translation.copy()
+        self._p0 = self.r_0_world[robot._pos].copy()
+        self._R0T = self.placement_0.rotation.T.copy()
+        self._q_posture = q.copy()
+        self._z[:] = 0.0
+        self._J_ref = None
+        self._last = None
+        b = self._terms._buf
+        for a in (b.nc, b.ve, b.in_, b.pl, b.ns):
+            a[:] = 0.0
+        self._terms_fresh = True
         self._is_reset = True
+
+    @property
+    def r_e_world(self) -> np.ndarray:
+        """Endpoint displacement from r_0 at the last step, m and rad (world axes)."""
+        return self._zre.copy()
+
+    @property
+    def dr_e_world(self) -> np.ndarray:
+        """Endpoint velocity at the last step, m/s and rad/s (world axes)."""
+        return self._zdre.copy()
 
     @property
     def reference(self) -> ReferenceState:
@@ -144,31 +350,49 @@ class PlasticDeformationController:
 
     @property
     def r_c_world(self) -> np.ndarray:
-        """Reference displacement from r_0, m (world axes)."""
+        """Reference displacement from r_0, m (rad for rotation rows), world axes."""
         return self._s[: self.robot.task_dim].copy()
 
     @property
     def dr_c_world(self) -> np.ndarray:
-        """Reference velocity, m/s (world axes)."""
+        """Reference velocity, m/s (rad/s for rotation rows), world axes."""
         m = self.robot.task_dim
         return self._s[m : 2 * m].copy()
 
     def predicted_rest_world(self) -> np.ndarray:
         """Rest displacement from r_0 once the force is gone (Maxwell: C_d^-1 ∫F dt), m."""
-        return self.deformation.rest_position(self.reference)
+        return self._deformation.rest_position(self.reference)
+
+    @property
+    def sigma_min(self) -> float:
+        """Smallest singular value of the task Jacobian at the last step, m/rad."""
+        if self._sigma_last is None:
+            J = self._J_last
+            self._sigma_last = float(np.sqrt(max(np.linalg.eigvalsh(J @ J.T)[0], 0.0)))
+        return self._sigma_last
 
     # -- the control law ------------------------------------------------------------
-    def pseudo_inverse(self, J: np.ndarray) -> np.ndarray:
-        """Damped right pseudo-inverse of J (see the module docstring); sets sigma_min."""
-        JJt = J @ J.T
-        eig = np.linalg.eigvalsh(JJt)
-        sigma_min = float(np.sqrt(max(eig[0], 0.0)))
-        self.sigma_min = sigma_min
+    def _damping_lambda2(self, sigma_min: float) -> float:
         thr = self.singular_threshold
-        if sigma_min < thr:
-            lam2 = (1.0 - (sigma_min / thr) ** 2) * self.damping_max**2
+        if sigma_min >= thr:
+            return 0.0
+        return (1.0 - (sigma_min / thr) ** 2) * self.damping_max**2
+
+    def pseudo_inverse(self, J: np.ndarray) -> np.ndarray:
+        """Damped right pseudo-inverse ``J^T (J J^T + lambda^2 I)^-1`` of J; sets sigma_min."""
+        JJt = J @ J.T
+        sigma_min = float(np.sqrt(max(np.linalg.eigvalsh(JJt)[0], 0.0)))
+        self._sigma_last = sigma_min
+        lam2 = self._damping_lambda2(sigma_min)
+        if lam2 > 0.0:
             JJt = JJt + lam2 * np.eye(JJt.shape[0])
         return J.T @ np.linalg.inv(JJt)
+
+    def _check_inputs(self, q, dq, force_world):
+        """Full validation (slow path): converted arrays or a ParameterError naming one."""
+        q, dq = self.robot.check_configuration("q", q, dq)
+        F = as_finite_vector("force_world", force_world, self.robot.task_dim)
+        return q, dq, F
 
     def step(self, q, dq, force_world) -> np.ndarray:
         """One control period: joint torque (N m) from the measured state and force.
@@ -176,47 +400,208 @@ class PlasticDeformationController:
         Args:
             q: Joint positions, rad (nq,).
             dq: Joint velocities, rad/s (nv,).
-            force_world: Measured external force on the endpoint, N, task rows in world
-                axes (m,).
+            force_world: Measured external force on the endpoint, task rows in world
+                axes (m,): N for position rows, N m for rotation rows.
 
         Returns:
-            tau: Commanded joint torque, N m (nv,). A copy; the terms are in ``terms``.
+            tau: Commanded joint torque, N m (nv,), a new array. The terms are in
+            :attr:`terms`.
 
         Raises:
             ParameterError: an input has the wrong size or a non-finite entry, or
-                :meth:`reset` was not called.
+                :meth:`reset` was not called. The controller's state is then unchanged.
         """
         if not self._is_reset:
             raise ParameterError("reset", None, "call reset(q) before the first step")
         robot = self.robot
-        q, dq = robot.check_configuration("q", q, dq)
-        F = as_finite_vector("force_world", force_world, robot.task_dim)
+        F = force_world
+        if not (
+            type(q) is np.ndarray
+            and type(dq) is np.ndarray
+            and type(F) is np.ndarray
+            and q.dtype is _F64
+            and dq.dtype is _F64
+            and F.dtype is _F64
+            and q.shape == (robot.nq,)
+            and dq.shape == (robot.nv,)
+            and F.shape == (robot.task_dim,)
+        ):
+            q, dq, F = self._check_inputs(q, dq, F)
         robot.update(q, dq)
-        m = robot.task_dim
         J = robot.J_task_world
-        r_e = robot.r_tip_world[robot.task_rows] - self.r_0_world[robot.task_rows]
-        dr_e = robot.dr_task_world
-        self.r_e_world[:] = r_e
-        self.dr_e_world[:] = dr_e
-        s = self._s
-        model = self.deformation
-
-        MJp = robot.M_q @ self.pseudo_inverse(J)  # nv x m
-        E = MJp @ model.M_d_inv
-        if self.ipl:
-            a_fb = self.G_v @ (s[m : 2 * m] - dr_e) + self.G_p @ (s[:m] - r_e)
+        z = self._z
+        self._zF[:] = F
+        # r_e: position rows p - p_0; rotation rows log3(R R_0^T) (world rotation vector)
+        if robot._lin_only:
+            np.subtract(robot.r_tip_world[robot._pos], self._p0, out=self._zre)
+        elif self._pose6:
+            np.subtract(robot.r_tip_world, self._p0, out=self._zre[:3])
+            self._zre[3:] = _log3(robot.R_tip_world @ self._R0T)
         else:
-            a_fb = np.zeros(m)
-        t = self.terms
-        t.nc[:] = robot.h + MJp @ (a_fb - robot.dJdq_task_world)
-        t.ve[:] = E @ model.elastic_force(r_e, dr_e)
-        t.in_[:] = E @ F - J.T @ F
-        t.pl[:] = E @ model.plastic_force(s[2 * m :])
-        tau = t.nc + t.ve + t.in_ + t.pl
-        if not np.all(np.isfinite(tau)):  # cannot happen with finite inputs; never emit it
+            self._zre[:] = robot.task_displacement_world(
+                robot.r_tip_world, robot.R_tip_world, self.placement_0
+            )
+        np.dot(J, dq, out=self._zdre)
+        self._zdJ[:] = robot.dJdq_task_world
+        y = np.dot(self._L, z, out=self._y)
+        if self._fast2:
+            self._dq2 = dq
+            tau = self._solve_2x2(J, y, F)
+        else:
+            tau = self._solve_general(J, y, F, q, dq)
+        if not math.isfinite(tau @ tau) and not np.all(np.isfinite(tau)):
+            self._check_inputs(q, dq, F)  # names the non-finite input, if there is one
             raise NumericalError(f"non-finite torque {tau} at q={q}, dq={dq}, F={F}")
         self.tau[:] = tau
+        self._terms_fresh = False
         # advance the reference to t_{k+1} under the held force sample (RK4, see deformation)
-        self._s = self._phi @ s + self._gamma @ F
-        self._impulse += self.dt * F
+        np.dot(self._PG, self._zhead, out=self._znext)
+        z[: self._n4] = self._znext
         return tau
+
+    def _solve_2x2(self, J: np.ndarray, y: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """Square 2x2 J (the finger): closed-form inverse and sigma_min in scalars."""
+        (a, b), (c, d) = J.tolist()
+        # J J^T = [[p, r], [r, s]]; its smallest eigenvalue is sigma_min^2
+        p, r, s = a * a + b * b, a * c + b * d, c * c + d * d
+        half_tr = 0.5 * (p + s)
+        det = a * d - b * c
+        disc = half_tr * half_tr - det * det
+        lam_min = half_tr - math.sqrt(disc if disc > 0.0 else 0.0)
+        sigma = math.sqrt(lam_min) if lam_min > 0.0 else 0.0
+        self._sigma_last = sigma
+        self._J_last = J
+        y0, y1 = y[8], y[9]
+        lam2 = self._damping_lambda2(sigma) if sigma < self.singular_threshold else 0.0
+        if lam2 == 0.0:
+            if det == 0.0:
+                raise NumericalError(f"singular Jacobian {J.tolist()} and no damping")
+            # J^-1 = [[d, -b], [-c, a]] / det
+            v0 = (d * y0 - b * y1) / det
+            v1 = (a * y1 - c * y0) / det
+            jp = (d / det, -b / det, -c / det, a / det)
+        else:
+            # J^T (J J^T + lam2 I)^-1
+            p2, s2 = p + lam2, s + lam2
+            dA = p2 * s2 - r * r
+            i00, i01, i11 = s2 / dA, -r / dA, p2 / dA
+            jp = (
+                a * i00 + c * i01,
+                a * i01 + c * i11,
+                b * i00 + d * i01,
+                b * i01 + d * i11,
+            )
+            v0 = jp[0] * y0 + jp[1] * y1
+            v1 = jp[2] * y0 + jp[3] * y1
+        (m00, m01), (m10, m11) = self.robot.M_q.tolist()
+        n0, n1 = self.robot.nle.tolist()
+        dq0, dq1 = self._dq2.tolist()
+        n0 += self._damp2[0] * dq0
+        n1 += self._damp2[1] * dq1
+        f0, f1 = F.tolist()
+        self._last = ("2x2", jp, J)
+        return np.array(
+            (
+                n0 + m00 * v0 + m01 * v1 - a * f0 - c * f1,
+                n1 + m10 * v0 + m11 * v1 - b * f0 - d * f1,
+            )
+        )
+
+    def _exact_sigma(self, J: np.ndarray) -> float:
+        A = J @ J.T
+        if not np.all(np.isfinite(A)):
+            return math.nan
+        sigma = float(np.sqrt(max(np.linalg.eigvalsh(A)[0], 0.0)))
+        self._J_ref = J.copy()
+        self._sigma_ref = sigma
+        return sigma
+
+    def _solve_general(self, J, y, F, q, dq) -> np.ndarray:
+        """Any m <= nv: J^+ applied once to the stacked sum (see the module docstring)."""
+        robot, m = self.robot, self.robot.task_dim
+        self._J_last = J
+        self._sigma_last = None
+        # singularity test (Weyl): sigma_min(J) >= sigma_ref - ||J - J_ref||_F
+        lam2 = 0.0
+        thr = self.singular_threshold
+        if thr > 0.0:
+            margin = self._sigma_ref - thr
+            ok = False
+            if self._J_ref is not None and margin > 0.0:
+                dJ = np.subtract(J, self._J_ref, out=self._dJ).ravel()
+                ok = dJ @ dJ <= margin * margin
+            if not ok:
+                sigma = self._exact_sigma(J)
+                self._sigma_last = sigma
+                lam2 = self._damping_lambda2(sigma)
+        B = self._B
+        B[:m] = J
+        tau0 = B[m]
+        if self.redundant:
+            # tau_0 = -D_ns dq + K_ns (q_p - q)
+            np.multiply(self.nullspace_damping, dq, out=tau0)
+            if self._posture_on:
+                tau0 -= self.nullspace_stiffness * (self._q_posture - q)
+            np.negative(tau0, out=tau0)
+        llt_M = self._llt_M
+        llt_M.compute(robot.M_q)
+        X = llt_M.solve(B.T if self.redundant else B[:m].T)  # M^-1 [J^T, tau_0]
+        JX = J @ X
+        Linv = JX[:, :m]
+        if lam2 > 0.0:
+            A = J @ J.T
+            Linv = Linv + lam2 * (np.trace(Linv) / np.trace(A)) * np.eye(m)
+        llt = self._llt_L
+        llt.compute(Linv)
+        mu = llt.solve(y[4 * m :] - JX[:, m])  # Lambda (ysum - J M^-1 tau_0)
+        mu -= F
+        tau = J.T @ mu
+        tau += robot.h
+        if self.redundant:
+            tau += tau0
+        self._last = ("general", llt, J, X, tau0.copy() if self.redundant else None)
+        return tau
+
+    # -- the terms, formed when read ----------------------------------------------
+    @property
+    def terms(self) -> TorqueTerms:
+        """The terms of the last step (eq. 9/12 and the null-space term), N m, (nv,) each.
+
+        The same object every step; each attribute is formed from the stored right-hand
+        sides when read (the step itself does not spend time on them).
+        """
+        return self._terms
+
+    def _refresh_terms(self) -> None:
+        if self._terms_fresh or self._last is None:
+            return
+        m = self.robot.task_dim
+        Y = self._y[: 4 * m].reshape(4, m)  # rows: nc, ve, in, pl right-hand sides
+        kind = self._last[0]
+        robot = self.robot
+        F = self._zF
+        if kind == "2x2":
+            _, jp, J = self._last
+            Jp = np.array(jp).reshape(2, 2)
+            K = robot.M_q @ Jp  # M J^+
+            T = Y @ K.T
+            ns = np.zeros(robot.nv)
+        else:
+            _, llt, J, X, tau0 = self._last
+            Lam = llt.solve(np.eye(m))
+            K = J.T @ Lam  # M J^# = J^T Lambda
+            T = Y @ K.T
+            if tau0 is None:
+                ns = np.zeros(robot.nv)
+            else:
+                ns = tau0 - K @ (J @ X[:, m])
+        t = self._terms._buf
+        t.nc[:] = T[0] + robot.h
+        t.ve[:] = T[1]
+        t.in_[:] = T[2] - J.T @ F
+        t.pl[:] = T[3]
+        t.ns[:] = ns
+        self._terms_fresh = True
+
+
+_log3 = pin.log3

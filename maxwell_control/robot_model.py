@@ -2,16 +2,27 @@
 
 All vectors are in the world frame; Jacobians are Pinocchio's ``LOCAL_WORLD_ALIGNED``
 ones (origin at the frame, axes of the world). Per control step :meth:`RobotModel.update`
-makes three Pinocchio calls (``computeAllTerms``, ``updateFramePlacement`` and the
-frame's classical acceleration, which with zero joint acceleration is ``dJ dq``) and
-fills these read-only buffers:
+makes four Pinocchio calls (``computeAllTerms``, ``updateFramePlacement``,
+``getFrameJacobian`` and the frame's classical acceleration, which with zero joint
+acceleration is ``dJ dq``) and exposes:
 
 - ``M_q`` (nv, nv): joint-space inertia (CRBA, with the reflected rotor inertia), kg m^2.
-- ``h`` (nv,): Coriolis, centrifugal, gravity and the model's viscous friction
-  ``damping * dq``, N m (eq. 1).
-- ``J_task_world`` (m, nv): rows ``task_rows`` of the frame Jacobian.
-- ``dJdq_task_world`` (m,): the same rows of ``dJ dq``, m/s^2.
-- ``r_tip_world`` (3,): frame position, m; ``dr_task_world`` (m,): ``J dq``, m/s.
+  A view of Pinocchio's ``data.M``, overwritten by the next update.
+- ``nle`` (nv,): Coriolis, centrifugal and gravity torques (``data.nle``, a view), N m.
+- ``h`` (nv,): ``nle`` plus the model's viscous friction ``damping * dq``, N m (eq. 1).
+- ``J_task_world`` (m, nv): rows ``task_rows`` of the frame Jacobian (m/rad for the
+  position rows, rad/rad for the rotation rows).
+- ``dJdq_task_world`` (m,): the same rows of ``dJ dq`` (m/s^2, rad/s^2).
+- ``r_tip_world`` (3,): frame position, m; ``R_tip_world`` (3, 3): frame orientation.
+- ``dr_task_world`` (m,): ``J dq`` (m/s, rad/s).
+
+Task spaces (``task_rows``): any distinct rows of the 6-D frame twist, by name
+``x, y, z`` (position, m) and ``rx, ry, rz`` (rotation, rad), or a preset:
+``"planar"`` = (x, y), ``"position"`` = (x, y, z), ``"pose"`` = (x, y, z, rx, ry, rz).
+The rotation coordinates of the endpoint are the world-frame rotation vector
+``phi = log3(R R_0^T)`` of the rotation since ``R_0`` (see :meth:`task_displacement_world`);
+their rates are taken as the world angular velocity ``omega``, which is exact to first
+order in |phi| (``dphi/dt = J_l(phi)^-1 omega = omega - phi x omega / 2 + O(|phi|^2)``).
 
 Reflected rotor inertia (armature) is not part of standard URDF. The project reads it
 from the URDF's ``<transmission>`` elements: ``<mechanicalReduction>`` N and a
@@ -33,6 +44,12 @@ from ._validation import as_finite_vector
 from .exceptions import FrameNotFoundError, ModelError, ParameterError
 
 TASK_AXES = {"x": 0, "y": 1, "z": 2, "rx": 3, "ry": 4, "rz": 5}
+TASK_PRESETS: dict[str, tuple[str, ...]] = {
+    "planar": ("x", "y"),
+    "position": ("x", "y", "z"),
+    "pose": ("x", "y", "z", "rx", "ry", "rz"),
+}
+_LWA = pin.LOCAL_WORLD_ALIGNED
 
 
 def _read_urdf(urdf: str | os.PathLike) -> tuple[str, str]:
@@ -74,67 +91,119 @@ def armature_from_transmissions(
     return armature
 
 
+def parse_task_rows(task_rows: str | Sequence[str | int]) -> np.ndarray:
+    """Indices 0..5 of the controlled twist rows from names, indices or a preset name."""
+    if isinstance(task_rows, str):
+        if task_rows not in TASK_PRESETS:
+            raise ParameterError(
+                "task_rows", task_rows, f"a preset must be one of {sorted(TASK_PRESETS)}"
+            )
+        task_rows = TASK_PRESETS[task_rows]
+    rows = []
+    for r in task_rows:
+        if isinstance(r, str):
+            idx = TASK_AXES.get(r)
+        elif isinstance(r, int | np.integer):
+            idx = int(r)
+        else:
+            idx = None
+        if idx is None or not 0 <= idx < 6:
+            raise ParameterError(
+                "task_rows", task_rows, f"unknown task row {r!r}; use {list(TASK_AXES)}"
+            )
+        rows.append(idx)
+    if not rows or len(set(rows)) != len(rows):
+        raise ParameterError("task_rows", task_rows, "must name distinct rows")
+    return np.array(rows, dtype=int)
+
+
+def _as_slice(rows: np.ndarray) -> slice | np.ndarray:
+    """A basic slice when the rows are contiguous (views instead of copies)."""
+    if len(rows) and np.array_equal(rows, np.arange(rows[0], rows[0] + len(rows))):
+        return slice(int(rows[0]), int(rows[0]) + len(rows))
+    return rows
+
+
 class RobotModel:
     """A Pinocchio model with an end-effector frame and controlled task rows.
 
     Args:
         model: The Pinocchio model (it is copied; the wrapper owns its copy).
         ee_frame: Name of the end-effector frame (e.g. the fingertip force-sensor frame).
-        task_rows: Which rows of the 6-D frame twist are controlled, as names
-            (``"x", "y", "z", "rx", "ry", "rz"``) or indices 0..5; ``("x", "y")`` for the
-            planar finger.
+        task_rows: Which rows of the 6-D frame twist are controlled: names
+            (``"x", "y", "z", "rx", "ry", "rz"``), indices 0..5, or a preset
+            (``"planar"``, ``"position"``, ``"pose"``); ``("x", "y")`` for the planar finger.
         source: Where the model came from, for error messages.
 
     Raises:
-        FrameNotFoundError: ``ee_frame`` is not a frame of the model.
-        ParameterError: ``task_rows`` is empty, repeated or unknown.
+        FrameNotFoundError: ``ee_frame`` is not a frame of the model (the error lists
+            the frames the model has).
+        ParameterError: ``task_rows`` is empty, repeated or unknown, or has more rows
+            than the robot has joints.
     """
 
     def __init__(
         self,
         model: pin.Model,
         ee_frame: str,
-        task_rows: Sequence[str | int] = ("x", "y"),
+        task_rows: str | Sequence[str | int] = ("x", "y"),
         source: str = "pinocchio model",
     ) -> None:
+        if not isinstance(model, pin.Model):
+            raise ParameterError("model", model, "must be a pinocchio.Model")
         self.model = pin.Model(model)
         self.data = self.model.createData()
         self._fk_data = self.model.createData()
         self.source = source
-        if not self.model.existFrame(ee_frame):
-            raise FrameNotFoundError(ee_frame, [f.name for f in self.model.frames])
+        if not isinstance(ee_frame, str) or not self.model.existFrame(ee_frame):
+            raise FrameNotFoundError(str(ee_frame), [f.name for f in self.model.frames])
         self.ee_frame = ee_frame
         self.frame_id = self.model.getFrameId(ee_frame)
-        rows = []
-        for r in task_rows:
-            idx = TASK_AXES.get(r) if isinstance(r, str) else int(r)
-            if idx is None or not 0 <= idx < 6:
-                raise ParameterError("task_rows", task_rows, f"unknown task row {r!r}")
-            rows.append(idx)
-        if not rows or len(set(rows)) != len(rows):
-            raise ParameterError("task_rows", task_rows, "must name distinct rows")
-        if any(i >= 3 for i in rows):
-            raise ParameterError(
-                "task_rows", task_rows, "only position rows x, y, z are supported so far"
-            )
-        self.task_rows = np.array(rows, dtype=int)
-        self.task_dim = len(rows)
+        self.task_rows = parse_task_rows(task_rows)
+        self.task_dim = len(self.task_rows)
         self.nq, self.nv = self.model.nq, self.model.nv
-        self.M_q = np.zeros((self.nv, self.nv))
-        self.h = np.zeros(self.nv)
+        if self.task_dim > self.nv:
+            raise ParameterError(
+                "task_rows",
+                task_rows,
+                f"{self.task_dim} task rows need at least as many joints; the model has "
+                f"nv={self.nv}",
+            )
+        rows = self.task_rows
+        #: Position rows (indices into x, y, z) and rotation rows (into rx, ry, rz).
+        self.position_rows = rows[rows < 3]
+        self.rotation_rows = rows[rows >= 3] - 3
+        #: True when the task rows are the position rows followed by the rotation rows.
+        self.rows_sorted = bool(np.array_equal(rows, np.sort(rows)))
+        self._rows = _as_slice(rows)
+        self._pos = _as_slice(self.position_rows)
+        self._rot = _as_slice(self.rotation_rows)
+        self.has_rotation = len(self.rotation_rows) > 0
+        self._lin_only = not self.has_rotation
+        # Pinocchio's data arrays are stable views, updated in place by each call.
+        self.M_q = self.data.M
+        self.nle = self.data.nle
+        self._dq = np.zeros(self.nv)
         self.J_task_world = np.zeros((self.task_dim, self.nv))
         self.dJdq_task_world = np.zeros(self.task_dim)
         self.r_tip_world = np.zeros(3)
-        self.dr_task_world = np.zeros(self.task_dim)
+        self.R_tip_world = np.eye(3)
+        # Does computeAllTerms fill both triangles of M (Pinocchio 4 does)? Checked once.
+        q = pin.integrate(self.model, pin.neutral(self.model), 0.3 + 0.1 * np.arange(self.nv))
+        pin.computeAllTerms(self.model, self.data, q, np.zeros(self.nv))
         self._triu = np.triu_indices(self.nv, 1)
+        lower = self.M_q[self._triu[1], self._triu[0]]
+        self._symmetrize = not np.array_equal(lower, self.M_q[self._triu])
 
     @classmethod
     def from_urdf(
         cls,
         urdf: str | os.PathLike,
         ee_frame: str,
-        task_rows: Sequence[str | int] = ("x", "y"),
+        task_rows: str | Sequence[str | int] = ("x", "y"),
         armature: Sequence[float] | None = None,
+        locked_joints: Sequence[str] = (),
+        locked_positions: Sequence[float] | None = None,
     ) -> RobotModel:
         """Load a URDF (a path or the XML text) into Pinocchio.
 
@@ -144,6 +213,10 @@ class RobotModel:
             task_rows: Controlled rows of the frame twist (see the class).
             armature: Reflected rotor inertia per joint velocity, kg m^2; by default read
                 from the URDF's transmissions (zero where none is given).
+            locked_joints: Joint names to lock (removed from the model with Pinocchio's
+                ``buildReducedModel``), e.g. the Panda's two finger joints.
+            locked_positions: Positions (rad or m) the locked joints are held at, one per
+                locked joint; the model's neutral positions by default.
         """
         xml_text, source = _read_urdf(urdf)
         model = build_model_from_xml(xml_text, source)
@@ -151,6 +224,7 @@ class RobotModel:
             model.armature = armature_from_transmissions(xml_text, model, source)
         else:
             model.armature = as_finite_vector("armature", armature, model.nv)
+        model = lock_joints(model, locked_joints, locked_positions, source)
         return cls(model, ee_frame, task_rows, source=source)
 
     # -- quantities -------------------------------------------------------------------
@@ -164,6 +238,21 @@ class RobotModel:
         """Torque limit per joint velocity, N m."""
         return self.model.effortLimit.copy()
 
+    @property
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) joint position limits from the URDF, rad (or m)."""
+        return self.model.lowerPositionLimit.copy(), self.model.upperPositionLimit.copy()
+
+    @property
+    def frame_names(self) -> list[str]:
+        """Names of every frame of the model (candidates for ``ee_frame``)."""
+        return [f.name for f in self.model.frames]
+
+    @property
+    def h(self) -> np.ndarray:
+        """Coriolis, centrifugal, gravity and viscous friction at the last update, N m."""
+        return self.nle + self.model.damping * self._dq
+
     def neutral(self) -> np.ndarray:
         return pin.neutral(self.model)
 
@@ -174,34 +263,100 @@ class RobotModel:
         return q, dq
 
     def update(self, q: np.ndarray, dq: np.ndarray) -> None:
-        """Compute every per-step quantity at joint position q (rad) and velocity dq (rad/s)."""
+        """Compute every per-step quantity at joint position q (rad) and velocity dq (rad/s).
+
+        ``q`` (nq,) and ``dq`` (nv,) must be float arrays (not checked here; the
+        controller checks them).
+        """
         model, data, fid = self.model, self.data, self.frame_id
         pin.computeAllTerms(model, data, q, dq)
-        pin.updateFramePlacement(model, data, fid)
-        M = data.M
-        M[self._triu[1], self._triu[0]] = M[self._triu]
-        self.M_q[:] = M
-        np.multiply(model.damping, dq, out=self.h)
-        self.h += data.nle
-        J6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        self.J_task_world[:] = J6[self.task_rows]
-        acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        self.dJdq_task_world[:] = acc.linear[self.task_rows]
-        self.r_tip_world[:] = data.oMf[fid].translation
-        np.dot(self.J_task_world, dq, out=self.dr_task_world)
+        oMf = pin.updateFramePlacement(model, data, fid)
+        if self._symmetrize:
+            M = self.M_q
+            M[self._triu[1], self._triu[0]] = M[self._triu]
+        self._dq[:] = dq
+        J6 = pin.getFrameJacobian(model, data, fid, _LWA)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
+        self.J_task_world = J6[self._rows]
+        if self._lin_only:
+            self.dJdq_task_world = acc.linear[self._pos]
+        else:
+            self.dJdq_task_world = acc.vector[self._rows]
+            self.R_tip_world = oMf.rotation
+        self.r_tip_world = oMf.translation
 
-    def tip_position_world(self, q: np.ndarray) -> np.ndarray:
-        """Position of the end-effector frame in the world, m (forward kinematics only)."""
+    @property
+    def dr_task_world(self) -> np.ndarray:
+        """Task-row velocity ``J dq`` at the last update, m/s and rad/s."""
+        return self.J_task_world @ self._dq
+
+    def frame_placement_world(self, q) -> pin.SE3:
+        """Placement (position, m; orientation) of the end-effector frame at q (FK only)."""
         q, _ = self.check_configuration("q", q)
         data = self._fk_data
         pin.framesForwardKinematics(self.model, data, q)
-        return data.oMf[self.frame_id].translation.copy()
+        return pin.SE3(data.oMf[self.frame_id])
+
+    def tip_position_world(self, q: np.ndarray) -> np.ndarray:
+        """Position of the end-effector frame in the world, m (forward kinematics only)."""
+        return self.frame_placement_world(q).translation.copy()
+
+    def task_displacement_world(
+        self, position_world: np.ndarray, rotation_world: np.ndarray, placement_0: pin.SE3
+    ) -> np.ndarray:
+        """Task-row displacement of a frame pose from ``placement_0``, world axes.
+
+        Position rows: ``p - p_0`` (m). Rotation rows: the world rotation vector
+        ``log3(R R_0^T)`` (rad), the rows of ``rx, ry, rz`` that are controlled.
+        Returned in the order of ``task_rows``.
+        """
+        six = np.zeros(6)
+        six[:3] = position_world - placement_0.translation
+        if self.has_rotation:
+            six[3:] = pin.log3(rotation_world @ placement_0.rotation.T)
+        return six[self.task_rows]
 
     def __repr__(self) -> str:
         return (
             f"RobotModel({self.model.name!r}, ee_frame={self.ee_frame!r}, "
             f"task_rows={self.task_rows.tolist()}, nq={self.nq}, nv={self.nv})"
         )
+
+
+def lock_joints(
+    model: pin.Model,
+    locked_joints: Sequence[str],
+    locked_positions: Sequence[float] | None = None,
+    source: str = "pinocchio model",
+) -> pin.Model:
+    """A reduced model with ``locked_joints`` held at ``locked_positions`` (or neutral)."""
+    names = list(locked_joints)
+    if not names:
+        return model
+    missing = [n for n in names if not model.existJointName(n)]
+    if missing:
+        joints = list(model.names)[1:]
+        raise ModelError(source, f"no joint named {missing} to lock; joints: {joints}")
+    q_ref = pin.neutral(model)
+    ids = [model.getJointId(n) for n in names]
+    if locked_positions is not None:
+        pos = as_finite_vector("locked_positions", locked_positions)
+        if len(pos) != len(names):
+            raise ParameterError(
+                "locked_positions", locked_positions, f"must have {len(names)} entries"
+            )
+        for jid, p in zip(ids, pos, strict=True):
+            if model.joints[jid].nq != 1:
+                raise ParameterError(
+                    "locked_positions", locked_positions, "only 1-DoF joints can be set"
+                )
+            q_ref[model.joints[jid].idx_q] = p
+    armature = np.delete(
+        model.armature, [model.joints[j].idx_v + k for j in ids for k in range(model.joints[j].nv)]
+    )
+    reduced = pin.buildReducedModel(model, ids, q_ref)
+    reduced.armature = armature
+    return reduced
 
 
 def build_model_from_xml(xml_text: str, source: str = "<urdf string>") -> pin.Model:
