@@ -187,10 +187,10 @@ class PlasticDeformationController:
         self._zre = self._z[5 * m : 6 * m]
         self._zdre = self._z[6 * m : 7 * m]
         self._zdJ = self._z[7 * m : 8 * m]
-        self._znext = np.zeros(4 * m)
         self._n4 = 4 * m
-        self._zhead = self._z[: 5 * m]
-        self._y = np.zeros(5 * m)
+        # y = [L; PG] z: the terms' right-hand sides (5m) and the next reference (4m)
+        self._y = np.zeros(9 * m)
+        self._znext = self._y[5 * m :]
         self._B = np.zeros((m + 1, nv))  # rows [J; tau_0], solved as (nv, m+1)
         self._llt_M = eigenpy.LLT(np.eye(nv))
         self._llt_L = eigenpy.LLT(np.eye(m))
@@ -305,6 +305,10 @@ class PlasticDeformationController:
         PG[3 * m :, 3 * m : 4 * m] = eye
         PG[3 * m :, 4 * m :] = self.dt * eye
         self._PG = PG
+        LP = np.zeros((9 * m, 8 * m))
+        LP[: 5 * m] = L
+        LP[5 * m :, : 5 * m] = PG
+        self._LPG = LP
         self._phi, self._gamma = phi, gamma
 
     # -- state --------------------------------------------------------------------
@@ -443,19 +447,20 @@ class PlasticDeformationController:
             )
         np.dot(J, dq, out=self._zdre)
         self._zdJ[:] = robot.dJdq_task_world
-        y = np.dot(self._L, z, out=self._y)
+        y = np.dot(self._LPG, z, out=self._y)
         if self._fast2:
             self._dq2 = dq
-            tau = self._solve_2x2(J, y, F)
+            tau, finite = self._solve_2x2(J, y, F)
         else:
             tau = self._solve_general(J, y, F, q, dq)
-        if not math.isfinite(tau @ tau) and not np.all(np.isfinite(tau)):
+            finite = math.isfinite(tau @ tau)
+        if not finite and not np.all(np.isfinite(tau)):
             self._check_inputs(q, dq, F)  # names the non-finite input, if there is one
             raise NumericalError(f"non-finite torque {tau} at q={q}, dq={dq}, F={F}")
         self.tau[:] = tau
         self._terms_fresh = False
-        # advance the reference to t_{k+1} under the held force sample (RK4, see deformation)
-        np.dot(self._PG, self._zhead, out=self._znext)
+        # advance the reference to t_{k+1} under the held force sample (RK4, see
+        # deformation): computed above as the last 4m rows of y
         z[: self._n4] = self._znext
         return tau
 
@@ -471,7 +476,7 @@ class PlasticDeformationController:
         sigma = math.sqrt(lam_min) if lam_min > 0.0 else 0.0
         self._sigma_last = sigma
         self._J_last = J
-        y0, y1 = y[8], y[9]
+        y0, y1 = y[8:10].tolist()
         lam2 = self._damping_lambda2(sigma) if sigma < self.singular_threshold else 0.0
         if lam2 == 0.0:
             if det == 0.0:
@@ -500,12 +505,9 @@ class PlasticDeformationController:
         n1 += self._damp2[1] * dq1
         f0, f1 = F.tolist()
         self._last = ("2x2", jp, J)
-        return np.array(
-            (
-                n0 + m00 * v0 + m01 * v1 - a * f0 - c * f1,
-                n1 + m10 * v0 + m11 * v1 - b * f0 - d * f1,
-            )
-        )
+        t0 = n0 + m00 * v0 + m01 * v1 - a * f0 - c * f1
+        t1 = n1 + m10 * v0 + m11 * v1 - b * f0 - d * f1
+        return np.array((t0, t1)), math.isfinite(t0 + t1)
 
     def _exact_sigma(self, J: np.ndarray) -> float:
         A = J @ J.T

@@ -274,7 +274,7 @@ class RobotModel:
         if self._symmetrize:
             M = self.M_q
             M[self._triu[1], self._triu[0]] = M[self._triu]
-        self._dq[:] = dq
+        self._dq = dq  # kept by reference for h and dr_task_world
         J6 = pin.getFrameJacobian(model, data, fid, _LWA)
         acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
         self.J_task_world = J6[self._rows]
