@@ -555,7 +555,7 @@ class PlasticDeformationController:
             Linv = Linv + lam2 * (np.trace(Linv) / np.trace(A)) * np.eye(m)
         llt = self._llt_L
         llt.compute(Linv)
-        mu = llt.solve(y[4 * m :] - JX[:, m])  # Lambda (ysum - J M^-1 tau_0)
+        mu = llt.solve(y[4 * m : 5 * m] - JX[:, m])  # Lambda (ysum - J M^-1 tau_0)
         mu -= F
         tau = J.T @ mu
         tau += robot.h

@@ -60,7 +60,9 @@ def example_robot_data_dir() -> Path:
     try:
         dist = importlib.metadata.distribution(ERD_DISTRIBUTION)
     except importlib.metadata.PackageNotFoundError as exc:
-        raise ModelError(ERD_DISTRIBUTION, "not installed (pip install example-robot-data)") from exc
+        raise ModelError(
+            ERD_DISTRIBUTION, "not installed (pip install example-robot-data)"
+        ) from exc
     for f in dist.files or ():
         parts = Path(str(f)).parts
         for i in range(len(parts) - 3):

@@ -5,7 +5,9 @@ Per sub-step of ``dt_sub`` seconds, with the command torque held over the contro
 
     tau = sat(tau_cmd) - B dq + J_tip^T F      (B: the true robot's viscous friction;
                                                 J_tip: rows x, y, z of the true fingertip
-                                                Jacobian, world axes; F: world force, N)
+                                                Jacobian, world axes; F: world force, N;
+                                                a 6-D F is the wrench [force N; torque
+                                                N m] and J_tip the full 6-row Jacobian)
     ddq = ABA(q, dq, tau)                      (Pinocchio 4's ABA ignores model.damping,
                                                 so friction is added here)
     dq <- dq + dt_sub ddq;  q <- integrate(q, dt_sub dq)   (semi-implicit Euler)
@@ -67,7 +69,8 @@ class Plant:
 
         Args:
             tau_cmd: Commanded joint torque, N m (nv,).
-            force_world: External force on the tip frame, N, world axes (3,).
+            force_world: External force on the tip frame, N, world axes (3,), or the
+                wrench [force, N; torque, N m] at the frame origin, world axes (6,).
             dt: Control period, s (a whole multiple of dt_sub).
 
         Returns:
@@ -87,13 +90,14 @@ class Plant:
         self.tau_applied[:] = tau
         model, data, fid, h = self.model, self.data, self.robot.frame_id, self.dt_sub
         F = np.asarray(force_world, dtype=float)
+        rows = slice(0, 6) if F.shape == (6,) else slice(0, 3)
         apply_force = bool(np.any(F != 0.0))
         q, dq = self.q, self.dq
         for _ in range(n):
             total = tau - self.damping * dq
             if apply_force:
                 J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
-                total = total + J[:3].T @ F
+                total = total + J[rows].T @ F
             ddq = pin.aba(model, data, q, dq, total)
             dq = dq + h * ddq
             q = pin.integrate(model, q, h * dq)
