@@ -169,7 +169,7 @@ for _spec in (
     RobotSpec(
         "double_pendulum",
         _erd("double_pendulum_description", "urdf", "double_pendulum.urdf"),
-        "tip", ("y", "z"), (0.6, -1.2),
+        "tip", ("y", "z"), (2.0, -1.5),
         effort_limit=5.0, position_limits=(-np.pi, np.pi),
         extra_frames=(("tip", "link2", (0.0, 0.0, 0.2)),),
         description="two links in the vertical y-z plane, in gravity",

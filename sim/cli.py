@@ -28,8 +28,38 @@ def _parser() -> argparse.ArgumentParser:
     u.add_argument("--controller", choices=(*CONTROLLERS, "both"), default="both")
     u.add_argument("--out", type=Path, default=Path("out"), help="output folder")
     u.add_argument("--quiet", action="store_true")
+    u.add_argument(
+        "--robot",
+        help="a named robot (finger, double_pendulum, ur5, panda): runs the arm scenario "
+        "--scenario push|twist (see sim.arms)",
+    )
+    u.add_argument(
+        "--error",
+        action="append",
+        metavar="KIND=VALUE",
+        help="with --robot: an error of the controller's model, e.g. mass=0.2 or "
+        "friction=-1 (repeatable; default: mass=0.2 and friction -50%%)",
+    )
+    u.add_argument("--duration", type=float, help="with --robot: simulated time, s (default 3)")
     sub.add_parser("list", help="list the scenarios")
     return p
+
+
+def _run_robot(args: argparse.Namespace) -> int:
+    from .arm_errors import parse_error
+    from .arms import ArmScenario, format_arm_table, run_arm
+
+    scenario = ArmScenario(
+        args.robot,
+        args.scenario,
+        errors=None if args.error is None else tuple(parse_error(e) for e in args.error),
+        duration=args.duration or 3.0,
+    )
+    controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
+    records = run_arm(scenario, controllers, args.out)
+    if not args.quiet:
+        print(format_arm_table(records))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -44,6 +74,8 @@ def main(argv: list[str] | None = None) -> int:
 
             reproduce(args.out, args.only, args.jobs, args.quiet, args.save_results)
             return 0
+        if args.command == "run" and args.robot:
+            return _run_robot(args)
         if args.command == "run":
             from .reproduce import format_table, record, write_figures
 
