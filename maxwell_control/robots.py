@@ -8,7 +8,7 @@ sensible end-effector frame and task space:
 | ``finger`` | the project's ``urdf/finger.urdf`` | ``fingertip`` | planar (x, y) | 2 |
 | ``double_pendulum`` | example-robot-data | ``tip`` (added, see below) | planar (y, z) | 2 |
 | ``ur5`` | example-robot-data ``ur5_robot.urdf`` | ``tool0`` | position (x, y, z) | 6 |
-| ``panda`` | example-robot-data ``panda.urdf``, finger joints locked | ``panda_hand_tcp`` | pose (6-D) | 7 |
+| ``panda`` | example-robot-data ``panda.urdf`` (fingers locked) | ``panda_hand_tcp`` | pose | 7 |
 
 The finger's URDF is the committed output of ``sim.finger.finger_urdf()`` (a test keeps
 them equal); the library reads the file and never imports ``sim``, so nothing is
