@@ -431,6 +431,9 @@ class PlasticDeformationController:
             and F.shape == (robot.task_dim,)
         ):
             q, dq, F = self._check_inputs(q, dq, F)
+        elif not math.isfinite(sum(q.tolist()) + sum(dq.tolist()) + sum(F.tolist())):
+            # a NaN or Inf (or a sum that overflows): the full check names the input
+            q, dq, F = self._check_inputs(q, dq, F)
         robot.update(q, dq)
         J = robot.J_task_world
         z = self._z
@@ -555,7 +558,10 @@ class PlasticDeformationController:
             Linv = Linv + lam2 * (np.trace(Linv) / np.trace(A)) * np.eye(m)
         llt = self._llt_L
         llt.compute(Linv)
-        mu = llt.solve(y[4 * m : 5 * m] - JX[:, m])  # Lambda (ysum - J M^-1 tau_0)
+        if self.redundant:
+            mu = llt.solve(y[4 * m : 5 * m] - JX[:, m])  # Lambda (ysum - J M^-1 tau_0)
+        else:
+            mu = llt.solve(y[4 * m : 5 * m])
         mu -= F
         tau = J.T @ mu
         tau += robot.h
@@ -595,6 +601,7 @@ class PlasticDeformationController:
             T = Y @ K.T
             if tau0 is None:
                 ns = np.zeros(robot.nv)
+                X = None
             else:
                 ns = tau0 - K @ (J @ X[:, m])
         t = self._terms._buf

@@ -240,7 +240,7 @@ def arm_metrics(scenario: ArmScenario, result: SimulationResult, settle: float =
     pos = true.task_rows < 3
     err = disp - predicted
     t_settle = scenario.t_end + settle
-    after = result.t >= t_settle
+    after = result.t >= min(t_settle, result.t[-1])
     dev = result.r_e_model_world - result.r_c_world
     lo, hi = true.position_limits
     margin = np.minimum(result.q - lo, hi - result.q).min()
