@@ -74,6 +74,7 @@ from .exceptions import NumericalError, ParameterError
 from .robot_model import RobotModel
 
 _F64 = np.dtype(float)
+_LWA = pin.LOCAL_WORLD_ALIGNED
 
 
 @dataclass
@@ -179,8 +180,13 @@ class PlasticDeformationController:
         self.nullspace_damping = _as_joint_gain("nullspace_damping", nullspace_damping, nv)
         self.nullspace_stiffness = _as_joint_gain("nullspace_stiffness", nullspace_stiffness, nv)
         self._posture_on = bool(np.any(self.nullspace_stiffness > 0.0))
-        # per-step buffers: z = [r_c, dr_c, w, ∫F, F, r_e, dr_e, dJdq]
-        self._z = np.zeros(8 * m)
+        # per-step buffers: z = [r_c, dr_c, w, ∫F, F, r_e, dr_e, dJdq, q, dq, 1]
+        # (the q, dq slots for the null-space term need nq == nv; see _build_maps)
+        self._nz = 8 * m + 2 * nv + 1
+        self._z = np.zeros(self._nz)
+        self._z[-1] = 1.0
+        self._zq = self._z[8 * m : 8 * m + nv]
+        self._zdq = self._z[8 * m + nv : 8 * m + 2 * nv]
         self._s = self._z[: 3 * m]
         self._impulse = self._z[3 * m : 4 * m]
         self._zF = self._z[4 * m : 5 * m]
@@ -188,9 +194,12 @@ class PlasticDeformationController:
         self._zdre = self._z[6 * m : 7 * m]
         self._zdJ = self._z[7 * m : 8 * m]
         self._n4 = 4 * m
-        # y = [L; PG] z: the terms' right-hand sides (5m) and the next reference (4m)
-        self._y = np.zeros(9 * m)
-        self._znext = self._y[5 * m :]
+        # y = [L; PG; T0; C] z: the terms' right-hand sides (5m), the next reference
+        # (4m), tau_0 (nv) and damping * dq + tau_0 (nv)
+        self._y = np.zeros(9 * m + 2 * nv)
+        self._znext = self._y[5 * m : 9 * m]
+        self._ytau0 = self._y[9 * m : 9 * m + nv]
+        self._yc = self._y[9 * m + nv :]
         self._B = np.zeros((m + 1, nv))  # rows [J; tau_0], solved as (nv, m+1)
         self._llt_M = eigenpy.LLT(np.eye(nv))
         self._llt_L = eigenpy.LLT(np.eye(m))
@@ -200,8 +209,7 @@ class PlasticDeformationController:
         self._sigma_last: float | None = None
         self._J_last = np.zeros((m, nv))
         self._A_last: np.ndarray | None = None
-        self._q_posture = robot.neutral()
-        self._dq_last = np.zeros(nv)
+        self._q_posture = robot.neutral()[:nv] if robot.nq == nv else np.zeros(nv)
         self.tau = np.zeros(nv)
         self._terms = _LiveTorqueTerms(self, nv)
         self._terms_fresh = True
@@ -210,7 +218,15 @@ class PlasticDeformationController:
         self.placement_0 = None
         self._p0 = np.zeros(len(robot.position_rows))
         self._R0T = np.eye(3)
-        self._fast2 = (m == 2 and nv == 2) and robot.nq == 2
+        self._fast2 = m == 2 and nv == 2 and robot.nq == 2 and not robot.has_rotation
+        self._rows2 = tuple(int(i) for i in robot.task_rows)
+        self._p00 = self._p01 = 0.0
+        if robot.nq != robot.nv and self.redundant and self._posture_on:
+            raise ParameterError(
+                "nullspace_stiffness",
+                nullspace_stiffness,
+                "a posture term needs nq == nv (no continuous or free joints); set it to 0",
+            )
         #: viscous friction of the model, read once here, N m s/rad
         self._damp2 = robot.model.damping.tolist()
         self._pose6 = robot.task_dim == 6 and robot.rows_sorted
@@ -305,9 +321,19 @@ class PlasticDeformationController:
         PG[3 * m :, 3 * m : 4 * m] = eye
         PG[3 * m :, 4 * m :] = self.dt * eye
         self._PG = PG
-        LP = np.zeros((9 * m, 8 * m))
-        LP[: 5 * m] = L
-        LP[5 * m :, : 5 * m] = PG
+        nv = self.robot.nv
+        LP = np.zeros((9 * m + 2 * nv, self._nz))
+        LP[: 5 * m, : 8 * m] = L
+        LP[5 * m : 9 * m, : 5 * m] = PG
+        zq = slice(8 * m, 8 * m + nv)
+        zdq = slice(8 * m + nv, 8 * m + 2 * nv)
+        t0 = slice(9 * m, 9 * m + nv)
+        if self.redundant:  # tau_0 = -D_ns dq - K_ns q + K_ns q_p
+            LP[t0, zdq] = -np.diag(self.nullspace_damping)
+            LP[t0, zq] = -np.diag(self.nullspace_stiffness)
+            LP[t0, -1] = self.nullspace_stiffness * self._q_posture
+        LP[9 * m + nv :] = LP[t0]
+        LP[9 * m + nv :, zdq] += np.diag(self.robot.model.damping)
         self._LPG = LP
         self._phi, self._gamma = phi, gamma
 
@@ -324,7 +350,11 @@ class PlasticDeformationController:
         self._p0 = self.r_0_world[robot._pos].copy()
         self._R0T = self.placement_0.rotation.T.copy()
         self._q_posture = q.copy()
+        if len(robot.position_rows) >= 2:
+            self._p00, self._p01 = self._p0[:2].tolist()
+        self._build_maps()  # the posture enters the constant column
         self._z[:] = 0.0
+        self._z[-1] = 1.0
         self._J_ref = None
         self._last = None
         b = self._terms._buf
@@ -431,7 +461,9 @@ class PlasticDeformationController:
             and F.shape == (robot.task_dim,)
         ):
             q, dq, F = self._check_inputs(q, dq, F)
-        elif not math.isfinite(sum(q.tolist()) + sum(dq.tolist()) + sum(F.tolist())):
+        if self._fast2:
+            return self._step_2x2(q, dq, F)
+        if not math.isfinite(sum(q.tolist()) + sum(dq.tolist()) + sum(F.tolist())):
             # a NaN or Inf (or a sum that overflows): the full check names the input
             q, dq, F = self._check_inputs(q, dq, F)
         robot.update(q, dq)
@@ -450,67 +482,95 @@ class PlasticDeformationController:
             )
         np.dot(J, dq, out=self._zdre)
         self._zdJ[:] = robot.dJdq_task_world
+        self._zq[:] = q
+        self._zdq[:] = dq
         y = np.dot(self._LPG, z, out=self._y)
-        if self._fast2:
-            self._dq2 = dq
-            tau, finite = self._solve_2x2(J, y, F)
-        else:
-            tau = self._solve_general(J, y, F, q, dq)
-            finite = math.isfinite(tau @ tau)
-        if not finite and not np.all(np.isfinite(tau)):
+        tau = self._solve_general(J, y, F)
+        if not math.isfinite(sum(tau.tolist())) and not np.all(np.isfinite(tau)):
             self._check_inputs(q, dq, F)  # names the non-finite input, if there is one
             raise NumericalError(f"non-finite torque {tau} at q={q}, dq={dq}, F={F}")
-        self.tau[:] = tau
+        self.tau = tau
         self._terms_fresh = False
         # advance the reference to t_{k+1} under the held force sample (RK4, see
-        # deformation): computed above as the last 4m rows of y
+        # deformation): computed above as rows 5m..9m of y
         z[: self._n4] = self._znext
         return tau
 
-    def _solve_2x2(self, J: np.ndarray, y: np.ndarray, F: np.ndarray) -> np.ndarray:
-        """Square 2x2 J (the finger): closed-form inverse and sigma_min in scalars."""
+    def _step_2x2(self, q: np.ndarray, dq: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """The step for a square 2x2 J (the finger), in scalars after Pinocchio's calls.
+
+        The same law as the general path (a test compares them): closed-form J^-1 and
+        sigma_min, four Pinocchio calls, one matrix product for every right-hand side
+        and the next reference.
+        """
+        q0, q1 = q.tolist()
+        dq0, dq1 = dq.tolist()
+        f0, f1 = F.tolist()
+        if not math.isfinite(q0 + q1 + dq0 + dq1 + f0 + f1):
+            q, dq, F = self._check_inputs(q, dq, F)  # raises for NaN/Inf (names it)
+        robot = self.robot
+        model, data, fid = robot.model, robot.data, robot.frame_id
+        pin.computeAllTerms(model, data, q, dq)
+        oMf = pin.updateFramePlacement(model, data, fid)
+        J6 = pin.getFrameJacobian(model, data, fid, _LWA)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).linear
+        i0, i1 = self._rows2
+        J = J6[i0 : i1 + 1 : i1 - i0] if i1 > i0 else J6[[i0, i1]]
+        p = oMf.translation
+        robot._dq = dq
+        robot.J_task_world = J
+        robot.r_tip_world = p
+        pl, al = p.tolist(), acc.tolist()
+        robot.dJdq_task_world = np.array((al[i0], al[i1]))
         (a, b), (c, d) = J.tolist()
-        # J J^T = [[p, r], [r, s]]; its smallest eigenvalue is sigma_min^2
-        p, r, s = a * a + b * b, a * c + b * d, c * c + d * d
-        half_tr = 0.5 * (p + s)
+        z = self._z
+        z[8:16] = (
+            f0,
+            f1,
+            pl[i0] - self._p00,
+            pl[i1] - self._p01,
+            a * dq0 + b * dq1,
+            c * dq0 + d * dq1,
+            al[i0],
+            al[i1],
+        )
+        y = np.dot(self._LPG, z, out=self._y)
+        y0, y1 = y[8:10].tolist()
+        # J J^T = [[pp, r], [r, s]]; its smallest eigenvalue is sigma_min^2
+        pp, r, s = a * a + b * b, a * c + b * d, c * c + d * d
+        half_tr = 0.5 * (pp + s)
         det = a * d - b * c
         disc = half_tr * half_tr - det * det
         lam_min = half_tr - math.sqrt(disc if disc > 0.0 else 0.0)
         sigma = math.sqrt(lam_min) if lam_min > 0.0 else 0.0
         self._sigma_last = sigma
         self._J_last = J
-        y0, y1 = y[8:10].tolist()
-        lam2 = self._damping_lambda2(sigma) if sigma < self.singular_threshold else 0.0
-        if lam2 == 0.0:
-            if det == 0.0:
-                raise NumericalError(f"singular Jacobian {J.tolist()} and no damping")
+        if sigma >= self.singular_threshold and det != 0.0:
             # J^-1 = [[d, -b], [-c, a]] / det
-            v0 = (d * y0 - b * y1) / det
-            v1 = (a * y1 - c * y0) / det
             jp = (d / det, -b / det, -c / det, a / det)
         else:
+            lam2 = self._damping_lambda2(sigma)
+            if lam2 == 0.0 and det == 0.0:
+                raise NumericalError(f"singular Jacobian {J.tolist()} and no damping")
             # J^T (J J^T + lam2 I)^-1
-            p2, s2 = p + lam2, s + lam2
+            p2, s2 = pp + lam2, s + lam2
             dA = p2 * s2 - r * r
             i00, i01, i11 = s2 / dA, -r / dA, p2 / dA
-            jp = (
-                a * i00 + c * i01,
-                a * i01 + c * i11,
-                b * i00 + d * i01,
-                b * i01 + d * i11,
-            )
-            v0 = jp[0] * y0 + jp[1] * y1
-            v1 = jp[2] * y0 + jp[3] * y1
-        (m00, m01), (m10, m11) = self.robot.M_q.tolist()
-        n0, n1 = self.robot.nle.tolist()
-        dq0, dq1 = self._dq2.tolist()
-        n0 += self._damp2[0] * dq0
-        n1 += self._damp2[1] * dq1
-        f0, f1 = F.tolist()
+            jp = (a * i00 + c * i01, a * i01 + c * i11, b * i00 + d * i01, b * i01 + d * i11)
+        v0 = jp[0] * y0 + jp[1] * y1
+        v1 = jp[2] * y0 + jp[3] * y1
+        (m00, m01), (m10, m11) = robot.M_q.tolist()
+        n0, n1 = data.nle.tolist()
+        t0 = n0 + self._damp2[0] * dq0 + m00 * v0 + m01 * v1 - a * f0 - c * f1
+        t1 = n1 + self._damp2[1] * dq1 + m10 * v0 + m11 * v1 - b * f0 - d * f1
+        if not math.isfinite(t0 + t1):
+            raise NumericalError(f"non-finite torque {(t0, t1)} at q={q}, dq={dq}, F={F}")
+        tau = np.array((t0, t1))
+        self.tau = tau
         self._last = ("2x2", jp, J)
-        t0 = n0 + m00 * v0 + m01 * v1 - a * f0 - c * f1
-        t1 = n1 + m10 * v0 + m11 * v1 - b * f0 - d * f1
-        return np.array((t0, t1)), math.isfinite(t0 + t1)
+        self._terms_fresh = False
+        z[:8] = y[10:18]  # the reference at t_{k+1}
+        return tau
 
     def _exact_sigma(self, J: np.ndarray) -> float:
         A = J @ J.T
@@ -521,7 +581,7 @@ class PlasticDeformationController:
         self._sigma_ref = sigma
         return sigma
 
-    def _solve_general(self, J, y, F, q, dq) -> np.ndarray:
+    def _solve_general(self, J, y, F) -> np.ndarray:
         """Any m <= nv: J^+ applied once to the stacked sum (see the module docstring)."""
         robot, m = self.robot, self.robot.task_dim
         self._J_last = J
@@ -541,13 +601,8 @@ class PlasticDeformationController:
                 lam2 = self._damping_lambda2(sigma)
         B = self._B
         B[:m] = J
-        tau0 = B[m]
         if self.redundant:
-            # tau_0 = -D_ns dq + K_ns (q_p - q)
-            np.multiply(self.nullspace_damping, dq, out=tau0)
-            if self._posture_on:
-                tau0 -= self.nullspace_stiffness * (self._q_posture - q)
-            np.negative(tau0, out=tau0)
+            B[m] = self._ytau0  # tau_0 = -D_ns dq + K_ns (q_p - q), from y
         llt_M = self._llt_M
         llt_M.compute(robot.M_q)
         X = llt_M.solve(B.T if self.redundant else B[:m].T)  # M^-1 [J^T, tau_0]
@@ -564,10 +619,9 @@ class PlasticDeformationController:
             mu = llt.solve(y[4 * m : 5 * m])
         mu -= F
         tau = J.T @ mu
-        tau += robot.h
-        if self.redundant:
-            tau += tau0
-        self._last = ("general", llt, J, X, tau0.copy() if self.redundant else None)
+        tau += robot.nle
+        tau += self._yc  # damping * dq + tau_0
+        self._last = ("general", llt, J, X, B[m].copy() if self.redundant else None)
         return tau
 
     # -- the terms, formed when read ----------------------------------------------
