@@ -1,7 +1,9 @@
 """Plastic deformation control (Maxwell model) with an inner position loop, on Pinocchio.
 
 This package is what runs on a robot: deformation models, the robot-model wrapper and
-the controllers. It depends on pinocchio and numpy only. The simulator lives in ``sim``.
+the controllers, and robots by name (``load_robot``). It depends on pinocchio (with its
+Eigen bindings, eigenpy) and numpy; ``inspect_urdf`` also uses yourdfpy. The simulator
+lives in ``sim``.
 """
 
 from .controller import PlasticDeformationController, TorqueTerms
@@ -20,9 +22,22 @@ from .exceptions import (
     NumericalError,
     ParameterError,
 )
-from .robot_model import RobotModel, armature_from_transmissions
+from .robot_model import TASK_PRESETS, RobotModel, armature_from_transmissions, lock_joints
+from .robots import (
+    RobotSpec,
+    UrdfReport,
+    example_robot_data_dir,
+    inspect_urdf,
+    load_robot,
+    package_dirs,
+    register_robot,
+    resolve_package_uri,
+    robot_names,
+    robot_spec,
+)
 
 __all__ = [
+    "TASK_PRESETS",
     "DeformationModel",
     "FrameNotFoundError",
     "MaxwellControlError",
@@ -33,11 +48,22 @@ __all__ = [
     "PlasticDeformationController",
     "ReferenceState",
     "RobotModel",
+    "RobotSpec",
+    "UrdfReport",
     "TorqueTerms",
     "VoigtModel",
     "ZenerModel",
     "armature_from_transmissions",
+    "example_robot_data_dir",
+    "inspect_urdf",
+    "load_robot",
+    "lock_joints",
+    "package_dirs",
+    "register_robot",
+    "resolve_package_uri",
     "rk4_step",
+    "robot_names",
+    "robot_spec",
 ]
 
 __version__ = "0.1.0"

@@ -203,7 +203,6 @@ class PlasticDeformationController:
         self._B = np.zeros((m + 1, nv))  # rows [J; tau_0], solved as (nv, m+1)
         self._llt_M = eigenpy.LLT(np.eye(nv))
         self._llt_L = eigenpy.LLT(np.eye(m))
-        self._dJ = np.zeros((m, nv))
         self._J_ref: np.ndarray | None = None
         self._sigma_ref = 0.0
         self._sigma_last: float | None = None
@@ -577,7 +576,7 @@ class PlasticDeformationController:
         if not np.all(np.isfinite(A)):
             return math.nan
         sigma = float(np.sqrt(max(np.linalg.eigvalsh(A)[0], 0.0)))
-        self._J_ref = J.copy()
+        self._J_ref = J.ravel().copy()
         self._sigma_ref = sigma
         return sigma
 
@@ -593,7 +592,7 @@ class PlasticDeformationController:
             margin = self._sigma_ref - thr
             ok = False
             if self._J_ref is not None and margin > 0.0:
-                dJ = np.subtract(J, self._J_ref, out=self._dJ).ravel()
+                dJ = J.ravel() - self._J_ref
                 ok = dJ @ dJ <= margin * margin
             if not ok:
                 sigma = self._exact_sigma(J)
@@ -621,7 +620,7 @@ class PlasticDeformationController:
         tau = J.T @ mu
         tau += robot.nle
         tau += self._yc  # damping * dq + tau_0
-        self._last = ("general", llt, J, X, B[m].copy() if self.redundant else None)
+        self._last = ("general", llt, J, X, B[m] if self.redundant else None)
         return tau
 
     # -- the terms, formed when read ----------------------------------------------
