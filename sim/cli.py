@@ -68,6 +68,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "list":
             for s in section4_scenarios():
                 print(f"{s.key:20s} {s.title}")
+            from maxwell_control.robots import robot_names, robot_spec
+
+            for name in robot_names():
+                print(f"--robot {name:16s} --scenario push|twist  {robot_spec(name).description}")
             return 0
         if args.command == "reproduce":
             from .reproduce import reproduce
