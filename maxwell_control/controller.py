@@ -481,7 +481,8 @@ class PlasticDeformationController:
             )
         np.dot(J, dq, out=self._zdre)
         self._zdJ[:] = robot.dJdq_task_world
-        self._zq[:] = q
+        if self._posture_on and self.redundant:
+            self._zq[:] = q
         self._zdq[:] = dq
         y = np.dot(self._LPG, z, out=self._y)
         tau = self._solve_general(J, y, F)
