@@ -138,7 +138,7 @@ class PlasticDeformationController:
         nullspace_stiffness: K_ns, posture stiffness in the null space, N m/rad: scalar
             or (nv,) (redundant robots only). Both enter the cached maps, which are
             rebuilt at :meth:`reset` and when the deformation, ``ipl``, ``G_p`` or ``G_v``
-            is set; the model's viscous friction is read at construction.
+            is set; so is the model's viscous friction (``robot.model.damping``).
 
     Raises:
         ParameterError: bad sizes (the message names the parameter and the expected
@@ -330,6 +330,7 @@ class PlasticDeformationController:
         zdq = slice(8 * m + nv, 8 * m + 2 * nv)
         t0 = slice(9 * m, 9 * m + nv)
         self._posture_on = bool(np.any(self.nullspace_stiffness > 0.0))
+        self._damp2 = self.robot.model.damping.tolist()
         if self.redundant:  # tau_0 = -D_ns dq - K_ns q + K_ns q_p
             LP[t0, zdq] = -np.diag(self.nullspace_damping)
             LP[t0, zq] = -np.diag(self.nullspace_stiffness)
