@@ -26,9 +26,11 @@ impulse leaves the plastic rotation ``C_d,rot^-1 ∫tau dt`` (rad). The force is
 6-D wrench ``[F; tau]`` at the frame origin, world axes, and ``J^T`` maps it to joints.
 
 Generalised inverse. For a square Jacobian (as many task rows as joints, e.g. the
-finger) ``J^+ = J^-1``. For a redundant robot (nv > m) ``J^+`` is the dynamically
-consistent inverse ``J^# = M_q^-1 J^T Lambda``, ``Lambda = (J M_q^-1 J^T)^-1`` (Khatib),
-so ``M_q J^+ = J^T Lambda``: the task torques make no null-space acceleration, and
+finger) ``J^+ = J^-1``. Every case but the 2x2 one (solved in closed form) computes
+``M_q J^+`` as ``J^T Lambda``, ``Lambda = (J M_q^-1 J^T)^-1``, with one Cholesky
+factorisation of M_q and one of ``Lambda^-1``: for a square J that is ``M_q J^-1``, and
+for a redundant robot (nv > m) ``J^+`` is then the dynamically consistent inverse
+``J^# = M_q^-1 J^T Lambda`` (Khatib): the task torques make no null-space acceleration, and
 
     tau_NS = N^T tau_0,  N^T = I - J^T Lambda J M_q^-1,
     tau_0  = -D_ns dq + K_ns (q_p - q)
@@ -41,9 +43,10 @@ error, drifts without bound.
 Singularities. Where the smallest singular value ``sigma_min`` of J falls below
 ``singular_threshold`` (m per rad), a damping ``lambda^2 = (1 - (sigma_min /
 threshold)^2) damping_max^2`` grows smoothly from zero (damped least squares, Nakamura-
-Hanafusa / Maciejewski-Klein): ``J^+ = J^T (J J^T + lambda^2 I)^-1`` for a square J and
-``Lambda = (J M_q^-1 J^T + lambda^2 s I)^-1`` with ``s = tr(J M_q^-1 J^T) / tr(J J^T)``
-(the same relative damping) for a redundant one; ``lambda = 0`` elsewhere. The test is
+Hanafusa / Maciejewski-Klein): ``J^+ = J^T (J J^T + lambda^2 I)^-1`` for a 2x2 J (and in
+:meth:`pseudo_inverse`), otherwise ``Lambda = (J M_q^-1 J^T + lambda^2 s I)^-1`` with
+``s = tr(J M_q^-1 J^T) / tr(J J^T)`` (the same relative damping); ``lambda = 0``
+elsewhere. For a pose task sigma_min mixes m/rad and rad/rad rows. The test is
 cheap: Weyl's inequality ``sigma_min(J) >= sigma_min(J_ref) - ||J - J_ref||_F`` against
 the Jacobian of the last exact evaluation decides, and ``sigma_min`` is recomputed
 exactly only when that bound no longer clears the threshold.
@@ -52,11 +55,14 @@ Timing: at step k the torque uses the reference state at t_k; then the reference
 advanced to t_{k+1} under the force sample held over the step.
 
 Implementation: every per-step vector lives in one buffer
-``z = [r_c, dr_c, w, ∫F dt, F, r_e, dr_e, dJ dq]``; the right-hand sides of the four
-terms are one matrix product ``Y = L z`` (the deformation model's linear maps, the IPL
-gains), ``J^+`` is applied once to their sum, the reference advances by one product
-``[Phi Gamma] z`` (RK4 under a held force is linear), and :attr:`terms` are formed from
-the stored ``Y`` only when read.
+``z = [r_c, dr_c, w, ∫F dt, F, r_e, dr_e, dJ dq, q, dq, 1]``; one matrix product
+``y = [L; Phi Gamma; T_0; C] z`` gives the right-hand sides of the four terms (the
+deformation model's linear maps read from ``elastic_force``/``plastic_force``, the IPL
+gains), their sum, the next reference (RK4 under a held force is linear), ``tau_0`` and
+``damping dq + tau_0``; ``J^+`` is applied once, to the sum; :attr:`terms` are formed
+from the stored ``y`` only when read. Inputs that are float arrays of the right shapes
+skip the full validation; a NaN or Inf is caught by a sum over them before any
+arithmetic and then named by the full check.
 """
 
 from __future__ import annotations
