@@ -531,7 +531,7 @@ class PlasticDeformationController:
         robot.J_task_world = J
         robot.r_tip_world = p
         pl, al = p.tolist(), acc.tolist()
-        robot.dJdq_task_world = np.array((al[i0], al[i1]))
+        robot.dJdq_task_world = acc[i0 : i1 + 1 : i1 - i0] if i1 > i0 else acc[[i0, i1]]
         (a, b), (c, d) = J.tolist()
         z = self._z
         z[8:16] = (
