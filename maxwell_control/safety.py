@@ -64,11 +64,11 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_finite_vector, as_positive_scalar
+from ._validation import as_finite_vector, as_matrix, as_positive_scalar
 from .controller import PlasticDeformationController
 from .deformation import DeformationModel, MaxwellModel
 from .exceptions import MaxwellControlError, NumericalError, ParameterError
-from .model_checks import check_contact_stability
+from .model_checks import check_contact_stability, check_rk4_stability, check_velocity_loop
 
 MODES = ("waiting", "taring", "active", "fault")
 #: Largest magnitude of any sample element accepted (rad, rad/s, N): beyond it a sample is
@@ -386,49 +386,52 @@ class SafetyGuard:
     ) -> None:
         """Change the deformation model (M_d, K_d, C_d) and/or the IPL gains online.
 
-        A new controller of the same kind replaces the guarded one. Its reference keeps
-        r_0, the position x and velocity dx; for the Maxwell model also the damper
-        position ``p = C_d^-1 (w - M_d dx)`` (so the plastic deformation made so far stays
-        where it is): ``w_new = C_new p + M_new dx``. The output blends from the last
-        emitted torque to the new controller's over ``ramp_time`` (see the module, 7.).
+        The guarded controller is changed in place (its setters rebuild its maps; r_0,
+        the null-space posture and the reference stay). The reference keeps the position x
+        and velocity dx; for the Maxwell model also the damper position
+        ``p = C_d^-1 (w - M_d dx)`` (so the plastic deformation made so far stays where it
+        is): ``w_new = C_new p + M_new dx``. The output blends from the last emitted torque
+        to the changed controller's over ``ramp_time`` (see the module, 7.). Everything is
+        checked before anything changes.
 
         Args:
             deformation: New model of the same class (None: keep).
             G_p: New position gain, 1/s^2 (None: keep). G_v: velocity gain, 1/s (None: keep).
 
         Raises:
-            ParameterError: a model of another class or dimension, or bad gains.
+            ParameterError: a model of another class or dimension, bad gains, or a
+                combination the stability checks reject (nothing is changed then).
         """
-        old = self.controller
-        new_model = old.deformation if deformation is None else deformation
-        if type(new_model) is not type(old.deformation):
+        ctrl = self.controller
+        old_model = ctrl.deformation
+        new_model = old_model if deformation is None else deformation
+        if type(new_model) is not type(old_model) or new_model.dim != old_model.dim:
             raise ParameterError(
                 "deformation",
                 deformation,
-                f"must be a {type(old.deformation).__name__} like the running one",
+                f"must be a {type(old_model).__name__} of dimension {old_model.dim} like "
+                "the running one",
             )
-        self._check_model(new_model, old.dt)
-        new = PlasticDeformationController(
-            old.robot,
-            new_model,
-            dt=old.dt,
-            ipl=old.ipl,
-            G_p=old.G_p if G_p is None else G_p,
-            G_v=old.G_v if G_v is None else G_v,
-            singular_threshold=old.singular_threshold,
-            damping_max=old.damping_max,
-        )
+        m = self.robot.task_dim
+        G_p_new = ctrl.G_p if G_p is None else as_matrix("G_p", G_p, m, spd=False, allow_zero=True)
+        G_v_new = ctrl.G_v if G_v is None else as_matrix("G_v", G_v, m, spd=False, allow_zero=True)
+        self._check_model(new_model, ctrl.dt)
+        check_rk4_stability(new_model, ctrl.dt)
+        check_velocity_loop(new_model, G_v_new if ctrl.ipl else None, ctrl.dt)
+        ref = ctrl.reference
+        try:  # one of the two orders passes the setters' checks when the end state does
+            ctrl.deformation = new_model
+            ctrl.G_v = G_v_new
+        except ParameterError:
+            ctrl.G_v = G_v_new
+            ctrl.deformation = new_model
+        ctrl.G_p = G_p_new
         if self._mode == "active":
-            ref = old.reference
             if isinstance(new_model, MaxwellModel):
-                om = old.deformation
-                p = om.C_d_inv @ (ref.internal - om.M_d @ ref.dx)
+                p = old_model.C_d_inv @ (ref.internal - old_model.M_d @ ref.dx)
                 ref.internal = new_model.C_d @ p + new_model.M_d @ ref.dx
-            new.reset(self._q_good)
-            new.r_0_world = old.r_0_world.copy()
-            new.set_reference(ref)
+            ctrl.set_reference(ref)
             self._pending_ramp = True
-        self.controller = new
 
     def step(self, q, dq, force_world, force_seq: Any = None) -> np.ndarray:
         """One control period: the torque to send, N m (nv,), always finite.

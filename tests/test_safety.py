@@ -298,12 +298,14 @@ def test_set_parameters_keeps_the_plastic_deformation():
         g.step(Q_INITIAL, Z2, np.array([0.2, 0.0]))
     old = g.controller
     r = old.reference
+    r_0 = old.r_0_world.copy()
     p_old = old.deformation.C_d_inv @ (r.internal - old.deformation.M_d @ r.dx)
     g.set_parameters(MaxwellModel(1.0, 300.0, 5.0))
     new = g.controller
     r2 = new.reference
     assert np.array_equal(r2.x, r.x) and np.array_equal(r2.dx, r.dx)
-    assert np.array_equal(new.r_0_world, old.r_0_world)
+    assert np.array_equal(new.r_0_world, r_0)
+    assert np.allclose(np.diag(new.deformation.C_d), 5.0)
     p_new = new.deformation.C_d_inv @ (r2.internal - new.deformation.M_d @ r2.dx)
     assert np.allclose(p_new, p_old, atol=1e-15)
     with pytest.raises(ParameterError, match="deformation"):
