@@ -62,3 +62,35 @@ def test_contact_rule_numbers():
     with pytest.raises(ParameterError, match="velocity feedback"):
         check_velocity_loop(MaxwellModel(0.5, 2000.0, 2.0), np.diag([1e3, 1e3]), 1e-3)
     check_velocity_loop(MaxwellModel(0.5, 1998.0, 2.0), np.diag([1e3, 1e3]), 1e-3)
+
+
+def test_controller_setters_check_the_loops_before_changing_anything():
+    ctrl = PlasticDeformationController(_finger(), MaxwellModel(0.5, 100.0, 2.0), G_v=1e3)
+    with pytest.raises(ParameterError, match="velocity feedback"):
+        ctrl.G_v = 2000.0  # dt (K/C + G_v) = 2.05
+    assert np.allclose(np.diag(ctrl.G_v), 1e3)
+    with pytest.raises(ParameterError, match="diverges"):
+        ctrl.deformation = MaxwellModel(0.5, 1e5, 2.0)
+    assert np.allclose(np.diag(ctrl.deformation.K_d), 100.0)
+    ctrl.ipl = False
+    ctrl.deformation = MaxwellModel(0.5, 3000.0, 2.0)  # fine without the IPL loop
+    with pytest.raises(ParameterError, match="velocity feedback"):
+        ctrl.ipl = True
+    assert ctrl.ipl is False
+
+
+def test_guard_set_parameters_rejects_without_changing_anything():
+    ctrl = PlasticDeformationController(_finger(), MaxwellModel(0.5, 100.0, 2.0), G_v=1e3)
+    guard = SafetyGuard(ctrl)
+    for bad in (
+        {"deformation": MaxwellModel(0.01, 100.0, 2.0)},  # contact rule
+        {"deformation": MaxwellModel(0.5, 3000.0, 2.0)},  # velocity loop
+        {"G_v": 1500.0, "deformation": MaxwellModel(0.5, 1100.0, 2.0)},
+    ):
+        with pytest.raises(ParameterError):
+            guard.set_parameters(**bad)
+        assert np.allclose(np.diag(ctrl.deformation.K_d), 100.0)
+        assert np.allclose(np.diag(ctrl.G_v), 1e3)
+    # raising K_d while lowering G_v: passes in one order of the setters only
+    guard.set_parameters(MaxwellModel(0.5, 2400.0, 2.0), G_v=500.0)
+    assert np.allclose(np.diag(ctrl.G_v), 500.0)
