@@ -203,20 +203,33 @@ class PlasticDeformationController:
 
         MJp = robot.M_q @ self.pseudo_inverse(J)  # nv x m
         E = MJp @ model.M_d_inv
-        if self.ipl:
-            a_fb = self.G_v @ (s[m : 2 * m] - dr_e) + self.G_p @ (s[:m] - r_e)
-        else:
-            a_fb = np.zeros(m)
+        # hook: the force the reference model is driven by (measured F, plus e.g. a virtual wall)
+        F_model = self._model_force(q, F)
         t = self.terms
-        t.nc[:] = robot.h + MJp @ (a_fb - robot.dJdq_task_world)
+        if self.ipl:
+            t.nc[:] = robot.h + self._feedback_torque(q, dq, r_e, dr_e, MJp)
+            t.nc -= MJp @ robot.dJdq_task_world
+        else:
+            t.nc[:] = robot.h - MJp @ robot.dJdq_task_world
         t.ve[:] = E @ model.elastic_force(r_e, dr_e)
-        t.in_[:] = E @ F - J.T @ F
+        t.in_[:] = E @ F_model - J.T @ F
         t.pl[:] = E @ model.plastic_force(s[2 * m :])
         tau = t.nc + t.ve + t.in_ + t.pl
         if not np.all(np.isfinite(tau)):  # cannot happen with finite inputs; never emit it
             raise NumericalError(f"non-finite torque {tau} at q={q}, dq={dq}, F={F}")
         self.tau[:] = tau
         # advance the reference to t_{k+1} under the held force sample (RK4, see deformation)
-        self._s = self._phi @ s + self._gamma @ F
+        self._s = self._phi @ s + self._gamma @ F_model
         self._impulse += self.dt * F
         return tau
+
+    # -- hooks for subclasses (joint-space IPL, reference limits) ------------------------
+    def _feedback_torque(self, q, dq, r_e, dr_e, MJp) -> np.ndarray:
+        """IPL feedback torque, N m: ``M_q J^+ (G_v (dr_c - dr_e) + G_p (r_c - r_e))`` (eq. 12)."""
+        m = self.robot.task_dim
+        s = self._s
+        return MJp @ (self.G_v @ (s[m : 2 * m] - dr_e) + self.G_p @ (s[:m] - r_e))
+
+    def _model_force(self, q, force_world: np.ndarray) -> np.ndarray:
+        """Force driving the deformation model (eq. 8), N; the measured force here."""
+        return force_world

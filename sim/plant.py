@@ -1,19 +1,30 @@
-"""The true robot: Pinocchio forward dynamics (ABA) with friction and torque limits.
+"""The true robot: Pinocchio forward dynamics (ABA) with friction, stops and torque limits.
 
 Per sub-step of ``dt_sub`` seconds, with the command torque held over the control period
 (zero-order hold, as a motor driver holds it):
 
-    tau = sat(tau_cmd) - B dq + J_tip^T F      (B: the true robot's viscous friction;
+    tau = sat(tau_cmd) - B dq + J_tip^T F + tau_lim(q, dq)
+                                               (B: the true robot's viscous friction;
                                                 J_tip: rows x, y, z of the true fingertip
-                                                Jacobian, world axes; F: world force, N)
+                                                Jacobian, world axes; F: world force, N;
+                                                tau_lim: optional stiff joint stops)
     ddq = ABA(q, dq, tau)                      (Pinocchio 4's ABA ignores model.damping,
                                                 so friction is added here)
-    dq <- dq + dt_sub ddq;  q <- integrate(q, dt_sub dq)   (semi-implicit Euler)
+    dq <- dq + dt_sub ddq + dt_sub M^-1 f_dry  (f_dry: optional Coulomb/static friction,
+                                                solved as an impulse, see sim.friction)
+    q <- integrate(q, dt_sub dq)               (semi-implicit Euler)
 
 ``sat`` clips each joint to the URDF's effort limit. The reflected rotor inertia
 (armature) is part of the model, so ABA includes it. The default sub-step, 0.5 ms, is
 justified by ``tests/test_plant.py``: halving it moves the Fig. 5 endpoint path by less
 than 0.05 mm.
+
+The force F is either held over the control period (a force profile, ``force_world``) or,
+with an ``environment`` (:mod:`sim.contact`), computed at every sub-step from the plant
+state: ``F = environment.force_world(t, r_tip, dr_tip)``, after which the environment
+advances its own state (a moving finger, a free body) by the sub-step under ``F``.
+Without dry friction, stops or environment the sub-step is the viscous-only one of
+Section 4, unchanged.
 """
 
 from __future__ import annotations
@@ -24,6 +35,8 @@ import pinocchio as pin
 from maxwell_control import ParameterError, RobotModel
 from maxwell_control._validation import as_finite_vector, as_positive_scalar
 
+from .friction import JointFriction, JointLimit
+
 
 class Plant:
     """Forward-dynamics simulation of the true robot.
@@ -32,9 +45,18 @@ class Plant:
         robot: The true robot (a :class:`RobotModel`; its frame is where forces act).
         dt_sub: Integration sub-step, s; the control period must be a whole multiple.
         saturate: Clip commands at the model's effort limits (N m).
+        friction: Joint friction; None = the model's viscous friction (``damping``) only.
+        limits: Stiff one-sided joint stops; None = none.
     """
 
-    def __init__(self, robot: RobotModel, dt_sub: float = 5e-4, saturate: bool = True) -> None:
+    def __init__(
+        self,
+        robot: RobotModel,
+        dt_sub: float = 5e-4,
+        saturate: bool = True,
+        friction: JointFriction | None = None,
+        limits: JointLimit | None = None,
+    ) -> None:
         if not isinstance(robot, RobotModel):
             raise ParameterError("robot", robot, "must be a RobotModel")
         self.robot = robot
@@ -43,10 +65,26 @@ class Plant:
         self.dt_sub = as_positive_scalar("dt_sub", dt_sub)
         self.saturate = bool(saturate)
         self.effort_limit = self.model.effortLimit.copy()
-        self.damping = self.model.damping.copy()
+        nv = self.model.nv
+        if friction is not None:
+            if not isinstance(friction, JointFriction) or friction.nv != nv:
+                raise ParameterError(
+                    "friction", friction, f"must be a JointFriction of {nv} joints"
+                )
+            self.damping = friction.viscous.copy()
+        else:
+            self.damping = self.model.damping.copy()
+        if limits is not None and (not isinstance(limits, JointLimit) or limits.nv != nv):
+            raise ParameterError("limits", limits, f"must be a JointLimit of {nv} joints")
+        self.friction = friction if friction is not None and friction.has_dry else None
+        self.limits = limits
         self.q = pin.neutral(self.model)
-        self.dq = np.zeros(self.model.nv)
-        self.tau_applied = np.zeros(self.model.nv)
+        self.dq = np.zeros(nv)
+        self.tau_applied = np.zeros(nv)
+        #: Largest |stop torque| per joint over the last control period, N m.
+        self.tau_limit_peak = np.zeros(nv)
+        #: Dry-friction torque of the last sub-step, N m.
+        self.tau_dry = np.zeros(nv)
         self.t = 0.0
 
     def reset(self, q, dq=None) -> None:
@@ -55,6 +93,8 @@ class Plant:
         self.dq = (
             np.zeros(self.model.nv) if dq is None else as_finite_vector("dq", dq, self.model.nv)
         ).copy()
+        self.tau_dry[:] = 0.0
+        self.tau_limit_peak[:] = 0.0
         self.t = 0.0
 
     def tip_position_world(self) -> np.ndarray:
@@ -62,13 +102,24 @@ class Plant:
         pin.framesForwardKinematics(self.model, self.data, self.q)
         return self.data.oMf[self.robot.frame_id].translation.copy()
 
-    def step(self, tau_cmd: np.ndarray, force_world: np.ndarray, dt: float) -> bool:
-        """Advance by one control period dt (s) under a held command and force.
+    def tip_state_world(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """True fingertip (position m, linear velocity m/s, rotation world<-tip) now."""
+        J = pin.computeFrameJacobian(
+            self.model, self.data, self.q, self.robot.frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        oMf = self.data.oMf[self.robot.frame_id]
+        return oMf.translation.copy(), J[:3] @ self.dq, oMf.rotation.copy()
+
+    def step(self, tau_cmd: np.ndarray, force_world, dt: float, environment=None) -> bool:
+        """Advance by one control period dt (s) under a held command.
 
         Args:
             tau_cmd: Commanded joint torque, N m (nv,).
-            force_world: External force on the tip frame, N, world axes (3,).
+            force_world: External force on the tip frame, N, world axes (3,), held over
+                the period; ignored (may be None) when ``environment`` is given.
             dt: Control period, s (a whole multiple of dt_sub).
+            environment: A contact model (:class:`sim.contact.Environment`) whose force is
+                computed from the plant state at every sub-step.
 
         Returns:
             True when any joint's command was clipped at its effort limit.
@@ -85,12 +136,21 @@ class Plant:
             saturated = bool(np.any(clipped != tau))
             tau = clipped
         self.tau_applied[:] = tau
+        if environment is None and self.friction is None and self.limits is None:
+            self._step_viscous(tau, force_world, n)
+        else:
+            self._step_general(tau, force_world, n, environment)
+        self.t += dt
+        return saturated
+
+    def _step_viscous(self, tau: np.ndarray, force_world, n: int) -> None:
+        """The Section 4 sub-step: viscous friction and a held force only (hot path)."""
         model, data, fid, h = self.model, self.data, self.robot.frame_id, self.dt_sub
         F = np.asarray(force_world, dtype=float)
         apply_force = bool(np.any(F != 0.0))
-        q, dq = self.q, self.dq
+        q, dq, damping = self.q, self.dq, self.damping
         for _ in range(n):
-            total = tau - self.damping * dq
+            total = tau - damping * dq
             if apply_force:
                 J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
                 total = total + J[:3].T @ F
@@ -98,5 +158,39 @@ class Plant:
             dq = dq + h * ddq
             q = pin.integrate(model, q, h * dq)
         self.q, self.dq = q, dq
-        self.t += dt
-        return saturated
+
+    def _step_general(self, tau: np.ndarray, force_world, n: int, environment) -> None:
+        model, data, fid, h = self.model, self.data, self.robot.frame_id, self.dt_sub
+        friction, limits = self.friction, self.limits
+        if environment is None:
+            F_held = np.asarray(force_world, dtype=float)
+            apply_force = bool(np.any(F_held != 0.0))
+        q, dq, damping = self.q, self.dq, self.damping
+        self.tau_limit_peak[:] = 0.0
+        t = self.t
+        for _ in range(n):
+            total = tau - damping * dq
+            if environment is not None:
+                J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+                F = environment.force_world(t, data.oMf[fid].translation, J @ dq)
+                total = total + J.T @ F
+            elif apply_force:
+                J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+                total = total + J[:3].T @ F_held
+            if limits is not None:
+                tl = limits.torque(q, dq)
+                total = total + tl
+                np.maximum(self.tau_limit_peak, np.abs(tl), out=self.tau_limit_peak)
+            ddq = pin.aba(model, data, q, dq, total)
+            v = dq + h * ddq
+            if friction is not None:
+                W = h * pin.computeMinverse(model, data, q)
+                f = friction.solve_impulse(v, W, friction.dry_level(np.abs(dq)))
+                v = v + W @ f
+                self.tau_dry[:] = f
+            dq = v
+            q = pin.integrate(model, q, h * dq)
+            if environment is not None:
+                environment.advance(t, h, F)
+            t += h
+        self.q, self.dq = q, dq

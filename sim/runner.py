@@ -1,9 +1,14 @@
 """The 1 kHz closed loop and its log.
 
-Data flows one way: force profile -> sensor (here: ideal, the true force's task rows) ->
+Data flows one way: environment (a force profile or a contact model) -> sensor ->
 controller -> torque -> plant -> state. At step k (t_k = k dt) the controller sees the
 state and the force sample at t_k; the plant then integrates to t_{k+1} under the held
-torque and force.
+torque. A force profile is held over the period (Section 4); a contact model
+(:class:`sim.contact.Environment`) is evaluated from the plant state at every plant
+sub-step. Without a sensor the controller gets the true force's task rows (ideal
+sensor); with a :class:`sim.sensor.ForceSensor` it gets the reading, in sensor axes,
+turned into world axes with the controller's model kinematics, or the sensor's virtual
+force when one is set.
 """
 
 from __future__ import annotations
@@ -17,14 +22,22 @@ import numpy as np
 
 from maxwell_control import ParameterError, PlasticDeformationController
 from maxwell_control._validation import as_positive_scalar
+from maxwell_control.sensor_frame import sensor_force_to_world
 
+from .contact import Environment, ProfileEnvironment
 from .forces import ForceProfile
 from .plant import Plant
+from .sensor import ForceSensor
 
 _ARRAYS = (
     "t", "q", "dq", "tau", "tau_applied", "tau_nc", "tau_ve", "tau_in", "tau_pl",
     "force_world", "r_tip_true_world", "r_e_model_world", "r_c_world", "dr_c_world",
     "impulse_world", "saturated",
+)  # fmt: skip
+#: Optional arrays (None when a run does not produce them); saved only when present.
+_OPTIONAL = (
+    "force_true_world", "force_sensor_local", "env_state", "sigma_min", "tau_limit_peak",
+    "q_ref",
 )  # fmt: skip
 
 
@@ -40,6 +53,13 @@ class SimulationResult:
         from r_0 through the controller's model kinematics m; r_c_world, dr_c_world (N, m)
         reference displacement m and velocity m/s; impulse_world (N, m) ∫F dt N s;
         saturated (N,) bool, a joint's command was clipped.
+    Optional arrays (None unless the run has an environment or a sensor):
+        force_true_world (N, 3) true force on the tip at t_k, N; force_sensor_local (N, 3)
+        the sensor reading in sensor axes, N; env_state (N, k) the environment's state
+        (``meta["env_state_names"]``); sigma_min (N,) smallest singular value of the
+        controller's J, m/rad; tau_limit_peak (N, nv) largest |joint-stop torque| over
+        each period, N m; q_ref (N, nq) the joint-space reference of a joint-space
+        controller, rad.
     meta: JSON-serialisable description (scenario, controller, parameters).
     """
 
@@ -60,6 +80,12 @@ class SimulationResult:
     impulse_world: np.ndarray
     saturated: np.ndarray
     meta: dict[str, Any] = field(default_factory=dict)
+    force_true_world: np.ndarray | None = None
+    force_sensor_local: np.ndarray | None = None
+    env_state: np.ndarray | None = None
+    sigma_min: np.ndarray | None = None
+    tau_limit_peak: np.ndarray | None = None
+    q_ref: np.ndarray | None = None
 
     @property
     def r_e_true_world(self) -> np.ndarray:
@@ -75,6 +101,7 @@ class SimulationResult:
         """Write to ``.npz`` (no pickles; ``meta`` stored as JSON text)."""
         path = Path(path)
         arrays = {k: getattr(self, k) for k in _ARRAYS}
+        arrays.update({k: getattr(self, k) for k in _OPTIONAL if getattr(self, k) is not None})
         np.savez_compressed(path, meta_json=np.array(json.dumps(self.meta)), **arrays)
         return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
 
@@ -86,6 +113,7 @@ class SimulationResult:
             if missing:
                 raise ParameterError("path", str(path), f"not a simulation result; lacks {missing}")
             kwargs = {k: z[k] for k in _ARRAYS}
+            kwargs.update({k: z[k] for k in _OPTIONAL if k in z.files})
             kwargs["meta"] = json.loads(str(z["meta_json"]))
         return cls(**kwargs)
 
@@ -93,24 +121,31 @@ class SimulationResult:
 def simulate(
     controller: PlasticDeformationController,
     plant: Plant,
-    force: ForceProfile,
+    force: ForceProfile | Environment,
     duration: float,
     q0,
     dq0=None,
     meta: dict[str, Any] | None = None,
+    sensor: ForceSensor | None = None,
 ) -> SimulationResult:
     """Run the closed loop for ``duration`` seconds at the controller's period.
 
     Args:
         controller: The controller (its model may differ from the plant's).
         plant: The true robot.
-        force: External force profile, N, world axes.
+        force: External force: a profile (N, world axes, held over each period) or an
+            environment (a contact model evaluated at every plant sub-step).
         duration: Simulated time, s.
         q0: Initial joint positions, rad; also the deformation equilibrium point r_0.
         dq0: Initial joint velocities, rad/s (zero by default).
         meta: Extra description stored with the result.
+        sensor: Force sensor model; None = ideal (the true force's task rows).
     """
     duration = as_positive_scalar("duration", duration)
+    if not isinstance(force, ForceProfile | Environment):
+        raise ParameterError("force", force, "must be a ForceProfile or an Environment")
+    if sensor is not None and not isinstance(sensor, ForceSensor):
+        raise ParameterError("sensor", sensor, "must be a ForceSensor or None")
     dt = controller.dt
     n = int(round(duration / dt))
     plant.reset(q0, dq0)
@@ -131,6 +166,31 @@ def simulate(
     }
     for k in ("tau", "tau_applied", "tau_nc", "tau_ve", "tau_in", "tau_pl"):
         log[k] = np.empty((n, nv))
+    info = {"dt": dt, "dt_sub": plant.dt_sub, "duration": duration, "ipl": controller.ipl}
+    if isinstance(force, ForceProfile) and sensor is None:
+        _loop_profile(controller, plant, force, log, n, dt)
+    else:
+        env = force if isinstance(force, Environment) else ProfileEnvironment(force)
+        _loop_general(controller, plant, env, isinstance(force, Environment), sensor, log, n, dt)
+        info["env_state_names"] = list(env.state_names)
+        info["sensor"] = (
+            None
+            if sensor is None
+            else {
+                "noise_std": sensor.noise_std.tolist(),
+                "bias": sensor.bias.tolist(),
+                "range": sensor.range.tolist(),
+                "virtual": sensor.virtual is not None,
+            }
+        )
+    info.update(meta or {})
+    return SimulationResult(meta=info, **log)
+
+
+def _loop_profile(controller, plant, force, log, n, dt) -> None:
+    """Section 4: a held force profile, an ideal sensor (the hot path)."""
+    rows = controller.robot.task_rows
+    m = len(rows)
     terms = controller.terms
     for k in range(n):
         t = k * dt
@@ -152,6 +212,59 @@ def simulate(
         log["tau_pl"][k] = terms.pl
         log["saturated"][k] = plant.step(tau, f_world, dt)
         log["tau_applied"][k] = plant.tau_applied
-    info = {"dt": dt, "dt_sub": plant.dt_sub, "duration": duration, "ipl": controller.ipl}
-    info.update(meta or {})
-    return SimulationResult(meta=info, **log)
+
+
+def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt) -> None:
+    """Environment -> sensor -> controller -> plant, with the optional arrays logged."""
+    rows = controller.robot.task_rows
+    m, nq, nv = len(rows), plant.model.nq, plant.model.nv
+    env.reset()
+    log["force_true_world"] = np.empty((n, 3))
+    log["force_sensor_local"] = np.empty((n, 3))
+    log["env_state"] = np.empty((n, len(env.state_names)))
+    log["sigma_min"] = np.empty(n)
+    log["tau_limit_peak"] = np.zeros((n, nv))
+    has_q_ref = hasattr(controller, "q_ref")
+    if has_q_ref:
+        log["q_ref"] = np.empty((n, nq))
+    terms = controller.terms
+    for k in range(n):
+        t = k * dt
+        r_tip, v_tip, R_tip = plant.tip_state_world()
+        f_true = env.force_world(t, r_tip, v_tip)
+        if sensor is None:
+            f_local = R_tip.T @ f_true
+            f_task = f_true[rows]
+        else:
+            f_local = sensor.measure(f_true, R_tip)
+            if sensor.virtual is not None:
+                f_task = sensor.virtual(t)[rows]
+            else:
+                f_task = sensor_force_to_world(controller.robot, plant.q, f_local)[rows]
+        log["q"][k] = plant.q
+        log["dq"][k] = plant.dq
+        log["r_tip_true_world"][k] = r_tip
+        log["r_c_world"][k] = controller._s[:m]
+        log["dr_c_world"][k] = controller._s[m : 2 * m]
+        log["impulse_world"][k] = controller._impulse
+        log["env_state"][k] = env.state()
+        log["force_true_world"][k] = f_true
+        log["force_sensor_local"][k] = f_local
+        tau = controller.step(plant.q, plant.dq, f_task)
+        if has_q_ref:
+            log["q_ref"][k] = controller.q_ref
+        log["sigma_min"][k] = controller.sigma_min
+        log["r_e_model_world"][k] = controller.r_e_world
+        log["force_world"][k] = f_task
+        log["tau"][k] = tau
+        log["tau_nc"][k] = terms.nc
+        log["tau_ve"][k] = terms.ve
+        log["tau_in"][k] = terms.in_
+        log["tau_pl"][k] = terms.pl
+        if per_substep:
+            log["saturated"][k] = plant.step(tau, None, dt, environment=env)
+        else:
+            log["saturated"][k] = plant.step(tau, f_true, dt)
+            env.advance(t, dt, f_true)
+        log["tau_applied"][k] = plant.tau_applied
+        log["tau_limit_peak"][k] = plant.tau_limit_peak

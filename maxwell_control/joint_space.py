@@ -1,0 +1,128 @@
+"""Inner position loop in joint space (the paper's future work, Section 5.1).
+
+The task reference ``r_c`` (the deformation model integrated by RK4 from the measured
+force, eq. 10) is mapped to joint space with the controller's model kinematics, and the
+feedback acts per joint:
+
+    q_ref:  FK(q_ref) = r_0 + r_c     (damped Newton, warm-started from the last q_ref)
+    dq_ref = J(q_ref)^+ dr_c
+    tau_NC = h + M_q (G_v,q (dq_ref - dq) + G_p,q (q_ref - q)) - M_q J^+ dJ dq
+
+The other terms (tau_VE, tau_IN, tau_PL of eq. 9) are those of
+:class:`~maxwell_control.controller.PlasticDeformationController`, whose damped
+pseudo-inverse is reused. ``G_p,q`` (1/s^2) and ``G_v,q`` (1/s) are joint-space gains,
+one per joint (diagonal), so each joint's loop is set by its own gains instead of a
+task-space gain shared by joints with different friction.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ._validation import as_matrix
+from .controller import PlasticDeformationController
+from .deformation import DeformationModel
+from .exceptions import ParameterError
+from .robot_model import RobotModel
+
+
+class JointReference:
+    """Joint angles that put the model's endpoint at r_0 + r_c (damped Newton IK).
+
+    Args:
+        controller: The controller whose model kinematics and damped pseudo-inverse are used.
+        iterations: Newton iterations per control step (warm-started; >= 1).
+        max_step: Largest joint change per iteration, rad (keeps the IK bounded where
+            r_0 + r_c leaves the workspace).
+    """
+
+    def __init__(
+        self, controller: PlasticDeformationController, iterations: int = 2, max_step=0.2
+    ) -> None:
+        if not isinstance(iterations, int) or iterations < 1:
+            raise ParameterError("iterations", iterations, "must be an integer >= 1")
+        self.ctrl = controller
+        self.robot = controller.robot
+        self.data = self.robot.model.createData()
+        self.iterations = iterations
+        self.max_step = float(max_step)
+        self.q_ref = self.robot.neutral()
+        self.dq_ref = np.zeros(self.robot.nv)
+        self.J_ref = np.zeros((self.robot.task_dim, self.robot.nv))
+
+    def reset(self, q) -> None:
+        self.q_ref = np.array(q, dtype=float)
+        self.dq_ref[:] = 0.0
+
+    def update(self, r_c_world: np.ndarray, dr_c_world: np.ndarray) -> None:
+        """Solve for q_ref (rad) and dq_ref (rad/s) at the reference (m, m/s from r_0)."""
+        robot, model, data, fid = self.robot, self.robot.model, self.data, self.robot.frame_id
+        rows = robot.task_rows
+        target = self.ctrl.r_0_world[rows] + r_c_world
+        q = self.q_ref
+        sigma = self.ctrl.sigma_min  # the pseudo-inverse records sigma_min; keep the robot's
+        for _ in range(self.iterations):
+            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[rows]
+            err = target - data.oMf[fid].translation[rows]
+            step = self.ctrl.pseudo_inverse(J) @ err
+            big = np.abs(step).max()
+            if big > self.max_step:
+                step *= self.max_step / big
+            q = pin.integrate(model, q, step)
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[rows]
+        self.J_ref[:] = J
+        self.dq_ref = self.ctrl.pseudo_inverse(J) @ dr_c_world
+        self.ctrl.sigma_min = sigma
+        self.q_ref = q
+
+
+class JointSpacePlasticController(PlasticDeformationController):
+    """Plastic deformation control with the inner position loop in joint space.
+
+    Args:
+        robot, deformation, dt, singular_threshold, damping_max: as
+            :class:`PlasticDeformationController`.
+        G_p_joint: Joint position gain, 1/s^2: scalar, per joint (nv,) or (nv, nv) PSD.
+        G_v_joint: Joint velocity gain, 1/s: same forms.
+        ik_iterations: Newton iterations per step for q_ref.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        deformation: DeformationModel,
+        dt: float = 1e-3,
+        G_p_joint=4000.0,
+        G_v_joint=520.0,
+        singular_threshold: float = 0.01,
+        damping_max: float = 0.005,
+        ik_iterations: int = 2,
+    ) -> None:
+        super().__init__(
+            robot, deformation, dt, ipl=True, G_p=0.0, G_v=0.0,
+            singular_threshold=singular_threshold, damping_max=damping_max,
+        )  # fmt: skip
+        self.G_p_joint = as_matrix("G_p_joint", G_p_joint, robot.nv, spd=False)
+        self.G_v_joint = as_matrix("G_v_joint", G_v_joint, robot.nv, spd=False)
+        self.joint_reference = JointReference(self, ik_iterations)
+
+    @property
+    def q_ref(self) -> np.ndarray:
+        """Joint reference used at the last step, rad."""
+        return self.joint_reference.q_ref
+
+    def reset(self, q) -> None:
+        super().reset(q)
+        self.joint_reference.reset(q)
+
+    def step(self, q, dq, force_world) -> np.ndarray:
+        m = self.robot.task_dim
+        if self._is_reset:
+            self.joint_reference.update(self._s[:m], self._s[m : 2 * m])
+        return super().step(q, dq, force_world)
+
+    def _feedback_torque(self, q, dq, r_e, dr_e, MJp) -> np.ndarray:
+        jr = self.joint_reference
+        a = self.G_v_joint @ (jr.dq_ref - dq) + self.G_p_joint @ (jr.q_ref - q)
+        return self.robot.M_q @ a

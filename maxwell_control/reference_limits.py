@@ -1,0 +1,152 @@
+"""Joint limits in the reference model: a virtual wall, no windup (the paper's future work).
+
+The deformation model knows nothing of the robot's joint range, so a Maxwell reference
+pushed far enough leads the robot into a mechanical stop (the paper's Fig. 16) or out of
+the workspace (full stretch), and then keeps running away from it (windup). Here the
+reference ``r_c`` is mapped to joint space (``q_ref`` by the model's inverse kinematics,
+see :class:`~maxwell_control.joint_space.JointReference`), and near a limit a virtual
+wall acts on the *reference*:
+
+    tau_w,i = max(0, k (q_lo,i + margin - q_ref,i) - c dq_ref,i)   inside the lower zone
+    tau_w,i = min(0, k (q_hi,i - margin - q_ref,i) - c dq_ref,i)   inside the upper zone
+    F_w = J(q_ref)^{+T} tau_w        (the task force whose J^T is tau_w)
+
+and the deformation model is driven by ``F + F_w`` (eq. 8 with the wall's force added;
+the feed-forward term tau_IN uses it too, the compensation ``J^T F`` uses the measured F
+only). The wall force enters the Maxwell damper like any other force, so the reference
+stops at the wall and stays there when the push ends: the reference and the robot agree
+(no windup). The usable range shrinks only by ``margin`` plus the wall's give
+``|tau| / k`` under the pushing torque; away from the walls nothing changes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._validation import as_finite_vector, as_positive_scalar
+from .controller import PlasticDeformationController
+from .deformation import DeformationModel
+from .exceptions import ParameterError
+from .joint_space import JointReference, JointSpacePlasticController
+from .robot_model import RobotModel
+
+DEFAULT_MARGIN = float(np.radians(3.0))  # rad
+
+
+class ReferenceWall:
+    """The virtual joint-space wall of the reference model.
+
+    Args:
+        lower, upper: Joint limits the reference must respect, rad (nv,); +-inf for none.
+            The stretched singularity of an elbow is a lower limit of a few degrees on it.
+        margin: Distance before a limit where the wall starts, rad (>= 0).
+        stiffness: Wall stiffness k, N m/rad (> 0).
+        damping: Wall damping c, N m s/rad (>= 0).
+    """
+
+    def __init__(self, lower, upper, margin=DEFAULT_MARGIN, stiffness=20.0, damping=0.2):
+        self.lower = np.array(lower, dtype=float).reshape(-1)
+        self.upper = np.array(upper, dtype=float).reshape(-1)
+        if self.lower.shape != self.upper.shape or np.any(self.lower >= self.upper):
+            raise ParameterError("lower", lower, f"must be below upper={upper} (same size)")
+        self.margin = float(margin)
+        if not (np.isfinite(self.margin) and self.margin >= 0.0):
+            raise ParameterError("margin", margin, "must be finite and >= 0, rad")
+        self.stiffness = as_positive_scalar("stiffness", stiffness)
+        self.damping = float(as_finite_vector("damping", [damping], 1)[0])
+        if self.damping < 0.0:
+            raise ParameterError("damping", damping, "must be >= 0, N m s/rad")
+
+    def torque(self, q_ref: np.ndarray, dq_ref: np.ndarray) -> np.ndarray:
+        """Wall torque on the reference, N m (nv,)."""
+        lo = self.lower + self.margin
+        hi = self.upper - self.margin
+        out = np.zeros_like(q_ref)
+        below, above = q_ref < lo, q_ref > hi
+        if below.any():
+            t = self.stiffness * (lo[below] - q_ref[below]) - self.damping * dq_ref[below]
+            out[below] = np.maximum(t, 0.0)
+        if above.any():
+            t = self.stiffness * (hi[above] - q_ref[above]) - self.damping * dq_ref[above]
+            out[above] = np.minimum(t, 0.0)
+        return out
+
+
+class _WallMixin:
+    wall: ReferenceWall
+    joint_reference: JointReference
+    wall_force_world: np.ndarray
+
+    def _model_force(self, q, force_world):
+        jr = self.joint_reference
+        tau_w = self.wall.torque(jr.q_ref, jr.dq_ref)
+        if not tau_w.any():
+            self.wall_force_world = np.zeros_like(force_world)
+            return force_world
+        sigma = self.sigma_min
+        self.wall_force_world = self.pseudo_inverse(jr.J_ref).T @ tau_w
+        self.sigma_min = sigma
+        return force_world + self.wall_force_world
+
+
+class LimitedPlasticController(_WallMixin, PlasticDeformationController):
+    """Task-space IPL (eq. 12) with the reference kept inside the joint limits.
+
+    Args: as :class:`PlasticDeformationController`, plus ``wall`` (a ReferenceWall).
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        deformation: DeformationModel,
+        wall: ReferenceWall,
+        dt: float = 1e-3,
+        ipl: bool = True,
+        G_p=10000.0,
+        G_v=1000.0,
+        singular_threshold: float = 0.01,
+        damping_max: float = 0.005,
+    ) -> None:
+        super().__init__(robot, deformation, dt, ipl, G_p, G_v, singular_threshold, damping_max)
+        if not isinstance(wall, ReferenceWall) or wall.lower.shape != (robot.nv,):
+            raise ParameterError("wall", wall, f"must be a ReferenceWall of {robot.nv} joints")
+        self.wall = wall
+        self.joint_reference = JointReference(self)
+        self.wall_force_world = np.zeros(robot.task_dim)
+
+    @property
+    def q_ref(self) -> np.ndarray:
+        return self.joint_reference.q_ref
+
+    def reset(self, q) -> None:
+        super().reset(q)
+        self.joint_reference.reset(q)
+
+    def step(self, q, dq, force_world) -> np.ndarray:
+        m = self.robot.task_dim
+        if self._is_reset:
+            self.joint_reference.update(self._s[:m], self._s[m : 2 * m])
+        return super().step(q, dq, force_world)
+
+
+class LimitedJointSpaceController(_WallMixin, JointSpacePlasticController):
+    """Joint-space IPL with the reference kept inside the joint limits."""
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        deformation: DeformationModel,
+        wall: ReferenceWall,
+        dt: float = 1e-3,
+        G_p_joint=4000.0,
+        G_v_joint=520.0,
+        singular_threshold: float = 0.01,
+        damping_max: float = 0.005,
+    ) -> None:
+        super().__init__(
+            robot, deformation, dt, G_p_joint, G_v_joint, singular_threshold, damping_max
+        )
+        if not isinstance(wall, ReferenceWall) or wall.lower.shape != (robot.nv,):
+            raise ParameterError("wall", wall, f"must be a ReferenceWall of {robot.nv} joints")
+        self.wall = wall
+        self.wall_force_world = np.zeros(robot.task_dim)

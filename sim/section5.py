@@ -1,0 +1,425 @@
+"""The paper's Section 5 experiments in simulation, and its future work, as named scenarios.
+
+Every scenario runs in the same closed loop (:func:`sim.runner.simulate`): environment ->
+sensor -> controller -> plant. The Section 5 plant is the nominal finger with the
+assumed harmonic-drive friction (:func:`sim.friction.finger_friction`: viscous 0.05,
+static 10% of each joint's maximum torque, Coulomb 0.7 of that, Stribeck velocity 0.05
+rad/s) and, where the paper's hardware has it, joint 2's mechanical stop placed so the tip
+stops after 0.025 m of x travel (:func:`joint2_limit_angle`). The controller's model is
+the nominal finger with the paper's experimental viscous friction (0.02, 0.02) and the
+gains G_p = 4000 1/s^2, G_v = 520 1/s; M_d, K_d, C_d as Fig. 5. Assumed values and their
+reasons: ``docs/section5.md``.
+
+Scenarios (each returns its runs and its metric records):
+
+- ``fig12``: virtual F_x = F_y = 0.2 N for 0.5 s written over the sensor reading;
+  nominal, task-space IPL, joint-space IPL.
+- ``fig14`` (with ``fig15``, ``fig16`` drawn from the same runs): a human fingertip
+  pushes the tip along +x; nominal and IPL; the force is the pad contact force through
+  the sensor model.
+- ``singularity``: a push to full stretch and back, damped vs plain pseudo-inverse.
+- ``joint_limit``: the push of fig14 with a virtual wall in the reference.
+- ``voigt_vs_maxwell``: push, hold (a held obstacle), release; Voigt, Maxwell, Zener.
+- ``impact``: a free body hits the fingertip; Voigt, Maxwell nominal, Maxwell IPL.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from maxwell_control import (
+    MaxwellModel,
+    ParameterError,
+    PlasticDeformationController,
+    VoigtModel,
+    ZenerModel,
+)
+from maxwell_control.joint_space import JointSpacePlasticController
+from maxwell_control.reference_limits import LimitedPlasticController, ReferenceWall
+
+from .contact import FreeBody, HumanFinger, ProfileEnvironment
+from .errors import InjectedError, apply_errors
+from .finger import Q_INITIAL, FingerParameters, finger_model
+from .forces import ConstantForce, ForceSequence
+from .friction import JointLimit, finger_friction
+from .plant import Plant
+from .runner import SimulationResult, simulate
+from .sensor import ForceSensor
+
+M_D, K_D, C_D = (0.5, 0.5), (100.0, 100.0), (2.0, 2.0)
+G_P, G_V = 4000.0, 520.0  # the paper's experimental gains, 1/s^2 and 1/s
+CONTROLLER_VISCOUS = 0.02  # N m s/rad, the paper's experimental model value
+LIMIT_X_TRAVEL = 0.025  # m: joint 2's stop is where the tip has moved this far along +x
+#: Finger pad (series of pad and finger): stiffness N/m and damping N s/m (docs/section5.md).
+PAD_STIFFNESS, PAD_DAMPING = 500.0, 2.0
+PUSH = dict(gap=0.002, travel=0.035, t_start=0.1, t_push=1.0, t_hold=0.5, t_withdraw=0.5)
+ZENER_K_E = (20.0, 20.0)  # N/m: the Zener baseline's equilibrium spring
+V_REVERSAL = 1e-3  # m/s: hysteresis of the velocity-reversal counter
+
+
+# -- building blocks ----------------------------------------------------------------------
+def controller_model():
+    """The controller's finger model: nominal, viscous friction 0.02 (error -0.03)."""
+    true_b = FingerParameters().links[0].viscous_friction
+    err = InjectedError("friction", CONTROLLER_VISCOUS - true_b)
+    return finger_model(apply_errors(FingerParameters(), [err]))
+
+
+def joint2_limit_angle(x_travel: float = LIMIT_X_TRAVEL) -> float:
+    """Joint 2 angle (rad) at which the tip, moved x_travel (m) along +x from the start, is."""
+    p = FingerParameters()
+    L1, L2 = p.links[0].length, p.links[1].length
+    tip0 = finger_model().tip_position_world(Q_INITIAL)
+    x, y = tip0[0] + x_travel, tip0[1]
+    c2 = (x * x + y * y - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
+    return float(np.arccos(np.clip(c2, -1.0, 1.0)))  # the elbow branch of Q_INITIAL (q2 > 0)
+
+
+def section5_plant(joint_limit: bool = True, dry_friction: bool = True) -> Plant:
+    """The true finger with stiction and (optionally) joint 2's mechanical stop."""
+    limits = JointLimit([-np.inf, joint2_limit_angle()], [np.inf, np.inf]) if joint_limit else None
+    friction = finger_friction() if dry_friction else None
+    return Plant(finger_model(), friction=friction, limits=limits)
+
+
+def deformation(kind: str = "maxwell"):
+    if kind == "maxwell":
+        return MaxwellModel(M_D, K_D, C_D)
+    if kind == "voigt":
+        return VoigtModel(M_D, K_D, C_D)
+    if kind == "zener":
+        return ZenerModel(M_D, K_D, C_D, ZENER_K_E)
+    raise ParameterError("kind", kind, "must be maxwell, voigt or zener")
+
+
+def make_controller(kind: str, model: str = "maxwell", **kw) -> PlasticDeformationController:
+    """``nominal`` (eq. 9), ``ipl`` (task-space, eq. 12), ``joint`` (joint-space IPL)."""
+    robot = controller_model()
+    if kind == "joint":
+        return JointSpacePlasticController(robot, deformation(model), G_p_joint=G_P, G_v_joint=G_V)
+    if kind in ("nominal", "ipl"):
+        return PlasticDeformationController(
+            robot, deformation(model), ipl=kind == "ipl", G_p=G_P, G_v=G_V, **kw
+        )
+    raise ParameterError("kind", kind, "must be nominal, ipl or joint")
+
+
+def human_push(**changes: float) -> HumanFinger:
+    """The human fingertip of experiment 2: its pad starts ``gap`` m before the tip."""
+    p = {**PUSH, **changes}
+    tip0 = finger_model().tip_position_world(Q_INITIAL)
+    return HumanFinger(
+        tip0 - np.array([p["gap"], 0.0, 0.0]), (1.0, 0.0, 0.0), p["travel"], p["t_start"],
+        p["t_push"], p["t_hold"], p["t_withdraw"], PAD_STIFFNESS, PAD_DAMPING,
+    )  # fmt: skip
+
+
+def _run(ctrl, plant, env, duration, sensor=None, **meta) -> SimulationResult:
+    return simulate(ctrl, plant, env, duration, Q_INITIAL.copy(), meta=meta, sensor=sensor)
+
+
+# -- metrics --------------------------------------------------------------------------------
+def velocity_reversals(v: np.ndarray, threshold: float = V_REVERSAL) -> int:
+    """Sign changes of v with hysteresis: v must cross from > +thr to < -thr or back."""
+    state, count = 0, 0
+    for x in v:
+        s = 1 if x > threshold else (-1 if x < -threshold else 0)
+        if s != 0:
+            if state != 0 and s != state:
+                count += 1
+            state = s
+    return count
+
+
+def tip_velocity_world(r: SimulationResult) -> np.ndarray:
+    """True tip velocity (m/s), central differences of the logged true position."""
+    return np.gradient(r.r_tip_true_world, r.t, axis=0)
+
+
+def deviation_mm(r: SimulationResult) -> np.ndarray:
+    """|r_e (model kinematics) - r_c| per step, mm (the paper's measure)."""
+    return 1e3 * np.linalg.norm(r.r_e_model_world - r.r_c_world, axis=1)
+
+
+def path_deviation_mm(r: SimulationResult, stride: int = 5) -> float:
+    """Largest distance of the endpoint path from the desired path (not time-synchronous), mm."""
+    P, X = r.r_c_world, r.r_e_model_world[::stride]
+    A, AB = P[:-1], np.diff(P, axis=0)
+    L2 = np.maximum((AB**2).sum(1), 1e-30)
+    worst = 0.0
+    for x in X:
+        s = np.clip(((x - A) * AB).sum(1) / L2, 0.0, 1.0)
+        worst = max(worst, float(np.sqrt(((A + s[:, None] * AB - x) ** 2).sum(1)).min()))
+    return 1e3 * worst
+
+
+def _rec(scenario: str, case: str, controller: str, **values: Any) -> dict[str, Any]:
+    out = {"scenario": scenario, "case": case, "controller": controller}
+    for k, v in values.items():
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        elif isinstance(v, np.floating | np.integer | np.bool_):
+            v = v.item()
+        out[k] = v
+    return out
+
+
+# -- experiment 1: virtual constant force (Figs. 11, 12) -------------------------------------
+def run_fig12() -> dict[str, SimulationResult]:
+    virtual = ConstantForce([0.2, 0.2], 0.0, 0.5)
+    runs = {}
+    for kind in ("nominal", "ipl", "joint"):
+        env = ProfileEnvironment(ConstantForce([0.0, 0.0], 0.0, 0.5))  # nothing touches it
+        runs[kind] = _run(
+            make_controller(kind), section5_plant(), env, 3.0, ForceSensor(virtual=virtual),
+            scenario="fig12", controller=kind,
+        )  # fmt: skip
+    return runs
+
+
+def metrics_fig12(runs: dict[str, SimulationResult]) -> list[dict[str, Any]]:
+    out = []
+    for kind, r in runs.items():
+        desired = np.linalg.norm(r.r_c_world[-1])
+        moved = np.linalg.norm(r.r_e_true_world[-1])
+        moving = np.abs(r.dq) > 1e-6
+        start = [
+            float(r.t[np.argmax(moving[:, j])]) if moving[:, j].any() else None for j in (0, 1)
+        ]
+        out.append(
+            _rec(
+                "fig12", "virtual_force", kind,
+                travel_fraction=moved / desired, max_dev_mm=deviation_mm(r).max(),
+                path_dev_mm=path_deviation_mm(r), final_true_m=r.r_e_true_world[-1],
+                desired_final_m=r.r_c_world[-1], joint_start_s=start,
+                max_abs_tau_nm=np.abs(r.tau).max(axis=0),
+            )
+        )  # fmt: skip
+    return out
+
+
+# -- experiment 2: a human finger pushes (Figs. 13-16) ---------------------------------------
+def run_fig14() -> dict[str, SimulationResult]:
+    runs = {}
+    env = human_push()
+    for kind in ("nominal", "ipl"):
+        runs[kind] = _run(
+            make_controller(kind), section5_plant(), human_push(), env.end_time + 0.5,
+            ForceSensor(), scenario="fig14", controller=kind,
+        )  # fmt: skip
+    # the paper's nominal run passes the stretched configuration, which joint 2's stop
+    # forbids: the same push without the stop shows where nominal control goes
+    runs["nominal_nostop"] = _run(
+        make_controller("nominal"), section5_plant(joint_limit=False), human_push(),
+        env.end_time + 0.5, ForceSensor(), scenario="fig14", controller="nominal_nostop",
+    )  # fmt: skip
+    return runs
+
+
+def limit_contact_time(r: SimulationResult) -> float | None:
+    """First time joint 2's stop pushes (s), None if never."""
+    hit = r.tau_limit_peak[:, 1] > 0.0
+    return float(r.t[np.argmax(hit)]) if hit.any() else None
+
+
+def metrics_fig14(runs: dict[str, SimulationResult], scenario: str = "fig14"):
+    env = human_push()
+    out = []
+    q2_lim = joint2_limit_angle()
+    for kind, r in runs.items():
+        push = (r.t >= env.t_start) & (r.t < env.t_release)
+        t_lim = limit_contact_time(r)
+        before = push & (r.t < t_lim) if t_lim is not None else push
+        v = tip_velocity_world(r)
+        fx = r.force_true_world[:, 0]
+        out.append(
+            _rec(
+                scenario, "human_push", kind,
+                velocity_reversals=velocity_reversals(v[before, 0]),
+                velocity_reversals_push=velocity_reversals(v[push, 0]),
+                peak_force_n=fx[before].max(), peak_force_push_n=fx[push].max(),
+                peak_measured_force_n=np.linalg.norm(r.force_world[before], axis=1).max(),
+                limit_contact_s=t_lim, x_travel_at_limit_m=(
+                    float(r.r_e_true_world[r.t == t_lim, 0][0]) if t_lim is not None else None
+                ),
+                max_x_travel_m=r.r_e_true_world[:, 0].max(),
+                min_sigma_m_per_rad=r.sigma_min.min(),
+                min_q2_deg=np.degrees(r.q[:, 1].min()), q2_limit_deg=np.degrees(q2_lim),
+                peak_limit_torque_nm=r.tau_limit_peak[:, 1].max(),
+                ref_robot_gap_end_mm=deviation_mm(r)[-1],
+                ref_robot_gap_release_mm=deviation_mm(r)[np.searchsorted(r.t, env.t_release)],
+                final_true_m=r.r_e_true_world[-1],
+            )
+        )  # fmt: skip
+    return out
+
+
+# -- future work: singularities --------------------------------------------------------------
+SINGULAR_PUSH = ForceSequence([((0.3, 0.0), 1.0), ((-0.3, 0.0), 0.75)])
+
+
+def run_singularity() -> dict[str, SimulationResult]:
+    runs = {}
+    for case, thr in (("damped", 0.01), ("plain", 0.0)):
+        ctrl = make_controller("ipl", singular_threshold=thr)
+        runs[case] = _run(
+            ctrl, section5_plant(joint_limit=False, dry_friction=False), SINGULAR_PUSH, 3.5,
+            ForceSensor(),
+            scenario="singularity", controller=case,
+        )  # fmt: skip
+    return runs
+
+
+def metrics_singularity(runs):
+    out = []
+    for case, r in runs.items():
+        after = r.t >= SINGULAR_PUSH.end_time + 0.75
+        dq_after = np.abs(r.dq[r.t >= SINGULAR_PUSH.end_time]).max()
+        out.append(
+            _rec(
+                "singularity", "stretch", case,
+                min_sigma_m_per_rad=r.sigma_min.min(),
+                min_q2_deg=np.degrees(np.abs(r.q[:, 1]).min()),
+                max_abs_tau_cmd_nm=np.abs(r.tau).max(axis=0), finite=bool(np.isfinite(r.tau).all()),
+                saturated_fraction=r.saturated_fraction,
+                max_dev_after_mm=deviation_mm(r)[after].max(),
+                max_joint_speed_recovery_rad_s=dq_after,
+                final_true_m=r.r_e_true_world[-1], desired_final_m=r.r_c_world[-1],
+            )
+        )  # fmt: skip
+    return out
+
+
+# -- future work: joint limits in the reference ------------------------------------------------
+def reference_wall() -> ReferenceWall:
+    """Joint 2's stop (and nothing else) as a wall of the reference, 3 deg margin."""
+    return ReferenceWall([-np.inf, joint2_limit_angle()], [np.inf, np.inf])
+
+
+def run_joint_limit() -> dict[str, SimulationResult]:
+    env = human_push()
+    ctrl = LimitedPlasticController(
+        controller_model(), deformation(), reference_wall(), G_p=G_P, G_v=G_V
+    )
+    wall = _run(ctrl, section5_plant(), env, env.end_time + 0.5, ForceSensor(),
+                scenario="joint_limit", controller="ipl_wall")  # fmt: skip
+    # the same without dry friction: what is left of the gap is not the stiction deadband
+    ctrl = LimitedPlasticController(
+        controller_model(), deformation(), reference_wall(), G_p=G_P, G_v=G_V
+    )
+    visc = _run(ctrl, section5_plant(dry_friction=False), human_push(), env.end_time + 0.5,
+                ForceSensor(), scenario="joint_limit", controller="ipl_wall_viscous")  # fmt: skip
+    return {"ipl_wall": wall, "ipl_wall_viscous": visc}
+
+
+# -- baselines: Voigt and Zener through the same machinery ----------------------------------
+HOLD = dict(travel=0.02, t_start=0.1, t_push=0.5, t_hold=1.5, t_withdraw=0.3)
+
+
+def run_voigt_vs_maxwell() -> dict[str, SimulationResult]:
+    runs = {}
+    for model in ("voigt", "maxwell", "zener"):
+        env = human_push(**HOLD)
+        runs[model] = _run(
+            make_controller("ipl", model), section5_plant(), env, env.end_time + 1.5,
+            ForceSensor(), scenario="voigt_vs_maxwell", controller=model,
+        )  # fmt: skip
+    return runs
+
+
+def metrics_voigt_vs_maxwell(runs):
+    env = human_push(**HOLD)
+    out = []
+    i_end = np.searchsorted(runs["maxwell"].t, env.t_release) - 1
+    for model, r in runs.items():
+        x_hold = r.r_e_true_world[i_end, 0]
+        out.append(
+            _rec(
+                "voigt_vs_maxwell", "push_hold_release", model,
+                reaction_force_end_n=r.force_true_world[i_end, 0],
+                measured_force_end_n=r.force_world[i_end, 0],
+                x_hold_m=x_hold, K_d_x_hold_n=K_D[0] * x_hold,
+                K_e_x_hold_n=ZENER_K_E[0] * x_hold,
+                peak_force_n=r.force_true_world[:, 0].max(),
+                final_displacement_m=r.r_e_true_world[-1],
+                final_distance_m=np.linalg.norm(r.r_e_true_world[-1]),
+            )
+        )  # fmt: skip
+    return out
+
+
+# -- future work: impact absorption (catching) -------------------------------------------------
+IMPACT = dict(mass=0.05, speed=0.3, gap=0.001, stiffness=2000.0, damping=1.0)
+
+
+def impact_body() -> FreeBody:
+    tip0 = finger_model().tip_position_world(Q_INITIAL)
+    n = np.array([0.0, 1.0, 0.0])  # the body comes from -y, moving +y (across the distal link)
+    return FreeBody(
+        IMPACT["mass"], tip0 - IMPACT["gap"] * n, IMPACT["speed"] * n, n,
+        IMPACT["stiffness"], IMPACT["damping"],
+    )  # fmt: skip
+
+
+def run_impact() -> dict[str, SimulationResult]:
+    runs = {}
+    for case, kind, model in (("voigt", "ipl", "voigt"), ("maxwell_nominal", "nominal", "maxwell"),
+                              ("maxwell_ipl", "ipl", "maxwell")):  # fmt: skip
+        runs[case] = _run(
+            make_controller(kind, model), section5_plant(), impact_body(), 1.5,
+            ForceSensor(), scenario="impact", controller=case,
+        )  # fmt: skip
+    return runs
+
+
+def metrics_impact(runs):
+    out = []
+    n = np.array([0.0, 1.0])
+    for case, r in runs.items():
+        v_body = r.env_state[:, 3:5] @ n
+        out.append(
+            _rec(
+                "impact", "free_body", case,
+                peak_force_n=np.linalg.norm(r.force_true_world, axis=1).max(),
+                rebound_speed_mps=-v_body[-1], body_speed_in_mps=IMPACT["speed"],
+                tip_final_displacement_m=r.r_e_true_world[-1],
+                tip_final_along_normal_m=float(r.r_e_true_world[-1] @ n),
+                contact_time_s=float(np.count_nonzero(
+                    np.linalg.norm(r.force_true_world, axis=1) > 0) * r.meta["dt"]),
+            )
+        )  # fmt: skip
+    return out
+
+
+# -- registry ---------------------------------------------------------------------------------
+def _fig14_records(runs):
+    return metrics_fig14(runs)
+
+
+def _joint_limit_records(runs):
+    recs = metrics_fig14(runs, scenario="joint_limit")
+    for r in recs:
+        r["case"] = "human_push_wall"
+    return recs
+
+
+SCENARIOS: dict[str, tuple[Callable[[], dict], Callable[[dict], list]]] = {
+    "fig12": (run_fig12, metrics_fig12),
+    "fig14": (run_fig14, _fig14_records),
+    "singularity": (run_singularity, metrics_singularity),
+    "joint_limit": (run_joint_limit, _joint_limit_records),
+    "voigt_vs_maxwell": (run_voigt_vs_maxwell, metrics_voigt_vs_maxwell),
+    "impact": (run_impact, metrics_impact),
+}
+
+
+def run_scenario(name: str) -> tuple[dict[str, SimulationResult], list[dict[str, Any]]]:
+    """Run one Section 5 scenario: (runs by controller/case, metric records)."""
+    if name not in SCENARIOS:
+        raise ParameterError("scenario", name, f"must be one of {list(SCENARIOS)}")
+    run, metrics = SCENARIOS[name]
+    runs = run()
+    return runs, metrics(runs)
