@@ -17,8 +17,11 @@ an impulse at every plant sub-step h, Moreau-Jean time-stepping. With the free v
     v+ = v* + W f,    f_i = -mu_i sign(v+_i) if v+_i != 0,   |f_i| <= mu_i if v+_i == 0,
 
 (maximal dissipation), with mu_i = mu_i(|dq_i|) from the start of the sub-step (F_s at
-rest). It is solved by projected Gauss-Seidel, ``f_i <- clip(f_i - v_i / W_ii, -mu_i,
-mu_i)``, which converges because W is symmetric positive definite; iterations stop when
+rest). Two closed-form candidates are tried first and kept when they satisfy these
+conditions (every joint slips on in its direction; every joint sticks,
+``f = -W^-1 v*`` within the bounds); otherwise (one joint sticks, one slips) it is
+solved by projected Gauss-Seidel, ``f_i <- clip(f_i - v_i / W_ii, -mu_i, mu_i)``,
+which converges because W is symmetric positive definite; iterations stop when
 no |Delta f| exceeds ``1e-12 * max(mu)``. Error statement: in the stick phase the velocity is
 exactly zero (to that tolerance; no creep from a smoothing velocity), so a joint held by
 less than its static friction does not move at all; in the slip phase the friction
@@ -108,6 +111,19 @@ class JointFriction:
             mu: Friction bound per joint, N m (nv,).
         """
         n = v_free.shape[0]
+        dry = mu > 0.0
+        # two closed-form candidates first (exact when they satisfy the conditions):
+        # every dry joint slips on in its direction, or every dry joint sticks
+        if np.all(v_free[dry] != 0.0):
+            f = np.where(dry, -mu * np.sign(v_free), 0.0)
+            v = v_free + W @ f
+            if np.all(np.sign(v[dry]) == np.sign(v_free[dry])):
+                return f
+        if dry.all():
+            f = -np.linalg.solve(W, v_free)
+            if np.all(np.abs(f) <= mu):
+                return f
+        # mixed stick/slip: projected Gauss-Seidel
         f = np.zeros(n)
         v = v_free.copy()
         diag = np.diag(W)

@@ -1,4 +1,4 @@
-"""Run the paper's Section 4 and write its figures and metrics."""
+"""Run the paper's Section 4 (and Section 5, sim.section5) and write figures and metrics."""
 
 from __future__ import annotations
 
@@ -162,13 +162,19 @@ def reproduce(
     results = run_all(scenarios, jobs=jobs, progress=progress)
     records = [record(s, c, results[(s.key, c)]) for s in scenarios for c in CONTROLLERS]
     add_joint_deviation(records, results, scenarios)
-    (out / "metrics.json").write_text(json.dumps(records, indent=2))
     write_figures(results, scenarios, out)
     if save_results:
         for (key, c), res in results.items():
             res.save(out / f"{key.replace('/', '_')}_{c}.npz")
+    # Section 5 and the future work (sim/section5.py): records appended to the same file
+    from .section5_report import format_summary, reproduce_section5
+
+    records5, _ = reproduce_section5(out, only, jobs, save_results)
+    (out / "metrics.json").write_text(json.dumps(records + records5, indent=2))
     if not quiet:
         print(format_table(records))
+        if records5:
+            print(format_summary(records5))
         print(
             f"wrote {len(records)} records and figures to {out} in {time.perf_counter() - t0:.1f} s"
         )

@@ -174,7 +174,7 @@ def run_fig12() -> dict[str, SimulationResult]:
     for kind in ("nominal", "ipl", "joint"):
         env = ProfileEnvironment(ConstantForce([0.0, 0.0], 0.0, 0.5))  # nothing touches it
         runs[kind] = _run(
-            make_controller(kind), section5_plant(), env, 3.0, ForceSensor(virtual=virtual),
+            make_controller(kind), section5_plant(), env, 2.5, ForceSensor(virtual=virtual),
             scenario="fig12", controller=kind,
         )  # fmt: skip
     return runs
@@ -316,7 +316,7 @@ def run_joint_limit() -> dict[str, SimulationResult]:
 
 
 # -- baselines: Voigt and Zener through the same machinery ----------------------------------
-HOLD = dict(travel=0.02, t_start=0.1, t_push=0.5, t_hold=1.5, t_withdraw=0.3)
+HOLD = dict(travel=0.02, t_start=0.1, t_push=0.5, t_hold=1.0, t_withdraw=0.3)
 
 
 def run_voigt_vs_maxwell() -> dict[str, SimulationResult]:
@@ -324,7 +324,7 @@ def run_voigt_vs_maxwell() -> dict[str, SimulationResult]:
     for model in ("voigt", "maxwell", "zener"):
         env = human_push(**HOLD)
         runs[model] = _run(
-            make_controller("ipl", model), section5_plant(), env, env.end_time + 1.5,
+            make_controller("ipl", model), section5_plant(), env, env.end_time + 1.0,
             ForceSensor(), scenario="voigt_vs_maxwell", controller=model,
         )  # fmt: skip
     return runs
@@ -369,7 +369,7 @@ def run_impact() -> dict[str, SimulationResult]:
     for case, kind, model in (("voigt", "ipl", "voigt"), ("maxwell_nominal", "nominal", "maxwell"),
                               ("maxwell_ipl", "ipl", "maxwell")):  # fmt: skip
         runs[case] = _run(
-            make_controller(kind, model), section5_plant(), impact_body(), 1.5,
+            make_controller(kind, model), section5_plant(), impact_body(), 1.0,
             ForceSensor(), scenario="impact", controller=case,
         )  # fmt: skip
     return runs

@@ -28,10 +28,13 @@ def test_every_figure_and_record_is_written(reproduced):
         ("fig8", "simultaneous"), ("fig9", "circular"), ("fig10", "friction"), ("fig10", "mass"),
         ("fig10", "com"), ("fig10", "length"), ("fig10", "radius"),
     }  # fmt: skip
-    assert {(r["scenario"], r["case"]) for r in records} == expected
+    section4 = {r["scenario"] for r in records} & set(FIGURES)  # Section 5 records: issue 3
+    assert {(r["scenario"], r["case"]) for r in records if r["scenario"] in section4} == expected
     keys = {"max_dev_mm", "rms_dev_mm", "max_dev_true_mm", "final_m", "final_true_m",
             "predicted_final_m", "duration_s", "controller"}  # fmt: skip
     for r in records:
+        if r["scenario"] not in section4:
+            continue
         assert keys <= r.keys()
         assert r["controller"] in ("nominal", "ipl")
 

@@ -1,0 +1,310 @@
+"""Figures and metrics of the Section 5 scenarios, for ``maxwell-sim reproduce``.
+
+Styles: desired (the reference r_c), nominal and proposed (task-space IPL) use
+:data:`sim.plots.STYLE`, so they look as in the Section 4 figures; the new curves
+(joint-space IPL, the baselines, the damped/plain pseudo-inverse) get their own colours.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import plots
+from .plots import RC, STYLE, plt
+from .runner import SimulationResult
+from .section5 import (
+    HOLD,
+    SCENARIOS,
+    human_push,
+    joint2_limit_angle,
+    run_scenario,
+)
+
+EXTRA = {
+    "joint": {"color": "#2ca02c", "linestyle": "-", "linewidth": 1.6, "label": "joint-space IPL"},
+    "nominal_nostop": {
+        "color": "#ff7f0e", "linestyle": ":", "linewidth": 1.6, "label": "nominal, no joint stop",
+    },
+    "voigt": {"color": "#9467bd", "linestyle": "-", "linewidth": 1.6, "label": "Voigt (impedance)"},
+    "maxwell": {**STYLE["ipl"], "label": "Maxwell"},
+    "zener": {"color": "#8c564b", "linestyle": "-", "linewidth": 1.6, "label": "Zener"},
+    "damped": {**STYLE["ipl"], "label": "damped pseudo-inverse"},
+    "plain": {**STYLE["nominal"], "label": "plain pseudo-inverse"},
+    "ipl_wall": {"color": "#2ca02c", "linestyle": "-", "linewidth": 1.6, "label": "IPL + wall"},
+    "ipl_wall_viscous": {
+        "color": "#17becf", "linestyle": "-", "linewidth": 1.2, "label": "IPL + wall, no stiction",
+    },
+    "maxwell_nominal": {**STYLE["nominal"], "label": "Maxwell nominal"},
+    "maxwell_ipl": {**STYLE["ipl"], "label": "Maxwell IPL"},
+}  # fmt: skip
+
+
+def _style(key: str) -> dict[str, Any]:
+    return dict(STYLE.get(key) or EXTRA[key])
+
+
+def _fig(ncols: int, title: str, width: float = 4.6):
+    fig, axes = plt.subplots(1, ncols, figsize=(width * ncols, 3.9))
+    fig.suptitle(title)
+    return fig, np.atleast_1d(axes)
+
+
+def fig12(runs: dict[str, SimulationResult]):
+    with plt.rc_context(RC):
+        fig, (a, b) = _fig(2, "Fig. 12: virtual F = (0.2, 0.2) N for 0.5 s, plant with stiction")
+        ref = runs["ipl"]
+        a.plot(1e3 * ref.r_c_world[:, 0], 1e3 * ref.r_c_world[:, 1], **STYLE["desired"])
+        for k in ("nominal", "ipl", "joint"):
+            r = runs[k]
+            a.plot(1e3 * r.r_e_model_world[:, 0], 1e3 * r.r_e_model_world[:, 1], **_style(k))
+        plots._xy_axes(a, "(a) endpoint displacement")
+        a.legend(loc="best", fontsize=8)
+        qd = runs["joint"].q_ref
+        for j, ls in ((0, "-"), (1, "--")):
+            b.plot(ref.t, np.degrees(qd[:, j]), color="black", linestyle=ls, linewidth=1.0,
+                   label=f"desired q{j + 1}")  # fmt: skip
+            for k in ("nominal", "ipl", "joint"):
+                st = _style(k)
+                st.update(linestyle=ls, label=f"{st['label']} q{j + 1}")
+                b.plot(runs[k].t, np.degrees(runs[k].q[:, j]), **st)
+        b.set_xlim(0, 2.0)
+        b.set_xlabel("time [s]")
+        b.set_ylabel("joint angle [deg]")
+        b.set_title("(b) joint angles")
+        b.legend(loc="best", fontsize=6, ncol=2)
+        fig.tight_layout()
+    return fig
+
+
+def _xy_time(ax, r: SimulationResult, key: str, title: str) -> None:
+    for j, name in ((0, "x"), (1, "y")):
+        ls = "-" if j == 0 else "-."
+        ax.plot(r.t, 1e3 * r.r_c_world[:, j], color="black", linestyle="--", linewidth=1.0,
+                label=f"desired {name}")  # fmt: skip
+        st = _style(key)
+        st.update(linestyle=ls, label=f"{st['label']} {name}")
+        ax.plot(r.t, 1e3 * r.r_e_true_world[:, j], **st)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("displacement [mm]")
+    ax.set_title(title)
+    ax.legend(loc="best", fontsize=7)
+
+
+def fig14(runs):
+    with plt.rc_context(RC):
+        fig, (a, b) = _fig(2, "Fig. 14: a human finger pushes the tip along +x")
+        _xy_time(a, runs["nominal"], "nominal", "(a) nominal")
+        _xy_time(b, runs["ipl"], "ipl", "(b) proposed (IPL)")
+        hi = 1e3 * max(runs["ipl"].r_c_world.max(), runs["ipl"].r_e_true_world.max()) * 1.3
+        for ax in (a, b):
+            ax.set_ylim(-10, hi)
+        fig.tight_layout()
+    return fig
+
+
+def fig15(runs):
+    with plt.rc_context(RC):
+        fig, (a,) = _fig(1, "Fig. 15: measured force on the fingertip (x)", width=6.0)
+        for k in ("nominal", "ipl"):
+            a.plot(runs[k].t, runs[k].force_world[:, 0], **_style(k))
+        a.set_xlabel("time [s]")
+        a.set_ylabel("measured $F_x$ [N]")
+        a.legend(loc="best")
+        fig.tight_layout()
+    return fig
+
+
+def fig16(runs):
+    r = runs["ipl"]
+    with plt.rc_context(RC):
+        fig, (a, b) = _fig(2, "Fig. 16: proposed control, joint 2 reaches its stop")
+        _xy_time(a, r, "ipl", "(a) endpoint")
+        for j, ls in ((0, "-"), (1, "-.")):
+            st = _style("ipl")
+            st.update(linestyle=ls, label=f"joint {j + 1}")
+            b.plot(r.t, np.degrees(r.q[:, j]), **st)
+        b.axhline(np.degrees(joint2_limit_angle()), color="grey", linestyle=":",
+                  label="joint 2 stop")  # fmt: skip
+        b.set_xlabel("time [s]")
+        b.set_ylabel("joint angle [deg]")
+        b.set_title("(b) joint angles")
+        b.legend(loc="best", fontsize=8)
+        fig.tight_layout()
+    return fig
+
+
+def singularity(runs):
+    with plt.rc_context(RC):
+        fig, (a, b, c) = _fig(3, "Singularity: push to full stretch and back", width=4.0)
+        for k in ("plain", "damped"):
+            r = runs[k]
+            a.plot(r.t, 1e3 * r.sigma_min, **_style(k))
+            b.semilogy(r.t, np.abs(r.tau).max(axis=1) + 1e-6, **_style(k))
+            c.plot(r.t, np.degrees(r.q[:, 1]), **_style(k))
+        a.set_ylabel(r"$\sigma_{min}(J)$ [mm/rad]")
+        b.set_ylabel("max |commanded torque| [N m]")
+        b.axhline(0.21, color="grey", linestyle=":", label="joint 2 limit 0.21 N m")
+        c.set_ylabel("joint 2 angle [deg]")
+        for ax, t in zip((a, b, c), ("(a) smallest singular value", "(b) command", "(c) q2"),
+                         strict=True):  # fmt: skip
+            ax.set_xlabel("time [s]")
+            ax.set_title(t)
+            ax.legend(loc="best", fontsize=7)
+        fig.tight_layout()
+    return fig
+
+
+def joint_limit(runs, no_wall: SimulationResult | None):
+    with plt.rc_context(RC):
+        fig, (a, b) = _fig(2, "Joint limit in the reference: a virtual wall, no windup")
+        cases = [("ipl", no_wall)] if no_wall is not None else []
+        cases += [(k, runs[k]) for k in ("ipl_wall", "ipl_wall_viscous")]
+        for k, r in cases:
+            st = _style(k)
+            a.plot(r.t, 1e3 * np.linalg.norm(r.r_c_world - r.r_e_model_world, axis=1), **st)
+            b.plot(r.t, np.degrees(r.q[:, 1]), **st)
+            if r.q_ref is not None:
+                st2 = dict(st, linestyle="--", label=f"{st['label']} reference")
+                b.plot(r.t, np.degrees(r.q_ref[:, 1]), **st2)
+        b.axhline(np.degrees(joint2_limit_angle()), color="grey", linestyle=":",
+                  label="joint 2 stop")  # fmt: skip
+        a.set_ylabel("|r_c - r_e| [mm]")
+        a.set_title("(a) reference vs robot")
+        b.set_ylabel("joint 2 angle [deg]")
+        b.set_title("(b) joint 2")
+        for ax in (a, b):
+            ax.set_xlabel("time [s]")
+            ax.legend(loc="best", fontsize=7)
+        fig.tight_layout()
+    return fig
+
+
+def voigt_vs_maxwell(runs):
+    with plt.rc_context(RC):
+        fig, (a, b) = _fig(2, "Push, hold, release: Voigt vs Maxwell vs Zener (IPL)")
+        for k in ("voigt", "maxwell", "zener"):
+            r = runs[k]
+            a.plot(r.t, 1e3 * r.r_e_true_world[:, 0], **_style(k))
+            b.plot(r.t, r.force_world[:, 0], **_style(k))
+        env = human_push(**HOLD)
+        t = runs["maxwell"].t
+        a.plot(t, 1e3 * (np.array([env.surface(x)[0][0] for x in t]) - env.surface(0)[0][0])
+               - 1e3 * 0.002, color="grey", linestyle=":", label="human pad surface")  # fmt: skip
+        a.set_ylabel("tip x displacement [mm]")
+        a.set_title("(a) tip")
+        b.set_ylabel("measured $F_x$ [N]")
+        b.set_title("(b) reaction force")
+        for ax in (a, b):
+            ax.set_xlabel("time [s]")
+            ax.legend(loc="best", fontsize=8)
+        fig.tight_layout()
+    return fig
+
+
+def impact(runs):
+    with plt.rc_context(RC):
+        fig, (a, b, c) = _fig(3, "Impact: a 50 g body at 0.3 m/s hits the fingertip", width=4.0)
+        for k in ("voigt", "maxwell_nominal", "maxwell_ipl"):
+            r = runs[k]
+            st = _style(k)
+            a.plot(1e3 * r.t, np.linalg.norm(r.force_true_world, axis=1), **st)
+            b.plot(r.t, r.env_state[:, 4], **st)
+            c.plot(r.t, 1e3 * r.r_e_true_world[:, 1], **st)
+        a.set_xlim(0, 60)
+        a.set_xlabel("time [ms]")
+        a.set_ylabel("contact force [N]")
+        b.set_ylabel("body velocity y [m/s]")
+        c.set_ylabel("tip y displacement [mm]")
+        for ax, t in zip((a, b, c), ("(a) contact force", "(b) body", "(c) tip"), strict=True):
+            if ax is not a:
+                ax.set_xlabel("time [s]")
+            ax.set_title(t)
+            ax.legend(loc="best", fontsize=7)
+        fig.tight_layout()
+    return fig
+
+
+#: Which scenarios each figure name needs (``--only fig15`` runs fig14).
+FIGURE_SCENARIO = {"fig12": "fig12", "fig14": "fig14", "fig15": "fig14", "fig16": "fig14"}
+
+
+def select(only: list[str] | None) -> list[str]:
+    """The Section 5 scenarios that ``--only`` asks for (all when None)."""
+    if not only:
+        return list(SCENARIOS)
+    names = {FIGURE_SCENARIO.get(o, o) for o in only}
+    return [n for n in SCENARIOS if n in names]
+
+
+def run_section5(names: list[str], jobs: int = 1) -> dict[str, tuple[dict, list]]:
+    """Run the named scenarios (in a process pool when jobs > 1)."""
+    if jobs <= 1 or len(names) <= 1:
+        return {n: run_scenario(n) for n in names}
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = {n: pool.submit(run_scenario, n) for n in names}
+        return {n: f.result() for n, f in futures.items()}
+
+
+def write_figures(results: dict[str, tuple[dict, list]], out: Path) -> list[Path]:
+    out = Path(out)
+    paths = []
+    if "fig12" in results:
+        paths.append(plots.save(fig12(results["fig12"][0]), out / "fig12.png"))
+    if "fig14" in results:
+        runs = results["fig14"][0]
+        for name, fn in (("fig14", fig14), ("fig15", fig15), ("fig16", fig16)):
+            paths.append(plots.save(fn(runs), out / f"{name}.png"))
+    if "singularity" in results:
+        paths.append(plots.save(singularity(results["singularity"][0]), out / "singularity.png"))
+    if "joint_limit" in results:
+        no_wall = results["fig14"][0]["ipl"] if "fig14" in results else None
+        fig = joint_limit(results["joint_limit"][0], no_wall)
+        paths.append(plots.save(fig, out / "joint_limit.png"))
+    if "voigt_vs_maxwell" in results:
+        fig = voigt_vs_maxwell(results["voigt_vs_maxwell"][0])
+        paths.append(plots.save(fig, out / "voigt_vs_maxwell.png"))
+    if "impact" in results:
+        paths.append(plots.save(impact(results["impact"][0]), out / "impact.png"))
+    return paths
+
+
+SUMMARY_KEYS = (
+    "travel_fraction", "max_dev_mm", "path_dev_mm", "velocity_reversals", "peak_force_n",
+    "min_sigma_m_per_rad", "peak_limit_torque_nm", "ref_robot_gap_release_mm",
+    "reaction_force_end_n", "final_distance_m", "rebound_speed_mps", "tip_final_along_normal_m",
+    "max_abs_tau_cmd_nm",
+)  # fmt: skip
+
+
+def format_summary(records: list[dict[str, Any]]) -> str:
+    lines = []
+    for r in records:
+        cells = []
+        for k in SUMMARY_KEYS:
+            if k in r and r[k] is not None:
+                v = r[k]
+                v = "[" + ", ".join(f"{x:.3g}" for x in v) + "]" if isinstance(v, list) else v
+                cells.append(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}")
+        lines.append(f"{r['scenario']:17s} {r['controller']:17s} " + " ".join(cells))
+    return "\n".join(lines)
+
+
+def reproduce_section5(
+    out: Path, only: list[str] | None, jobs: int, save_results: bool = False
+) -> tuple[list[dict[str, Any]], float]:
+    """Run Section 5 and the future-work scenarios; write their figures. (records, seconds)."""
+    t0 = time.perf_counter()
+    names = select(only)
+    results = run_section5(names, jobs)
+    records = [rec for n in names for rec in results[n][1]]
+    write_figures(results, out)
+    if save_results:
+        for n, (runs, _) in results.items():
+            for c, res in runs.items():
+                res.save(Path(out) / f"{n}_{c}.npz")
+    return records, time.perf_counter() - t0
