@@ -111,37 +111,45 @@ class JointFriction:
             mu: Friction bound per joint, N m (nv,).
         """
         n = v_free.shape[0]
-        dry = mu > 0.0
+        vf, m = v_free.tolist(), mu.tolist()
+        Wl = W.tolist()
+        dry = [x > 0.0 for x in m]
         # two closed-form candidates first (exact when they satisfy the conditions):
         # every dry joint slips on in its direction, or every dry joint sticks
-        if np.all(v_free[dry] != 0.0):
-            f = np.where(dry, -mu * np.sign(v_free), 0.0)
-            v = v_free + W @ f
-            if np.all(np.sign(v[dry]) == np.sign(v_free[dry])):
-                return f
-        if dry.all():
+        if all(vf[i] != 0.0 for i in range(n) if dry[i]):
+            f = [-m[i] if vf[i] > 0.0 else (m[i] if vf[i] < 0.0 else 0.0) for i in range(n)]
+            ok = True
+            for i in range(n):
+                if dry[i]:
+                    vi = vf[i] + sum(Wl[i][k] * f[k] for k in range(n))
+                    if (vi > 0.0) != (vf[i] > 0.0) or vi == 0.0:
+                        ok = False
+                        break
+            if ok:
+                return np.array(f)
+        if all(dry):
             f = -np.linalg.solve(W, v_free)
             if np.all(np.abs(f) <= mu):
                 return f
         # mixed stick/slip: projected Gauss-Seidel
-        f = np.zeros(n)
-        v = v_free.copy()
-        diag = np.diag(W)
-        tol = 1e-12 * max(float(mu.max()), 1e-300)
+        f = [0.0] * n
+        v = list(vf)
+        tol = 1e-12 * max(max(m), 1e-300)
         for _ in range(max_iter):
             change = 0.0
             for i in range(n):
-                if mu[i] == 0.0:
+                if not dry[i]:
                     continue
-                new = min(max(f[i] - v[i] / diag[i], -mu[i]), mu[i])
+                new = min(max(f[i] - v[i] / Wl[i][i], -m[i]), m[i])
                 d = new - f[i]
                 if d != 0.0:
-                    v += W[:, i] * d
+                    for k in range(n):
+                        v[k] += Wl[k][i] * d
                     f[i] = new
                     change = max(change, abs(d))
             if change <= tol:
                 break
-        return f
+        return np.array(f)
 
     def __repr__(self) -> str:
         return (
@@ -187,6 +195,10 @@ class JointLimit:
         self.stiffness = _nonneg("stiffness", np.broadcast_to(stiffness, (n,)), n)
         self.damping = _nonneg("damping", np.broadcast_to(damping, (n,)), n)
         self.nv = n
+
+    def engaged(self, q: np.ndarray) -> bool:
+        """True when any joint is past its stop (the torque may be non-zero)."""
+        return bool(np.any(q < self.lower) or np.any(q > self.upper))
 
     def torque(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Stop torque, N m (nv,), at q (rad) and dq (rad/s)."""

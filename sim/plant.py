@@ -177,7 +177,7 @@ class Plant:
             elif apply_force:
                 J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
                 total = total + J[:3].T @ F_held
-            if limits is not None:
+            if limits is not None and limits.engaged(q):
                 tl = limits.torque(q, dq)
                 total = total + tl
                 np.maximum(self.tau_limit_peak, np.abs(tl), out=self.tau_limit_peak)
