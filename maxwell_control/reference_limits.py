@@ -17,6 +17,10 @@ only). The wall force enters the Maxwell damper like any other force, so the ref
 stops at the wall and stays there when the push ends: the reference and the robot agree
 (no windup). The usable range shrinks only by ``margin`` plus the wall's give
 ``|tau| / k`` under the pushing torque; away from the walls nothing changes.
+
+The edge of the workspace (full stretch, a singularity) is better walled in the task
+space (:class:`WorkspaceWall`, a sphere of the arm's reach): a joint-space wall there
+would be mapped to a task force through the near-singular ``J^{+T}``.
 """
 
 from __future__ import annotations
@@ -72,45 +76,103 @@ class ReferenceWall:
         return out
 
 
+class WorkspaceWall:
+    """A task-space wall at the edge of the reachable workspace (full stretch).
+
+    With ``R`` the reach (``L1 + L2`` for the finger) and ``p = r_0 + r_c - center``, the
+    wall pushes the reference back inside once ``|p| > R - margin``:
+    ``F_w = -max(0, k (|p| - R + margin) + c dp . u) u``, ``u = p / |p|``. It acts in the
+    task space, so it stays well conditioned where a joint-space wall would need the
+    near-singular ``J^{+T}``; ``margin`` of a few millimetres of reach keeps sigma_min(J)
+    above the damping threshold.
+
+    Args:
+        center: Workspace centre (the first joint), m, world task rows (m,).
+        reach: R, m (> 0). margin: m (>= 0). stiffness: N/m (> 0). damping: N s/m (>= 0).
+    """
+
+    def __init__(self, center, reach, margin=0.002, stiffness=2000.0, damping=40.0) -> None:
+        self.center = as_finite_vector("center", center)
+        self.reach = as_positive_scalar("reach", reach)
+        self.margin = float(margin)
+        if not (np.isfinite(self.margin) and 0.0 <= self.margin < self.reach):
+            raise ParameterError("margin", margin, "must be finite, >= 0 and below reach, m")
+        self.stiffness = as_positive_scalar("stiffness", stiffness)
+        self.damping = float(damping)
+        if not (np.isfinite(self.damping) and self.damping >= 0.0):
+            raise ParameterError("damping", damping, "must be finite and >= 0, N s/m")
+
+    def force(self, r_world: np.ndarray, dr_world: np.ndarray) -> np.ndarray:
+        """Wall force on the reference, N (m,), at position r (m) and velocity dr (m/s)."""
+        p = r_world - self.center
+        dist = float(np.linalg.norm(p))
+        over = dist - (self.reach - self.margin)
+        if over <= 0.0:
+            return np.zeros_like(p)
+        u = p / dist
+        return -max(self.stiffness * over + self.damping * float(dr_world @ u), 0.0) * u
+
+
 class _WallMixin:
-    wall: ReferenceWall
+    wall: ReferenceWall | None
+    workspace: WorkspaceWall | None
     joint_reference: JointReference
     wall_force_world: np.ndarray
 
     def _model_force(self, q, force_world):
-        jr = self.joint_reference
-        tau_w = self.wall.torque(jr.q_ref, jr.dq_ref)
-        if not tau_w.any():
-            self.wall_force_world = np.zeros_like(force_world)
-            return force_world
-        sigma = self.sigma_min
-        self.wall_force_world = self.pseudo_inverse(jr.J_ref).T @ tau_w
-        self.sigma_min = sigma
-        return force_world + self.wall_force_world
+        F_w = np.zeros_like(force_world)
+        if self.wall is not None:
+            jr = self.joint_reference
+            tau_w = self.wall.torque(jr.q_ref, jr.dq_ref)
+            if tau_w.any():
+                sigma = self.sigma_min
+                F_w = F_w + self.pseudo_inverse(jr.J_ref).T @ tau_w
+                self.sigma_min = sigma
+        if self.workspace is not None:
+            m, rows = self.robot.task_dim, self.robot.task_rows
+            r = self.r_0_world[rows] + self._s[:m]
+            F_w = F_w + self.workspace.force(r, self._s[m : 2 * m])
+        self.wall_force_world = F_w
+        return force_world + F_w if F_w.any() else force_world
+
+
+def _check_walls(robot: RobotModel, wall, workspace) -> None:
+    if wall is not None and (
+        not isinstance(wall, ReferenceWall) or wall.lower.shape != (robot.nv,)
+    ):
+        raise ParameterError("wall", wall, f"must be a ReferenceWall of {robot.nv} joints or None")
+    if workspace is not None and (
+        not isinstance(workspace, WorkspaceWall) or workspace.center.shape != (robot.task_dim,)
+    ):
+        raise ParameterError("workspace", workspace, "must be a WorkspaceWall of the task rows")
+    if wall is None and workspace is None:
+        raise ParameterError("wall", wall, "give a ReferenceWall, a WorkspaceWall or both")
 
 
 class LimitedPlasticController(_WallMixin, PlasticDeformationController):
     """Task-space IPL (eq. 12) with the reference kept inside the joint limits.
 
-    Args: as :class:`PlasticDeformationController`, plus ``wall`` (a ReferenceWall).
+    Args: as :class:`PlasticDeformationController`, plus ``wall`` (a ReferenceWall, or
+    None) and ``workspace`` (a WorkspaceWall, or None); at least one of them.
     """
 
     def __init__(
         self,
         robot: RobotModel,
         deformation: DeformationModel,
-        wall: ReferenceWall,
+        wall: ReferenceWall | None,
         dt: float = 1e-3,
         ipl: bool = True,
         G_p=10000.0,
         G_v=1000.0,
         singular_threshold: float = 0.01,
         damping_max: float = 0.005,
+        workspace: WorkspaceWall | None = None,
     ) -> None:
         super().__init__(robot, deformation, dt, ipl, G_p, G_v, singular_threshold, damping_max)
-        if not isinstance(wall, ReferenceWall) or wall.lower.shape != (robot.nv,):
-            raise ParameterError("wall", wall, f"must be a ReferenceWall of {robot.nv} joints")
+        _check_walls(robot, wall, workspace)
         self.wall = wall
+        self.workspace = workspace
         self.joint_reference = JointReference(self)
         self.wall_force_world = np.zeros(robot.task_dim)
 
@@ -136,17 +198,18 @@ class LimitedJointSpaceController(_WallMixin, JointSpacePlasticController):
         self,
         robot: RobotModel,
         deformation: DeformationModel,
-        wall: ReferenceWall,
+        wall: ReferenceWall | None,
         dt: float = 1e-3,
         G_p_joint=4000.0,
         G_v_joint=520.0,
         singular_threshold: float = 0.01,
         damping_max: float = 0.005,
+        workspace: WorkspaceWall | None = None,
     ) -> None:
         super().__init__(
             robot, deformation, dt, G_p_joint, G_v_joint, singular_threshold, damping_max
         )
-        if not isinstance(wall, ReferenceWall) or wall.lower.shape != (robot.nv,):
-            raise ParameterError("wall", wall, f"must be a ReferenceWall of {robot.nv} joints")
+        _check_walls(robot, wall, workspace)
         self.wall = wall
+        self.workspace = workspace
         self.wall_force_world = np.zeros(robot.task_dim)

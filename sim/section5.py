@@ -38,7 +38,11 @@ from maxwell_control import (
     ZenerModel,
 )
 from maxwell_control.joint_space import JointSpacePlasticController
-from maxwell_control.reference_limits import LimitedPlasticController, ReferenceWall
+from maxwell_control.reference_limits import (
+    LimitedPlasticController,
+    ReferenceWall,
+    WorkspaceWall,
+)
 
 from .contact import FreeBody, HumanFinger, ProfileEnvironment
 from .errors import InjectedError, apply_errors
@@ -258,6 +262,7 @@ def metrics_fig14(runs: dict[str, SimulationResult], scenario: str = "fig14"):
 
 
 # -- future work: singularities --------------------------------------------------------------
+STRETCH_MARGIN = 0.002  # m: the reference's workspace wall, inside the reach L1 + L2
 SINGULAR_PUSH = ForceSequence([((0.3, 0.0), 1.0), ((-0.3, 0.0), 0.75)])
 
 
@@ -270,6 +275,17 @@ def run_singularity() -> dict[str, SimulationResult]:
             ForceSensor(),
             scenario="singularity", controller=case,
         )  # fmt: skip
+    # the reference kept out of the stretched configuration: a workspace wall 2 mm inside
+    # the reach L1 + L2 (sigma_min(J) stays above the damping threshold there)
+    links = FingerParameters().links
+    ws = WorkspaceWall([0.0, 0.0], links[0].length + links[1].length, margin=STRETCH_MARGIN)
+    ctrl = LimitedPlasticController(
+        controller_model(), deformation(), None, G_p=G_P, G_v=G_V, workspace=ws
+    )
+    runs["damped_wall"] = _run(
+        ctrl, section5_plant(joint_limit=False, dry_friction=False), SINGULAR_PUSH, 3.5,
+        ForceSensor(), scenario="singularity", controller="damped_wall",
+    )  # fmt: skip
     return runs
 
 
@@ -288,6 +304,7 @@ def metrics_singularity(runs):
                 max_dev_after_mm=deviation_mm(r)[after].max(),
                 max_joint_speed_recovery_rad_s=dq_after,
                 final_true_m=r.r_e_true_world[-1], desired_final_m=r.r_c_world[-1],
+                final_q2_deg=np.degrees(r.q[-1, 1]),
             )
         )  # fmt: skip
     return out

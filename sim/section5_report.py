@@ -35,6 +35,9 @@ EXTRA = {
     "zener": {"color": "#8c564b", "linestyle": "-", "linewidth": 1.6, "label": "Zener"},
     "damped": {**STYLE["ipl"], "label": "damped pseudo-inverse"},
     "plain": {**STYLE["nominal"], "label": "plain pseudo-inverse"},
+    "damped_wall": {
+        "color": "#2ca02c", "linestyle": "-", "linewidth": 1.4, "label": "damped + workspace wall",
+    },
     "ipl_wall": {"color": "#2ca02c", "linestyle": "-", "linewidth": 1.6, "label": "IPL + wall"},
     "ipl_wall_viscous": {
         "color": "#17becf", "linestyle": "-", "linewidth": 1.2, "label": "IPL + wall, no stiction",
@@ -81,7 +84,21 @@ def fig12(runs: dict[str, SimulationResult]):
     return fig
 
 
+def _pad(ax, r: SimulationResult) -> None:
+    env = human_push()
+    x0 = env.surface(0.0)[0][0] + env_gap()
+    ax.plot(r.t, [1e3 * (env.surface(t)[0][0] - x0) for t in r.t], color="grey", linestyle=":",
+            label="human pad surface")  # fmt: skip
+
+
+def env_gap() -> float:
+    from .section5 import PUSH
+
+    return PUSH["gap"]
+
+
 def _xy_time(ax, r: SimulationResult, key: str, title: str) -> None:
+    _pad(ax, r)
     for j, name in ((0, "x"), (1, "y")):
         ls = "-" if j == 0 else "-."
         ax.plot(r.t, 1e3 * r.r_c_world[:, j], color="black", linestyle="--", linewidth=1.0,
@@ -141,7 +158,7 @@ def fig16(runs):
 def singularity(runs):
     with plt.rc_context(RC):
         fig, (a, b, c) = _fig(3, "Singularity: push to full stretch and back", width=4.0)
-        for k in ("plain", "damped"):
+        for k in ("plain", "damped", "damped_wall"):
             r = runs[k]
             a.plot(r.t, 1e3 * r.sigma_min, **_style(k))
             b.semilogy(r.t, np.abs(r.tau).max(axis=1) + 1e-6, **_style(k))

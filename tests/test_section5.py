@@ -94,6 +94,16 @@ def test_singularity_damped_pseudo_inverse_keeps_the_command_bounded_and_recover
     assert d["max_dev_after_mm"] < 3.0  # back on the reference after the push
     assert np.linalg.norm(np.subtract(d["final_true_m"], d["desired_final_m"])) < 1e-3
     assert d["max_joint_speed_recovery_rad_s"] < 20.9  # below the 200 rpm limit
+    assert d["final_q2_deg"] < 0.0  # it came back through the stretch: the other elbow branch
+
+
+def test_singularity_workspace_wall_keeps_the_command_within_the_torque_limits():
+    w = records("singularity")["damped_wall"]
+    assert w["min_sigma_m_per_rad"] > 0.01  # never in the damped zone
+    assert np.all(np.less_equal(w["max_abs_tau_cmd_nm"], [0.9, 0.21]))
+    assert w["saturated_fraction"] == 0.0 and w["finite"]
+    assert w["final_q2_deg"] > 0.0  # the elbow stays on its branch
+    assert np.linalg.norm(np.subtract(w["final_true_m"], w["desired_final_m"])) < 1e-3
 
 
 # -- joint limits in the reference --------------------------------------------------------

@@ -6,7 +6,7 @@ import pytest
 
 from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationController
 from maxwell_control.joint_space import JointSpacePlasticController
-from maxwell_control.reference_limits import ReferenceWall
+from maxwell_control.reference_limits import ReferenceWall, WorkspaceWall
 from maxwell_control.sensor_frame import sensor_force_to_world
 from sim.contact import FreeBody, HumanFinger, minimum_jerk
 from sim.finger import Q_INITIAL, finger_model
@@ -134,3 +134,13 @@ def test_reference_wall_pushes_only_inside_its_margin():
     assert np.allclose(wall.torque(np.array([0.0, 1.04]), np.zeros(2)), [0.0, 0.2])
     with pytest.raises(ParameterError, match="lower"):
         ReferenceWall([1.0, 1.0], [0.0, 2.0])
+
+
+def test_workspace_wall_pushes_the_reference_back_inside_the_reach():
+    ws = WorkspaceWall([0.0, 0.0], 0.125, margin=0.002, stiffness=2000.0, damping=0.0)
+    assert np.allclose(ws.force(np.array([0.1, 0.0]), np.zeros(2)), 0.0)
+    assert np.allclose(ws.force(np.array([0.0, 0.124]), np.zeros(2)), [0.0, -2.0])
+    damped = WorkspaceWall([0.0, 0.0], 0.125, margin=0.002, stiffness=2000.0, damping=40.0)
+    assert np.allclose(damped.force(np.array([0.0, 0.124]), np.array([0.0, -1.0])), 0.0)  # no pull
+    with pytest.raises(ParameterError, match="margin"):
+        WorkspaceWall([0.0, 0.0], 0.125, margin=0.2)
