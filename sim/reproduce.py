@@ -176,6 +176,7 @@ def reproduce(
         if records5:
             print(format_summary(records5))
         print(
-            f"wrote {len(records)} records and figures to {out} in {time.perf_counter() - t0:.1f} s"
+            f"wrote {len(records) + len(records5)} records and figures to {out} in "
+            f"{time.perf_counter() - t0:.1f} s"
         )
-    return records
+    return records + records5
