@@ -38,6 +38,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "list":
             for s in section4_scenarios():
                 print(f"{s.key:20s} {s.title}")
+            from .section5 import SCENARIOS as SECTION5  # issue 3: reproduce --only NAME
+
+            for name in SECTION5:
+                print(f"{name:20s} Section 5 / future work (reproduce --only {name})")
             return 0
         if args.command == "reproduce":
             from .reproduce import reproduce

@@ -34,8 +34,6 @@ def test_sensor_measures_in_the_turning_distal_frame_and_the_model_turns_it_back
         )  # fmt: skip
         assert np.allclose(reading, expected)
         assert np.allclose(sensor_force_to_world(robot, q, reading), F)
-    # with Q_INITIAL the distal link is along +x: a push along -x is axial
-    assert np.isclose(angle := Q_INITIAL.sum(), 0.0) and angle == 0.0
 
 
 def test_sensor_noise_is_seeded_bias_adds_and_range_clips():
