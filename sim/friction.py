@@ -129,7 +129,7 @@ class JointFriction:
                 return np.array(f)
         if all(dry):
             f = -np.linalg.solve(W, v_free)
-            if np.all(np.abs(f) <= mu):
+            if (np.abs(f) <= mu).all():
                 return f
         # mixed stick/slip: projected Gauss-Seidel
         f = [0.0] * n
@@ -198,7 +198,7 @@ class JointLimit:
 
     def engaged(self, q: np.ndarray) -> bool:
         """True when any joint is past its stop (the torque may be non-zero)."""
-        return bool(np.any(q < self.lower) or np.any(q > self.upper))
+        return bool((q < self.lower).any() or (q > self.upper).any())
 
     def torque(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Stop torque, N m (nv,), at q (rad) and dq (rad/s)."""

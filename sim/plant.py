@@ -128,7 +128,7 @@ class Plant:
         if n < 1 or abs(n * self.dt_sub - dt) > 1e-9 * dt:
             raise ParameterError("dt", dt, f"must be a whole multiple of dt_sub={self.dt_sub}")
         tau = np.asarray(tau_cmd, dtype=float)
-        if not np.all(np.isfinite(tau)):
+        if not np.isfinite(tau).all():
             raise ParameterError("tau_cmd", tau_cmd, "must be finite")
         saturated = False
         if self.saturate:

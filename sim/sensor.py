@@ -68,6 +68,7 @@ class ForceSensor:
             ranges.append(float(v))
         self.range = np.array([ranges[0], ranges[1], ranges[1]])
         self.rng = rng
+        self._noisy = bool(np.any(self.noise_std > 0.0))
         if virtual is not None and not isinstance(virtual, ForceProfile):
             raise ParameterError("virtual", virtual, "must be a ForceProfile or None")
         self.virtual = virtual
@@ -77,8 +78,8 @@ class ForceSensor:
     def measure(self, force_world: np.ndarray, R_world_sensor: np.ndarray) -> np.ndarray:
         """The reading, N, in sensor axes (3,), of a true force (world axes, N)."""
         f = R_world_sensor.T @ force_world + self.bias
-        if self.rng is not None and np.any(self.noise_std > 0.0):
+        if self._noisy:
             f = f + self.noise_std * self.rng.standard_normal(3)
         out = np.clip(f, -self.range, self.range)
-        self.clipped = bool(np.any(out != f))
+        self.clipped = bool((out != f).any())
         return out
