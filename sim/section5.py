@@ -389,6 +389,15 @@ def run_impact() -> dict[str, SimulationResult]:
             make_controller(kind, model), section5_plant(), impact_body(), 1.0,
             ForceSensor(), scenario="impact", controller=case,
         )  # fmt: skip
+    # what does absorb it: the virtual mass M_d matched to the body's mass
+    md = (IMPACT["mass"], IMPACT["mass"])
+    ctrl = PlasticDeformationController(
+        controller_model(), MaxwellModel(md, K_D, C_D), ipl=True, G_p=G_P, G_v=G_V
+    )
+    runs["maxwell_ipl_light"] = _run(
+        ctrl, section5_plant(), impact_body(), 1.0, ForceSensor(), scenario="impact",
+        controller="maxwell_ipl_light", M_d=list(md),
+    )  # fmt: skip
     return runs
 
 

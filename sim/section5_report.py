@@ -44,6 +44,9 @@ EXTRA = {
     },
     "maxwell_nominal": {**STYLE["nominal"], "label": "Maxwell nominal"},
     "maxwell_ipl": {**STYLE["ipl"], "label": "Maxwell IPL"},
+    "maxwell_ipl_light": {
+        "color": "#2ca02c", "linestyle": "-", "linewidth": 1.4, "label": "Maxwell IPL, M_d = 50 g",
+    },
 }  # fmt: skip
 
 
@@ -226,7 +229,7 @@ def voigt_vs_maxwell(runs):
 def impact(runs):
     with plt.rc_context(RC):
         fig, (a, b, c) = _fig(3, "Impact: a 50 g body at 0.3 m/s hits the fingertip", width=4.0)
-        for k in ("voigt", "maxwell_nominal", "maxwell_ipl"):
+        for k in ("voigt", "maxwell_nominal", "maxwell_ipl", "maxwell_ipl_light"):
             r = runs[k]
             st = _style(k)
             a.plot(1e3 * r.t, np.linalg.norm(r.force_true_world, axis=1), **st)

@@ -143,9 +143,14 @@ def test_impact_maxwell_ipl_keeps_the_displacement_the_peak_is_set_by_the_contac
     r = records("impact")
     assert r["maxwell_ipl"]["tip_final_along_normal_m"] > 5e-3
     assert abs(r["voigt"]["tip_final_along_normal_m"]) < 1e-3
-    peaks = [x["peak_force_n"] for x in r.values()]
+    paper = [r[k] for k in ("voigt", "maxwell_nominal", "maxwell_ipl")]  # M_d = 0.5 kg
+    peaks = [x["peak_force_n"] for x in paper]
     assert max(peaks) - min(peaks) < 0.05 * max(peaks)  # over in 15 ms: same for all three
-    assert all(x["rebound_speed_mps"] > 0.5 * x["body_speed_in_mps"] for x in r.values())
+    assert all(x["rebound_speed_mps"] > 0.5 * x["body_speed_in_mps"] for x in paper)
+    light = r["maxwell_ipl_light"]  # M_d = the body's 50 g
+    assert light["rebound_speed_mps"] < 0.5 * r["maxwell_ipl"]["rebound_speed_mps"]
+    assert light["peak_force_n"] < r["maxwell_ipl"]["peak_force_n"]
+    assert light["tip_final_along_normal_m"] > 5e-3
 
 
 def test_reproduce_writes_section5_records_and_figures(tmp_path):
