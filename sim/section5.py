@@ -178,7 +178,7 @@ def run_fig12() -> dict[str, SimulationResult]:
     for kind in ("nominal", "ipl", "joint"):
         env = ProfileEnvironment(ConstantForce([0.0, 0.0], 0.0, 0.5))  # nothing touches it
         runs[kind] = _run(
-            make_controller(kind), section5_plant(), env, 2.5, ForceSensor(virtual=virtual),
+            make_controller(kind), section5_plant(), env, 2.0, ForceSensor(virtual=virtual),
             scenario="fig12", controller=kind,
         )  # fmt: skip
     return runs
@@ -211,14 +211,14 @@ def run_fig14() -> dict[str, SimulationResult]:
     env = human_push()
     for kind in ("nominal", "ipl"):
         runs[kind] = _run(
-            make_controller(kind), section5_plant(), human_push(), env.end_time + 0.5,
+            make_controller(kind), section5_plant(), human_push(), env.end_time + 0.2,
             ForceSensor(), scenario="fig14", controller=kind,
         )  # fmt: skip
     # the paper's nominal run passes the stretched configuration, which joint 2's stop
     # forbids: the same push without the stop shows where nominal control goes
     runs["nominal_nostop"] = _run(
         make_controller("nominal"), section5_plant(joint_limit=False), human_push(),
-        env.end_time + 0.5, ForceSensor(), scenario="fig14", controller="nominal_nostop",
+        env.end_time + 0.2, ForceSensor(), scenario="fig14", controller="nominal_nostop",
     )  # fmt: skip
     return runs
 
@@ -321,13 +321,13 @@ def run_joint_limit() -> dict[str, SimulationResult]:
     ctrl = LimitedPlasticController(
         controller_model(), deformation(), reference_wall(), G_p=G_P, G_v=G_V
     )
-    wall = _run(ctrl, section5_plant(), env, env.end_time + 0.5, ForceSensor(),
+    wall = _run(ctrl, section5_plant(), env, env.end_time + 0.2, ForceSensor(),
                 scenario="joint_limit", controller="ipl_wall")  # fmt: skip
     # the same without dry friction: what is left of the gap is not the stiction deadband
     ctrl = LimitedPlasticController(
         controller_model(), deformation(), reference_wall(), G_p=G_P, G_v=G_V
     )
-    visc = _run(ctrl, section5_plant(dry_friction=False), human_push(), env.end_time + 0.5,
+    visc = _run(ctrl, section5_plant(dry_friction=False), human_push(), env.end_time + 0.2,
                 ForceSensor(), scenario="joint_limit", controller="ipl_wall_viscous")  # fmt: skip
     return {"ipl_wall": wall, "ipl_wall_viscous": visc}
 
@@ -341,7 +341,7 @@ def run_voigt_vs_maxwell() -> dict[str, SimulationResult]:
     for model in ("voigt", "maxwell", "zener"):
         env = human_push(**HOLD)
         runs[model] = _run(
-            make_controller("ipl", model), section5_plant(), env, env.end_time + 1.0,
+            make_controller("ipl", model), section5_plant(), env, env.end_time + 0.7,
             ForceSensor(), scenario="voigt_vs_maxwell", controller=model,
         )  # fmt: skip
     return runs
@@ -386,7 +386,7 @@ def run_impact() -> dict[str, SimulationResult]:
     for case, kind, model in (("voigt", "ipl", "voigt"), ("maxwell_nominal", "nominal", "maxwell"),
                               ("maxwell_ipl", "ipl", "maxwell")):  # fmt: skip
         runs[case] = _run(
-            make_controller(kind, model), section5_plant(), impact_body(), 1.0,
+            make_controller(kind, model), section5_plant(), impact_body(), 0.6,
             ForceSensor(), scenario="impact", controller=case,
         )  # fmt: skip
     # what does absorb it: the virtual mass M_d matched to the body's mass
@@ -395,7 +395,7 @@ def run_impact() -> dict[str, SimulationResult]:
         controller_model(), MaxwellModel(md, K_D, C_D), ipl=True, G_p=G_P, G_v=G_V
     )
     runs["maxwell_ipl_light"] = _run(
-        ctrl, section5_plant(), impact_body(), 1.0, ForceSensor(), scenario="impact",
+        ctrl, section5_plant(), impact_body(), 0.6, ForceSensor(), scenario="impact",
         controller="maxwell_ipl_light", M_d=list(md),
     )  # fmt: skip
     return runs
