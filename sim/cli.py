@@ -72,6 +72,10 @@ def main(argv: list[str] | None = None) -> int:
 
             for name in robot_names():
                 print(f"--robot {name:16s} --scenario push|twist  {robot_spec(name).description}")
+            from .section5 import SCENARIOS as SECTION5  # issue 3: reproduce --only NAME
+
+            for name in SECTION5:
+                print(f"{name:20s} Section 5 / future work (reproduce --only {name})")
             return 0
         if args.command == "reproduce":
             from .reproduce import reproduce
