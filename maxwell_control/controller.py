@@ -239,6 +239,14 @@ class PlasticDeformationController:
         self._damp2 = robot.model.damping.tolist()
         self._pose6 = robot.task_dim == 6 and robot.rows_sorted
         self._is_reset = False
+        cls = type(self)
+        #: a subclass overrides an extension point: step through _step_hooked
+        self._hooked = (
+            cls._extra_reference_force is not PlasticDeformationController._extra_reference_force
+            or cls._joint_feedback_acceleration
+            is not PlasticDeformationController._joint_feedback_acceleration
+        )
+        self._hook_corrections: tuple | None = None
         self.deformation = deformation  # validates and builds the linear maps
 
     # -- parameters (changing one rebuilds the cached maps) --------------------------
@@ -475,11 +483,18 @@ class PlasticDeformationController:
             and F.shape == (robot.task_dim,)
         ):
             q, dq, F = self._check_inputs(q, dq, F)
+        if self._hooked:
+            return self._step_hooked(q, dq, F)
         if self._fast2:
             return self._step_2x2(q, dq, F)
         if not math.isfinite(sum(q.tolist()) + sum(dq.tolist()) + sum(F.tolist())):
             # a NaN or Inf (or a sum that overflows): the full check names the input
             q, dq, F = self._check_inputs(q, dq, F)
+        return self._step_plain(q, dq, F)
+
+    def _step_plain(self, q: np.ndarray, dq: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """The general step on checked inputs (any m <= nv; see the module docstring)."""
+        robot = self.robot
         robot.update(q, dq)
         J = robot.J_task_world
         z = self._z
@@ -509,6 +524,49 @@ class PlasticDeformationController:
         # advance the reference to t_{k+1} under the held force sample (RK4, see
         # deformation): computed above as rows 5m..9m of y
         z[: self._n4] = self._znext
+        return tau
+
+    # -- extension points for subclasses (joint-space IPL, reference walls) -------------
+    def _extra_reference_force(self, q: np.ndarray) -> np.ndarray | None:
+        """Force added to the measured one in the deformation model only, N (m,), or None.
+
+        A subclass returns e.g. a virtual wall's force (:mod:`maxwell_control.reference_limits`):
+        it drives the reference (eq. 8) and the ``E F`` part of tau_IN, while ``J^T F``
+        and the logged ``∫F dt`` keep the measured force. Read the reference state at
+        t_k from ``self._s``. Called once per step, before the torque.
+        """
+        return None
+
+    def _joint_feedback_acceleration(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray | None:
+        """Extra joint acceleration a_j (rad/s^2, (nv,)) fed back as ``M_q a_j`` in tau_NC.
+
+        A subclass returns e.g. a joint-space IPL (:mod:`maxwell_control.joint_space`);
+        None (the default) adds nothing.
+        """
+        return None
+
+    def _step_hooked(self, q: np.ndarray, dq: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """The step of a subclass that overrides an extension point.
+
+        The normal step runs on ``F_model = F + F_extra``; then ``J^T F_extra`` is given
+        back (so ``J^T`` sees the measured force only), ``M_q a_j`` is added, and the
+        logged impulse keeps the measured force.
+        """
+        q, dq, F = self._check_inputs(q, dq, F)
+        F_extra = self._extra_reference_force(q)
+        F_model = F if F_extra is None else F + F_extra
+        tau = self._step_2x2(q, dq, F_model) if self._fast2 else self._step_plain(q, dq, F_model)
+        robot = self.robot
+        if F_extra is not None:
+            tau += robot.J_task_world.T @ F_extra
+            self._impulse -= self.dt * F_extra
+        a_j = self._joint_feedback_acceleration(q, dq)
+        if a_j is not None:
+            tau += robot.M_q @ a_j
+        if not np.all(np.isfinite(tau)):
+            raise NumericalError(f"non-finite torque {tau} at q={q}, dq={dq}, F={F}")
+        self._hook_corrections = (F_extra, a_j)
+        self.tau = tau
         return tau
 
     def _step_2x2(self, q: np.ndarray, dq: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -679,6 +737,12 @@ class PlasticDeformationController:
         t.in_[:] = T[2] - J.T @ F
         t.pl[:] = T[3]
         t.ns[:] = ns
+        if self._hooked and self._hook_corrections is not None:
+            F_extra, a_j = self._hook_corrections
+            if F_extra is not None:
+                t.in_ += J.T @ F_extra
+            if a_j is not None:
+                t.nc += robot.M_q @ a_j
         self._terms_fresh = True
 
     def set_reference(self, state: ReferenceState) -> None:
