@@ -23,11 +23,15 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores, <= 4)")
     r.add_argument("--quiet", action="store_true", help="print nothing")
     r.add_argument("--save-results", action="store_true", help="also write every run as .npz")
+    r.add_argument(
+        "--html", action="store_true", help="also write a meshcat HTML animation per scenario"
+    )
     u = sub.add_parser("run", help="run one scenario with one or both controllers")
     u.add_argument("--scenario", required=True, help="e.g. fig5 or fig7/cd4 (see `list`)")
     u.add_argument("--controller", choices=(*CONTROLLERS, "both"), default="both")
     u.add_argument("--out", type=Path, default=Path("out"), help="output folder")
     u.add_argument("--quiet", action="store_true")
+    u.add_argument("--html", action="store_true", help="also write a meshcat HTML animation")
     sub.add_parser("list", help="list the scenarios")
     return p
 
@@ -42,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "reproduce":
             from .reproduce import reproduce
 
-            reproduce(args.out, args.only, args.jobs, args.quiet, args.save_results)
+            reproduce(args.out, args.only, args.jobs, args.quiet, args.save_results, args.html)
             return 0
         if args.command == "run":
             from .reproduce import format_table, record, write_figures
@@ -57,6 +61,12 @@ def main(argv: list[str] | None = None) -> int:
             (args.out / "metrics.json").write_text(json.dumps(records, indent=2))
             if len(controllers) == 2:
                 write_figures(results, [scenario], args.out)
+            if args.html:
+                from .reproduce import write_html
+
+                paths = write_html(results, [scenario], args.out / "html", quiet=args.quiet)
+                if not args.quiet:
+                    print("\n".join(f"wrote {p}" for p in paths))
             if not args.quiet:
                 print(format_table(records))
             return 0

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from . import plots
 from .errors import apply_errors
@@ -21,6 +22,33 @@ from .runner import SimulationResult
 from .scenarios import CONTROLLERS, Scenario, get_scenario, section4_scenarios
 
 TABLE_COLUMNS = ("scenario", "case", "controller", "max_dev_mm", "rms_dev_mm", "max_dev_true_mm")
+
+
+def progress_bar(total: int, quiet: bool = False, desc: str = "", stream=None) -> tqdm:
+    """A tqdm bar on ``stream`` (stderr) when it is a terminal and not ``quiet``; else silent."""
+    stream = sys.stderr if stream is None else stream
+    isatty = getattr(stream, "isatty", None)
+    show = (not quiet) and callable(isatty) and bool(isatty())
+    return tqdm(total=total, desc=desc, unit="run", file=stream, disable=not show, leave=True)
+
+
+def write_html(
+    results: dict[tuple[str, str], SimulationResult],
+    scenarios: list[Scenario],
+    folder: Path,
+    quiet: bool = False,
+) -> list[Path]:
+    """One meshcat HTML animation per scenario (see :func:`sim.viewer.write_scenario_html`)."""
+    from .viewer import write_scenario_html
+
+    titles = {s.key: s.title for s in scenarios}
+    paths = []
+    with progress_bar(len(scenarios), quiet=quiet, desc="html") as bar:
+        for s in scenarios:
+            sub = {k: r for k, r in results.items() if k[0] == s.key}
+            paths += write_scenario_html(sub, titles, folder)
+            bar.update(1)
+    return paths
 
 
 def _run_one(key: str, controller: str) -> SimulationResult:
@@ -138,8 +166,12 @@ def reproduce(
     jobs: int | None = None,
     quiet: bool = False,
     save_results: bool = False,
+    html: bool = False,
 ) -> list[dict[str, Any]]:
-    """Run Section 4, write ``figN.png`` and ``metrics.json`` to ``out``, print the table."""
+    """Run Section 4, write ``figN.png`` and ``metrics.json`` to ``out``, print the table.
+
+    With ``html``, also one self-contained meshcat animation per scenario in ``out/html``.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     scenarios = section4_scenarios()
@@ -147,19 +179,13 @@ def reproduce(
         scenarios = [s for s in scenarios if s.name in only or s.key in only]
     jobs = jobs or min(os.cpu_count() or 1, 4)
     t0 = time.perf_counter()
-    show = (not quiet) and sys.stderr.isatty()
+    n_runs = len(scenarios) * len(CONTROLLERS)
+    with progress_bar(n_runs, quiet=quiet, desc="runs") as bar:
 
-    def progress(i: int, n: int) -> None:
-        if show:
-            bar = "#" * int(30 * i / n)
-            print(
-                f"\r[{bar:<30}] {i}/{n} runs",
-                end="" if i < n else "\n",
-                file=sys.stderr,
-                flush=True,
-            )
+        def progress(i: int, n: int) -> None:
+            bar.update(i - bar.n)
 
-    results = run_all(scenarios, jobs=jobs, progress=progress)
+        results = run_all(scenarios, jobs=jobs, progress=progress)
     records = [record(s, c, results[(s.key, c)]) for s in scenarios for c in CONTROLLERS]
     add_joint_deviation(records, results, scenarios)
     (out / "metrics.json").write_text(json.dumps(records, indent=2))
@@ -167,6 +193,8 @@ def reproduce(
     if save_results:
         for (key, c), res in results.items():
             res.save(out / f"{key.replace('/', '_')}_{c}.npz")
+    if html:
+        write_html(results, scenarios, out / "html", quiet=quiet)
     if not quiet:
         print(format_table(records))
         print(

@@ -9,6 +9,7 @@ torque and force.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -98,6 +99,7 @@ def simulate(
     q0,
     dq0=None,
     meta: dict[str, Any] | None = None,
+    observer: Callable[[int, dict[str, np.ndarray]], None] | None = None,
 ) -> SimulationResult:
     """Run the closed loop for ``duration`` seconds at the controller's period.
 
@@ -109,6 +111,8 @@ def simulate(
         q0: Initial joint positions, rad; also the deformation equilibrium point r_0.
         dq0: Initial joint velocities, rad/s (zero by default).
         meta: Extra description stored with the result.
+        observer: Called as ``observer(k, log)`` after step k, with the log's arrays
+            filled up to row k (read them, do not write); e.g. a live viewer.
     """
     duration = as_positive_scalar("duration", duration)
     dt = controller.dt
@@ -152,6 +156,8 @@ def simulate(
         log["tau_pl"][k] = terms.pl
         log["saturated"][k] = plant.step(tau, f_world, dt)
         log["tau_applied"][k] = plant.tau_applied
+        if observer is not None:
+            observer(k, log)
     info = {"dt": dt, "dt_sub": plant.dt_sub, "duration": duration, "ipl": controller.ipl}
     info.update(meta or {})
     return SimulationResult(meta=info, **log)
