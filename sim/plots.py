@@ -1,7 +1,12 @@
 """Figures in one style: desired, nominal and proposed always look the same.
 
-Desired (the RK4 reference r_c): black dashed. Nominal (eq. 9): red. Proposed (IPL,
-eq. 12): blue. Axes are labelled with units; displacements are shown in millimetres.
+Desired (the RK4 reference r_c): black dashed, drawn on top so it shows where a run
+follows it. Nominal (eq. 9): red. Proposed (IPL, eq. 12): blue. Several cases in one
+panel (Figs. 7, 10) take their colours from ``CASE_COLORS``, which holds neither red nor
+blue, and share one legend under the panels; forces are green (x) and purple (y).
+Axes are labelled with units; displacements are shown in millimetres. Every figure is
+drawn inside ``plt.rc_context(RC)``; other modules that plot (notebooks, later figures)
+use ``STYLE`` and ``RC`` from here rather than their own.
 """
 
 from __future__ import annotations
@@ -15,21 +20,31 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 
 from maxwell_control import RobotModel  # noqa: E402
 
 from .runner import SimulationResult  # noqa: E402
 
 STYLE = {
-    "desired": {"color": "black", "linestyle": "--", "linewidth": 1.6, "label": "desired"},
-    "nominal": {"color": "#d62728", "linestyle": "-", "linewidth": 1.6, "label": "nominal"},
-    "ipl": {"color": "#1f77b4", "linestyle": "-", "linewidth": 1.6, "label": "proposed (IPL)"},
-}
-CASE_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf"]
+    "desired": {"color": "black", "linestyle": "--", "linewidth": 1.6, "label": "desired",
+                "zorder": 3},
+    "nominal": {"color": "#d62728", "linestyle": "-", "linewidth": 1.8, "label": "nominal"},
+    "ipl": {"color": "#1f77b4", "linestyle": "-", "linewidth": 1.8, "label": "proposed (IPL)"},
+    "force_x": {"color": "#2ca02c", "linestyle": "-", "linewidth": 1.8, "label": "$F_x$"},
+    "force_y": {"color": "#9467bd", "linestyle": "-.", "linewidth": 1.8, "label": "$F_y$"},
+}  # fmt: skip
+#: Colours for cases within one panel: no red and no blue (those mean nominal and IPL).
+CASE_COLORS = ["#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf", "#e377c2", "#7f7f7f"]
 RC = {
     "figure.dpi": 110,
     "savefig.dpi": 130,
+    "savefig.bbox": "tight",
     "font.size": 10,
+    "axes.titlesize": 11,
+    "axes.labelsize": 10,
+    "legend.fontsize": 9,
+    "figure.titlesize": 12,
     "axes.grid": True,
     "grid.alpha": 0.3,
     "axes.spines.top": False,
@@ -110,23 +125,33 @@ def joint_figure(runs: dict[str, SimulationResult], q_desired: np.ndarray, title
 def cases_figure(
     cases: Sequence[tuple[str, dict[str, SimulationResult]]], title: str, show_desired_each=True
 ):
-    """(a) nominal, (b) proposed; one colour per case, desired dashed (Figs. 7, 10)."""
+    """(a) nominal, (b) proposed; one colour per case, desired dashed (Figs. 7, 10).
+
+    With ``show_desired_each`` every case's reference is drawn dashed in its colour
+    (Fig. 7: the references differ); otherwise one black dashed reference (Fig. 10).
+    One legend under both panels: a solid line per case, and the dashed style.
+    """
     with plt.rc_context(RC):
-        fig, axes = plt.subplots(1, 2, figsize=(9.6, 4.4), sharex=True, sharey=True)
+        fig, axes = plt.subplots(1, 2, figsize=(9.6, 4.6), sharex=True, sharey=True)
         for ax, c, label in zip(
             axes, ("nominal", "ipl"), ("(a) nominal", "(b) proposed (IPL)"), strict=True
         ):
             for i, (case, runs) in enumerate(cases):
                 color = CASE_COLORS[i % len(CASE_COLORS)]
                 if show_desired_each or i == 0:
-                    lab = "desired" if not show_desired_each else f"desired {case}"
                     _xy(ax, runs[c].r_c_world, color=color if show_desired_each else "black",
-                        linestyle="--", linewidth=1.2, label=lab)  # fmt: skip
-                _xy(ax, runs[c].r_e_model_world, color=color, linewidth=1.6, label=case)
+                        linestyle="--", linewidth=1.3, zorder=3)  # fmt: skip
+                _xy(ax, runs[c].r_e_model_world, color=color, linewidth=1.8, label=case)
             _xy_axes(ax, label)
-            ax.legend(loc="best", fontsize=8)
+        handles = [
+            Line2D([], [], color=CASE_COLORS[i % len(CASE_COLORS)], linewidth=1.8, label=case)
+            for i, (case, _) in enumerate(cases)
+        ]
+        dashed = "desired (dashed, each case's colour)" if show_desired_each else "desired"
+        handles.append(Line2D([], [], color="black", linestyle="--", linewidth=1.3, label=dashed))
         fig.suptitle(title)
-        fig.tight_layout()
+        fig.tight_layout(rect=(0, 0.1, 1, 1))
+        fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4))
     return fig
 
 
@@ -140,8 +165,8 @@ def force_and_trajectory_figure(
         fig, (ax_f, ax_xy) = plt.subplots(1, 2, figsize=(9.6, 4.2))
         ref = runs["ipl"]
         end = min(ref.t[-1], 1.5)
-        ax_f.plot(ref.t, ref.force_world[:, 0], color="#1f77b4", label="$F_x$")
-        ax_f.plot(ref.t, ref.force_world[:, 1], color="#ff7f0e", label="$F_y$")
+        ax_f.plot(ref.t, ref.force_world[:, 0], **STYLE["force_x"])
+        ax_f.plot(ref.t, ref.force_world[:, 1], **STYLE["force_y"])
         ax_f.set_xlim(0, end)
         ax_f.set_xlabel("time [s]")
         ax_f.set_ylabel("force [N]")
@@ -156,6 +181,38 @@ def force_and_trajectory_figure(
         _xy_axes(ax_xy, "(b) endpoint trajectory")
         ax_xy.legend(loc="best", fontsize=8)
         fig.suptitle(title)
+        fig.tight_layout()
+    return fig
+
+
+def overview_figure(runs: dict[str, SimulationResult], q_desired: np.ndarray):
+    """The README's figure (Figs. 5 and 6b side by side, sized for a page's width).
+
+    (a) the fingertip path through the controller's model, mm; (b) joint 2 against time,
+    deg: nominal control lags (joint 2 is the lighter distal joint), IPL follows.
+    """
+    with plt.rc_context({**RC, "font.size": 11, "axes.titlesize": 12, "legend.fontsize": 10}):
+        fig, (ax_xy, ax_q) = plt.subplots(
+            1, 2, figsize=(10.0, 4.2), gridspec_kw={"width_ratios": [1.0, 1.35]}
+        )
+        ref = runs["ipl"]
+        _xy(ax_xy, ref.r_c_world, **STYLE["desired"])
+        for c in ("nominal", "ipl"):
+            _xy(ax_xy, runs[c].r_e_model_world, **STYLE[c])
+        _xy_axes(ax_xy, "(a) fingertip path, 0.2 N in x and y for 0.5 s")
+        ax_xy.legend(loc="upper left")
+        end = min(ref.t[-1], 2.0)
+        ax_q.plot(ref.t, np.degrees(q_desired[:, 1]), **STYLE["desired"])
+        for c in ("nominal", "ipl"):
+            ax_q.plot(runs[c].t, np.degrees(runs[c].q[:, 1]), **STYLE[c])
+        ax_q.axvspan(0.0, 0.5, color="#2ca02c", alpha=0.08, linewidth=0)
+        ax_q.text(0.25, 0.04, "force on", transform=ax_q.get_xaxis_transform(), ha="center",
+                  color="#2ca02c")  # fmt: skip
+        ax_q.set_xlim(0, end)
+        ax_q.set_xlabel("time [s]")
+        ax_q.set_ylabel("joint 2 angle [deg]")
+        ax_q.set_title("(b) joint 2: nominal lags, IPL follows")
+        fig.suptitle("Friction error in the controller's model (-0.01 N m s/rad)")
         fig.tight_layout()
     return fig
 

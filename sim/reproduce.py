@@ -131,6 +131,7 @@ def write_figures(
         np.save(out / "fig6_q_desired.npy", q_des)
         fig = plots.joint_figure(r, q_des, "Fig. 6: joint angles, friction error")
         paths.append(plots.save(fig, out / "fig6.png"))
+        paths.append(plots.save(plots.overview_figure(r, q_des), out / "overview.png"))
     cases7 = [
         (k.split("/")[1], runs(k))
         for k in ("fig5/friction", "fig7/mdkd", "fig7/cd4")
