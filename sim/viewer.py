@@ -47,7 +47,6 @@ import umsgpack
 from meshcat.animation import Animation
 from meshcat.commands import SetAnimation
 from meshcat.servers.tree import SceneTree, find_node, walk
-from meshcat.servers.zmqserver import VIEWER_ROOT
 from pinocchio.visualize import MeshcatVisualizer
 
 from maxwell_control import ParameterError, PlasticDeformationController
@@ -72,6 +71,8 @@ _HIDDEN_SCALE = 1e-6
 _ARROW_HEAD_LENGTH = 0.008  # m
 _ARROW_HEAD_RADIUS = 0.004  # m
 _ARROW_SHAFT_RADIUS = 0.0015  # m
+#: meshcat's bundled viewer (main.min.js): offline, no network needed.
+VIEWER_ROOT = Path(meshcat.__file__).resolve().parent / "viewer" / "dist"
 #: three.js PerspectiveCamera that meshcat creates: vertical field of view, deg.
 MESHCAT_FOV_DEG = 75.0
 
@@ -720,7 +721,8 @@ class MeshcatScene:
         point, the true path so far and the spheres are updated. With ``realtime`` the
         loop waits so that simulated time advances ``speed`` times as fast as the wall
         clock; without it the scene updates as fast as the simulation runs. Returns the
-        result; the scene then shows it as :meth:`add_run` does.
+        result; the scene then holds it as :meth:`add_run` does (at its last sample), so
+        :meth:`play` replays it.
         """
         if isinstance(robot, str):
             robot = self._robots.get(robot) or self.add_robot(robot)
@@ -767,13 +769,9 @@ class MeshcatScene:
                     time.sleep(lag)
 
         result = simulate(controller, plant, force, duration, q0, meta=meta, observer=observer)
-        if controller.ipl:
-            result.meta.setdefault("controller", "ipl")
-        else:
-            result.meta.setdefault("controller", "nominal")
-        self.add_run(result, robot, force_scale=force_scale)
-        self._runs.pop()  # drawn, not animated: the live scene already played it
-        self._show_sample(_Run(robot, result, prefix, force_scale), len(result.t) - 1)
+        result.meta.setdefault("controller", "ipl" if controller.ipl else "nominal")
+        self.add_run(result, robot, force_scale=force_scale)  # so play() can replay it
+        self._show_sample(self._runs[-1], len(result.t) - 1)
         return result
 
 

@@ -231,3 +231,22 @@ def test_committed_finger_urdf_is_the_default_robot():
     assert [g.name for g in robot.visual_model.geometryObjects] == [
         "base_link_0", "link1_0", "link1_1", "link2_0", "link2_1", "fingertip_0",
     ]  # fmt: skip
+
+
+def test_stream_offline_ends_at_the_last_sample_with_its_bodies():
+    """stream() works on any scene; afterwards the scene holds the run (play replays it)."""
+    s = Scenario("test", "push", "test push", ConstantForce([0.2, 0.0], 0.0, 10.0))
+    ctrl, plant = s.build("ipl")
+    t = np.array([0.0, 0.1, 0.15])
+    body = SphereTrack("human_tip", 0.008, t, [[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.02, 0, 0]])
+    scene = MeshcatScene()
+    result = scene.stream(ctrl, plant, s.force, 0.2, np.array(s.q0), realtime=False, bodies=[body])
+    cmds = commands(scene.static_html())
+    last = {c["path"]: c for c in cmds if c["type"] == "set_transform"}
+    np.testing.assert_allclose(last["/meshcat/bodies/human_tip"]["matrix"][12:15], [0.02, 0, 0])
+    # the arrow's shaft points along +x from the last fingertip position
+    shaft = np.array(last["/meshcat/runs/finger/force/shaft"]["matrix"]).reshape(4, 4).T
+    tip = result.r_tip_true_world[-1]
+    assert shaft[0, 3] > tip[0] and shaft[1, 3] == pytest.approx(tip[1], abs=1e-9)
+    anim = scene.animation(fps=10.0)  # the streamed run is part of the scene
+    assert any(p.lower().endswith("link2_0") for p in anim.clips)
