@@ -6,6 +6,7 @@ Skipped (with the reason) only where chromium cannot run at all; ``.ci/run`` ins
 
 from __future__ import annotations
 
+import importlib.metadata
 import shutil
 import subprocess
 from pathlib import Path
@@ -19,7 +20,7 @@ from sim.finger import finger_model
 from sim.forces import ConstantForce
 from sim.runner import SimulationResult
 from sim.scenarios import Scenario
-from sim.viewer import FINGER_CAMERA, FORCE_RGB, FORCE_SCALE, MeshcatScene
+from sim.viewer import FINGER_CAMERA, FORCE_RGB, FORCE_SCALE, Camera, MeshcatScene
 
 WIDTH, HEIGHT = 800, 600
 
@@ -160,3 +161,24 @@ def test_live_server_page_shows_the_streamed_run(chromium_ok, tmp_path):
         img = screenshot(scene.url, tmp_path / "live.png", tmp_path / "profile", wait_ms=3000)
     assert_finger_drawn(img, result.q[-1])
     assert is_force_magenta(patch(img, arrow_middle_px(result, -1), half=4)).sum() >= 5
+
+
+def test_an_arm_is_drawn_from_its_meshes(chromium_ok, tmp_path):
+    """The UR5 of example-robot-data: its .dae meshes are drawn where its links are."""
+    dist = importlib.metadata.distribution("example-robot-data")
+    rel = next(f for f in dist.files if str(f).endswith("ur_description/urdf/ur5_robot.urdf"))
+    urdf = Path(dist.locate_file(rel))
+    camera = Camera((0.0, 0.0, 0.4), (1.0, -1.0, 0.9))
+    q = np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0])
+    scene = MeshcatScene(camera=camera)
+    robot = scene.add_robot("ur5", urdf, package_dirs=[urdf.parents[4]], q=q)
+    page = scene.save_html(tmp_path / "ur5.html")
+    img = screenshot(page.as_uri(), tmp_path / "ur5.png", tmp_path / "profile", wait_ms=5000)
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    at = {f.name: data.oMf[i].translation for i, f in enumerate(robot.model.frames)}
+    for a, b in (("upper_arm_link", "forearm_link"), ("forearm_link", "wrist_1_link")):
+        px = camera.project(0.5 * (at[a] + at[b]), WIDTH, HEIGHT)[0]
+        assert not background_like(patch(img, px)).any(), (a, b, patch(img, px))
+    corner = img[HEIGHT - 40 : HEIGHT - 10, WIDTH - 40 : WIDTH - 10].reshape(-1, 3)
+    assert background_like(corner).mean() > 0.9
