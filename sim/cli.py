@@ -31,9 +31,43 @@ def _parser() -> argparse.ArgumentParser:
     u.add_argument("--controller", choices=(*CONTROLLERS, "both"), default="both")
     u.add_argument("--out", type=Path, default=Path("out"), help="output folder")
     u.add_argument("--quiet", action="store_true")
-    u.add_argument("--html", action="store_true", help="also write a meshcat HTML animation")
+    u.add_argument(
+        "--robot",
+        help="a named robot (finger, double_pendulum, ur5, panda): runs the arm scenario "
+        "--scenario push|twist (see sim.arms)",
+    )
+    u.add_argument(
+        "--error",
+        action="append",
+        metavar="KIND=VALUE",
+        help="with --robot: an error of the controller's model, e.g. mass=0.2 or "
+        "friction=-1 (repeatable; default: mass=0.2 and friction -50%%)",
+    )
+    u.add_argument("--duration", type=float, help="with --robot: simulated time, s (default 3)")
+    u.add_argument(
+        "--html",
+        action="store_true",
+        help="also write a meshcat HTML animation (Section 4 scenarios)",
+    )
     sub.add_parser("list", help="list the scenarios")
     return p
+
+
+def _run_robot(args: argparse.Namespace) -> int:
+    from .arm_errors import parse_error
+    from .arms import ArmScenario, format_arm_table, run_arm
+
+    scenario = ArmScenario(
+        args.robot,
+        args.scenario,
+        errors=None if args.error is None else tuple(parse_error(e) for e in args.error),
+        duration=args.duration or 3.0,
+    )
+    controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
+    records = run_arm(scenario, controllers, args.out)
+    if not args.quiet:
+        print(format_arm_table(records))
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -42,12 +76,18 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "list":
             for s in section4_scenarios():
                 print(f"{s.key:20s} {s.title}")
+            from maxwell_control.robots import robot_names, robot_spec
+
+            for name in robot_names():
+                print(f"--robot {name:16s} --scenario push|twist  {robot_spec(name).description}")
             return 0
         if args.command == "reproduce":
             from .reproduce import reproduce
 
             reproduce(args.out, args.only, args.jobs, args.quiet, args.save_results, args.html)
             return 0
+        if args.command == "run" and args.robot:
+            return _run_robot(args)
         if args.command == "run":
             from .reproduce import format_table, record, write_figures
 
