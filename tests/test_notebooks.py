@@ -1,7 +1,8 @@
 """Every notebook in notebooks/ runs top to bottom, and is committed without outputs.
 
 Parametrised over the folder, so a notebook added later is picked up. Each cell gets at
-most 60 s (nbclient's timeout; the whole of 01 runs in about 25 s here).
+most 60 s (nbclient's timeout). Measured here (`pytest --durations`, 2 cores): 01 in
+20 s, 02 in 5 s, 03 in 6 s; 01 took 86-101 s while other jobs loaded the cores (load 4-6).
 """
 
 from __future__ import annotations
