@@ -14,6 +14,7 @@ force when one is set.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -127,6 +128,7 @@ def simulate(
     dq0=None,
     meta: dict[str, Any] | None = None,
     sensor: ForceSensor | None = None,
+    observer: Callable[[int, dict[str, np.ndarray]], None] | None = None,
 ) -> SimulationResult:
     """Run the closed loop for ``duration`` seconds at the controller's period.
 
@@ -140,6 +142,8 @@ def simulate(
         dq0: Initial joint velocities, rad/s (zero by default).
         meta: Extra description stored with the result.
         sensor: Force sensor model; None = ideal (the true force's task rows).
+        observer: Called as ``observer(k, log)`` after step k, with the log's arrays
+            filled up to row k (read them, do not write); e.g. a live viewer.
     """
     duration = as_positive_scalar("duration", duration)
     if not isinstance(force, ForceProfile | Environment):
@@ -168,10 +172,12 @@ def simulate(
         log[k] = np.empty((n, nv))
     info = {"dt": dt, "dt_sub": plant.dt_sub, "duration": duration, "ipl": controller.ipl}
     if isinstance(force, ForceProfile) and sensor is None:
-        _loop_profile(controller, plant, force, log, n, dt)
+        _loop_profile(controller, plant, force, log, n, dt, observer)
     else:
         env = force if isinstance(force, Environment) else ProfileEnvironment(force)
-        _loop_general(controller, plant, env, isinstance(force, Environment), sensor, log, n, dt)
+        _loop_general(
+            controller, plant, env, isinstance(force, Environment), sensor, log, n, dt, observer
+        )
         info["env_state_names"] = list(env.state_names)
         info["sensor"] = (
             None
@@ -187,7 +193,7 @@ def simulate(
     return SimulationResult(meta=info, **log)
 
 
-def _loop_profile(controller, plant, force, log, n, dt) -> None:
+def _loop_profile(controller, plant, force, log, n, dt, observer=None) -> None:
     """Section 4: a held force profile, an ideal sensor (the hot path)."""
     rows = controller.robot.task_rows
     m = len(rows)
@@ -212,9 +218,11 @@ def _loop_profile(controller, plant, force, log, n, dt) -> None:
         log["tau_pl"][k] = terms.pl
         log["saturated"][k] = plant.step(tau, f_world, dt)
         log["tau_applied"][k] = plant.tau_applied
+        if observer is not None:
+            observer(k, log)
 
 
-def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt) -> None:
+def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt, observer=None) -> None:
     """Environment -> sensor -> controller -> plant, with the optional arrays logged."""
     rows = controller.robot.task_rows
     m, nq, nv = len(rows), plant.model.nq, plant.model.nv
@@ -268,3 +276,5 @@ def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt) -> No
             env.advance(t, dt, f_true)
         log["tau_applied"][k] = plant.tau_applied
         log["tau_limit_peak"][k] = plant.tau_limit_peak
+        if observer is not None:
+            observer(k, log)
