@@ -9,14 +9,20 @@ from maxwell_control import MaxwellModel, ParameterError, VoigtModel, ZenerModel
 PAPER = dict(M_d=[0.5, 0.5], K_d=[100.0, 100.0], C_d=[2.0, 2.0])
 
 
-def exact_step(model, s, force, dt):
-    """Exact solution of ds = A s + B F over dt with F held (augmented exponential)."""
+def exact_map(model, dt):
+    """(Phi, Gamma) of the exact solution of ds = A s + B F over dt with F held."""
     n3, n = model.A.shape[0], model.B.shape[1]
     aug = np.zeros((n3 + n, n3 + n))
     aug[:n3, :n3] = model.A
     aug[:n3, n3:] = model.B
     E = expm(aug * dt)
-    return E[:n3, :n3] @ s + E[:n3, n3:] @ force
+    return E[:n3, :n3], E[:n3, n3:]
+
+
+def exact_step(model, s, force, dt):
+    """Exact solution of ds = A s + B F over dt with F held (augmented exponential)."""
+    phi, gamma = exact_map(model, dt)
+    return phi @ s + gamma @ force
 
 
 def piecewise_force(k, dt):
@@ -41,11 +47,12 @@ def test_rk4_reference_matches_exact_maxwell_solution(params):
     dt = 1e-3
     state = model.initial_state()
     s_exact = np.zeros(6)
+    phi, gamma = exact_map(model, dt)
     worst = 0.0
     for k in range(3000):
         F = piecewise_force(k, dt)
         state = model.step(state, F, dt)
-        s_exact = exact_step(model, s_exact, F, dt)
+        s_exact = phi @ s_exact + gamma @ F
         worst = max(worst, np.abs(state.x - s_exact[:2]).max())
     assert worst < 1e-6
     assert np.abs(state.x).max() > 0.01  # it moved: the comparison is not vacuous
