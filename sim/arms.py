@@ -37,6 +37,7 @@ from maxwell_control.robots import build_robot_pin_model, robot_spec
 
 from .arm_errors import ArmError, apply_model_errors
 from .forces import ForceProfile
+from .friction import JointLimit
 from .plant import Plant
 from .runner import SimulationResult, simulate
 
@@ -170,7 +171,8 @@ class ArmScenario:
             nullspace_damping=self.nullspace_damping,
             nullspace_stiffness=self.nullspace_stiffness,
         )
-        plant = Plant(true, dt_sub=self.dt_sub)
+        # the URDF's joint limits as stiff one-sided stops (sim.friction.JointLimit)
+        plant = Plant(true, dt_sub=self.dt_sub, limits=JointLimit.from_model(true.model, self.q0()))
         return ctrl, plant, WrenchPulse(self.wrench_world(true), self.t_start, self.t_end)
 
     def run(self, controller: str) -> SimulationResult:

@@ -38,6 +38,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import pinocchio as pin
 
 from maxwell_control import ParameterError
 from maxwell_control._validation import as_finite_vector
@@ -195,6 +196,30 @@ class JointLimit:
         self.stiffness = _nonneg("stiffness", np.broadcast_to(stiffness, (n,)), n)
         self.damping = _nonneg("damping", np.broadcast_to(damping, (n,)), n)
         self.nv = n
+
+    @classmethod
+    def from_model(
+        cls, model, q, natural_frequency: float = 100.0, damping_ratio: float = 0.5
+    ) -> JointLimit:
+        """Stops at a Pinocchio model's (the URDF's) position limits, tuned per joint.
+
+        Each stop is a spring-damper on the joint's own inertia I_i = M_q[i, i](q) (CRBA
+        at the configuration q, rad): ``k_i = I_i w^2``, ``c_i = 2 zeta I_i w``, so every
+        joint, heavy shoulder or light wrist, meets a stop with the same natural
+        frequency w (rad/s) and damping ratio zeta, and the explicit sub-step stays
+        stable (w dt_sub = 0.05 at 0.5 ms). Only for nq == nv (revolute and prismatic
+        joints); a joint whose limits are not finite gets no stop. The defaults,
+        100 rad/s and 0.5, are an *assumption*: a hard stop ten times faster than the
+        slow pole (10 rad/s) of the arms' IPL loop s^2 + G_v s + G_p (G_p = 1e4 1/s^2,
+        G_v = 1e3 1/s), damped so that it does not bounce.
+        """
+        if model.nq != model.nv:
+            raise ParameterError("model", model.name, "joint stops need nq == nv")
+        inertia = np.diag(pin.crba(model, model.createData(), np.asarray(q, dtype=float)))
+        w, zeta = float(natural_frequency), float(damping_ratio)
+        lo = np.where(np.isfinite(model.lowerPositionLimit), model.lowerPositionLimit, -np.inf)
+        hi = np.where(np.isfinite(model.upperPositionLimit), model.upperPositionLimit, np.inf)
+        return cls(lo, hi, inertia * w * w, 2.0 * zeta * inertia * w)
 
     def engaged(self, q: np.ndarray) -> bool:
         """True when any joint is past its stop (the torque may be non-zero)."""

@@ -169,6 +169,7 @@ class Plant:
         if environment is None:
             F_held = np.asarray(force_world, dtype=float)
             apply_force = bool(np.any(F_held != 0.0))
+            held_rows = slice(0, 6) if F_held.shape == (6,) else slice(0, 3)  # wrench or force
         q, dq, damping = self.q, self.dq, self.damping
         self.tau_limit_peak[:] = 0.0
         t = self.t
@@ -180,7 +181,7 @@ class Plant:
                 total = total + J.T @ F
             elif apply_force:
                 J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
-                total = total + J[:3].T @ F_held
+                total = total + J[held_rows].T @ F_held
             if limits is not None and limits.engaged(q):
                 tl = limits.torque(q, dq)
                 total = total + tl

@@ -100,3 +100,28 @@ def test_double_pendulum_behaves_like_the_finger():
     assert mi["final_error_mm"] < MM and mi["stay_error_mm"] < MM
     assert mn["final_error_mm"] > 3.0 * mi["final_error_mm"]
     assert mn["max_dev_mm"] > 3.0 * mi["max_dev_mm"]
+
+
+def test_the_arm_plant_stops_at_the_urdf_joint_limits():
+    """The simulator applies the URDF's position limits as stiff stops (sim.friction.JointLimit)."""
+    scenario = ArmScenario("ur5", "push")
+    _, plant, _ = scenario.build("ipl")
+    model = plant.model
+    q = np.array(scenario.q0())
+    j = 1
+    q[j] = model.upperPositionLimit[j] - 0.01
+    plant.reset(q)
+    tau = np.zeros(model.nv)
+    tau[j] = 20.0  # drives joint j into its upper limit
+    for _ in range(1000):
+        plant.step(tau, np.zeros(3), 1e-3)
+    overshoot = plant.q[j] - model.upperPositionLimit[j]
+    # it reached the stop and the stop holds it (static deflection (20 N m + gravity) / k)
+    assert 0.0 < overshoot < 0.05
+    assert abs(plant.dq[j]) < 0.01 and np.isfinite(plant.q).all()
+    free = ArmScenario("ur5", "push").build("ipl")[1]
+    free.limits = None  # the same push without the stop runs far past the limit
+    free.reset(q)
+    for _ in range(1000):
+        free.step(tau, np.zeros(3), 1e-3)
+    assert free.q[j] - model.upperPositionLimit[j] > 0.5
