@@ -77,7 +77,32 @@ class JointReference:
         self.q_ref = q
 
 
-class JointSpacePlasticController(PlasticDeformationController):
+class JointReferenceMixin:
+    """Keeps a :class:`JointReference` (``self.joint_reference``) on the task reference.
+
+    Before each step it solves q_ref, dq_ref for the reference state at t_k; reset puts
+    it at the pose. Mixed into controllers that need the reference in joint space.
+    """
+
+    joint_reference: JointReference
+
+    @property
+    def q_ref(self) -> np.ndarray:
+        """Joint reference used at the last step, rad."""
+        return self.joint_reference.q_ref
+
+    def reset(self, q) -> None:
+        super().reset(q)
+        self.joint_reference.reset(q)
+
+    def step(self, q, dq, force_world) -> np.ndarray:
+        m = self.robot.task_dim
+        if self._is_reset:
+            self.joint_reference.update(self._s[:m], self._s[m : 2 * m])
+        return super().step(q, dq, force_world)
+
+
+class JointSpacePlasticController(JointReferenceMixin, PlasticDeformationController):
     """Plastic deformation control with the inner position loop in joint space.
 
     Args:
@@ -106,21 +131,6 @@ class JointSpacePlasticController(PlasticDeformationController):
         self.G_p_joint = as_matrix("G_p_joint", G_p_joint, robot.nv, spd=False)
         self.G_v_joint = as_matrix("G_v_joint", G_v_joint, robot.nv, spd=False)
         self.joint_reference = JointReference(self, ik_iterations)
-
-    @property
-    def q_ref(self) -> np.ndarray:
-        """Joint reference used at the last step, rad."""
-        return self.joint_reference.q_ref
-
-    def reset(self, q) -> None:
-        super().reset(q)
-        self.joint_reference.reset(q)
-
-    def step(self, q, dq, force_world) -> np.ndarray:
-        m = self.robot.task_dim
-        if self._is_reset:
-            self.joint_reference.update(self._s[:m], self._s[m : 2 * m])
-        return super().step(q, dq, force_world)
 
     def _joint_feedback_acceleration(self, q, dq) -> np.ndarray:
         """Joint-space IPL: ``G_v,j (dq_ref - dq) + G_p,j (q_ref - q)``, rad/s^2."""

@@ -31,7 +31,7 @@ from ._validation import as_finite_vector, as_positive_scalar
 from .controller import PlasticDeformationController
 from .deformation import DeformationModel
 from .exceptions import ParameterError
-from .joint_space import JointReference, JointSpacePlasticController
+from .joint_space import JointReference, JointReferenceMixin, JointSpacePlasticController
 from .robot_model import RobotModel
 
 DEFAULT_MARGIN = float(np.radians(3.0))  # rad
@@ -149,7 +149,7 @@ def _check_walls(robot: RobotModel, wall, workspace) -> None:
         raise ParameterError("wall", wall, "give a ReferenceWall, a WorkspaceWall or both")
 
 
-class LimitedPlasticController(_WallMixin, PlasticDeformationController):
+class LimitedPlasticController(_WallMixin, JointReferenceMixin, PlasticDeformationController):
     """Task-space IPL (eq. 12) with the reference kept inside the joint limits.
 
     Args: as :class:`PlasticDeformationController`, plus ``wall`` (a ReferenceWall, or
@@ -175,20 +175,6 @@ class LimitedPlasticController(_WallMixin, PlasticDeformationController):
         self.workspace = workspace
         self.joint_reference = JointReference(self)
         self.wall_force_world = np.zeros(robot.task_dim)
-
-    @property
-    def q_ref(self) -> np.ndarray:
-        return self.joint_reference.q_ref
-
-    def reset(self, q) -> None:
-        super().reset(q)
-        self.joint_reference.reset(q)
-
-    def step(self, q, dq, force_world) -> np.ndarray:
-        m = self.robot.task_dim
-        if self._is_reset:
-            self.joint_reference.update(self._s[:m], self._s[m : 2 * m])
-        return super().step(q, dq, force_world)
 
 
 class LimitedJointSpaceController(_WallMixin, JointSpacePlasticController):
