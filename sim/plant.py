@@ -31,6 +31,8 @@ Section 4, unchanged.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -38,6 +40,9 @@ from maxwell_control import ParameterError, RobotModel
 from maxwell_control._validation import as_finite_vector, as_positive_scalar
 
 from .friction import JointFriction, JointLimit
+
+_F64 = np.dtype(float)
+_LWA = pin.LOCAL_WORLD_ALIGNED
 
 
 class Plant:
@@ -87,6 +92,11 @@ class Plant:
         self.tau_limit_peak = np.zeros(nv)
         #: Dry-friction torque of the last sub-step, N m.
         self.tau_dry = np.zeros(nv)
+        #: True fingertip position at the start of the last :meth:`step`, m, world frame.
+        self.tip_start_world = np.zeros(3)
+        self._lim = self.effort_limit.tolist()
+        self._nv = nv
+        self._total = np.zeros(nv)  # per sub-step torque buffer, N m
         self.t = 0.0
 
     def reset(self, q, dq=None) -> None:
@@ -130,37 +140,75 @@ class Plant:
         n = int(round(dt / self.dt_sub))
         if n < 1 or abs(n * self.dt_sub - dt) > 1e-9 * dt:
             raise ParameterError("dt", dt, f"must be a whole multiple of dt_sub={self.dt_sub}")
-        tau = np.asarray(tau_cmd, dtype=float)
-        if not np.isfinite(tau).all():
-            raise ParameterError("tau_cmd", tau_cmd, "must be finite")
+        tau = tau_cmd
+        if not (type(tau) is np.ndarray and tau.dtype is _F64 and tau.shape == (self._nv,)):
+            tau = np.asarray(tau_cmd, dtype=float)
+        tl = tau.tolist()
+        # a sum that is not finite: a NaN or Inf (or an overflow, then the exact check)
+        if tau.ndim != 1 or (not math.isfinite(sum(tl)) and not np.isfinite(tau).all()):
+            if not np.isfinite(tau).all():
+                raise ParameterError("tau_cmd", tau_cmd, "must be finite")
+            tl = None
         saturated = False
         if self.saturate:
-            clipped = np.clip(tau, -self.effort_limit, self.effort_limit)
-            saturated = bool(np.any(clipped != tau))
-            tau = clipped
-        self.tau_applied[:] = tau
+            if tl is not None and len(tl) == self._nv:
+                # sat(tau) = clip(tau, -limit, limit), joint by joint in scalars
+                for i, lim in enumerate(self._lim):
+                    x = tl[i]
+                    if x > lim:
+                        tl[i] = lim
+                        saturated = True
+                    elif x < -lim:
+                        tl[i] = -lim
+                        saturated = True
+                self.tau_applied[:] = tl
+            else:
+                clipped = np.clip(tau, -self.effort_limit, self.effort_limit)
+                saturated = bool(np.any(clipped != tau))
+                self.tau_applied[:] = clipped
+        else:
+            self.tau_applied[:] = tau
+        tau = self.tau_applied
         if environment is None and self.friction is None and self.limits is None:
             self._step_viscous(tau, force_world, n)
         else:
+            self.tip_start_world[:] = self.tip_position_world()
             self._step_general(tau, force_world, n, environment)
         self.t += dt
         return saturated
 
     def _step_viscous(self, tau: np.ndarray, force_world, n: int) -> None:
-        """The Section 4 sub-step: viscous friction and a held force only (hot path)."""
+        """The Section 4 sub-step: viscous friction and a held force only (hot path).
+
+        Three Pinocchio calls per sub-step at most (the frame Jacobian only under a
+        non-zero force, ABA, integrate); the torque is formed in a preallocated buffer.
+        The first sub-step also leaves the true tip position at the step's start in
+        :attr:`tip_start_world` (placed by the Jacobian's forward kinematics; without a
+        force, ABA places no frame, so by one forward kinematics).
+        """
         model, data, fid, h = self.model, self.data, self.robot.frame_id, self.dt_sub
-        F = np.asarray(force_world, dtype=float)
-        rows = slice(0, 6) if F.shape == (6,) else slice(0, 3)
-        apply_force = bool(np.any(F != 0.0))
+        F = force_world
+        if not (type(F) is np.ndarray and F.dtype is _F64):
+            F = np.asarray(force_world, dtype=float)
+        six = F.shape == (6,)
+        apply_force = any(F.tolist()) if F.ndim == 1 else bool(np.any(F != 0.0))
         q, dq, damping = self.q, self.dq, self.damping
-        for _ in range(n):
-            total = tau - damping * dq
+        if not apply_force:  # ABA (local convention) places no frame: forward kinematics
+            self.tip_start_world[:] = self.tip_position_world()
+        total = self._total
+        multiply, subtract = np.multiply, np.subtract
+        aba, integrate = pin.aba, pin.integrate
+        for i in range(n):
+            multiply(damping, dq, out=total)
+            subtract(tau, total, out=total)  # tau - B dq
             if apply_force:
-                J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
-                total = total + J[rows].T @ F
-            ddq = pin.aba(model, data, q, dq, total)
+                J = pin.computeFrameJacobian(model, data, q, fid, _LWA)
+                total += (J if six else J[:3]).T @ F
+                if i == 0:  # the Jacobian's forward kinematics placed the frame at q
+                    self.tip_start_world[:] = data.oMf[fid].translation
+            ddq = aba(model, data, q, dq, total)
             dq = dq + h * ddq
-            q = pin.integrate(model, q, h * dq)
+            q = integrate(model, q, h * dq)
         self.q, self.dq = q, dq
 
     def _step_general(self, tau: np.ndarray, force_world, n: int, environment) -> None:

@@ -194,30 +194,53 @@ def simulate(
 
 
 def _loop_profile(controller, plant, force, log, n, dt, observer=None) -> None:
-    """Section 4: a held force profile, an ideal sensor (the hot path)."""
+    """Section 4: a held force profile, an ideal sensor (the hot path).
+
+    Per step: one read of the terms (the first refreshes them, the rest read the same
+    buffer), the controller's buffers read in place (the log rows copy them), and the
+    true tip position at t_k taken from the plant's first sub-step
+    (:attr:`Plant.tip_start_world`) instead of a second forward kinematics.
+    """
     rows = controller.robot.task_rows
     m = len(rows)
     terms = controller.terms
+    buf = getattr(terms, "_buf", terms)  # the live terms' storage, filled by one read
+    s = controller._s
+    r_c, dr_c = s[:m], s[m : 2 * m]
+    impulse = controller._impulse
+    r_e = getattr(controller, "_zre", None)
+    L_q, L_dq, L_tip = log["q"], log["dq"], log["r_tip_true_world"]
+    L_rc, L_drc, L_imp = log["r_c_world"], log["dr_c_world"], log["impulse_world"]
+    L_re, L_F, L_tau = log["r_e_model_world"], log["force_world"], log["tau"]
+    L_nc, L_ve, L_in, L_pl = log["tau_nc"], log["tau_ve"], log["tau_in"], log["tau_pl"]
+    L_sat, L_app = log["saturated"], log["tau_applied"]
+    tip_start = plant.tip_start_world
+    # a subclass with its own step (e.g. sim.wall.WallPlant) may not fill tip_start_world
+    own_step = type(plant).step is Plant.step
     for k in range(n):
         t = k * dt
         f_world = force(t)
         f_task = f_world[rows]
-        log["q"][k] = plant.q
-        log["dq"][k] = plant.dq
-        log["r_tip_true_world"][k] = plant.tip_position_world()
-        log["r_c_world"][k] = controller._s[:m]
-        log["dr_c_world"][k] = controller._s[m : 2 * m]
-        log["impulse_world"][k] = controller._impulse
-        tau = controller.step(plant.q, plant.dq, f_task)
-        log["r_e_model_world"][k] = controller.r_e_world
-        log["force_world"][k] = f_task
-        log["tau"][k] = tau
-        log["tau_nc"][k] = terms.nc
-        log["tau_ve"][k] = terms.ve
-        log["tau_in"][k] = terms.in_
-        log["tau_pl"][k] = terms.pl
-        log["saturated"][k] = plant.step(tau, f_world, dt)
-        log["tau_applied"][k] = plant.tau_applied
+        q, dq = plant.q, plant.dq
+        L_q[k] = q
+        L_dq[k] = dq
+        L_rc[k] = r_c
+        L_drc[k] = dr_c
+        L_imp[k] = impulse
+        if not own_step:
+            L_tip[k] = plant.tip_position_world()
+        tau = controller.step(q, dq, f_task)
+        L_re[k] = controller.r_e_world if r_e is None else r_e
+        L_F[k] = f_task
+        L_tau[k] = tau
+        L_nc[k] = terms.nc  # refreshes the buffer once
+        L_ve[k] = buf.ve
+        L_in[k] = buf.in_
+        L_pl[k] = buf.pl
+        L_sat[k] = plant.step(tau, f_world, dt)
+        if own_step:
+            L_tip[k] = tip_start  # the true tip at t_k, from the step's first sub-step
+        L_app[k] = plant.tau_applied
         if observer is not None:
             observer(k, log)
 
