@@ -103,9 +103,9 @@ class _LiveTorqueTerms(TorqueTerms):
 
     def __init__(self, owner: PlasticDeformationController, nv: int) -> None:
         self._owner = owner
-        self._buf = TorqueTerms(
-            np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(nv)
-        )
+        #: the five terms as views of one buffer [nc, ve, in, pl, ns] (one write fills all)
+        self._flat = np.zeros(5 * nv)
+        self._buf = TorqueTerms(*(self._flat[i * nv : (i + 1) * nv] for i in range(5)))
 
     def _get(self, name: str) -> np.ndarray:
         self._owner._refresh_terms()
@@ -716,11 +716,8 @@ class PlasticDeformationController:
         robot = self.robot
         F = self._zF
         if kind == "2x2":
-            _, jp, J = self._last
-            Jp = np.array(jp).reshape(2, 2)
-            K = robot.M_q @ Jp  # M J^+
-            T = Y @ K.T
-            ns = np.zeros(robot.nv)
+            self._refresh_terms_2x2()
+            return
         else:
             _, llt, J, X, tau0 = self._last
             Lam = llt.solve(np.eye(m))
@@ -737,6 +734,40 @@ class PlasticDeformationController:
         t.in_[:] = T[2] - J.T @ F
         t.pl[:] = T[3]
         t.ns[:] = ns
+        if self._hooked and self._hook_corrections is not None:
+            F_extra, a_j = self._hook_corrections
+            if F_extra is not None:
+                t.in_ += J.T @ F_extra
+            if a_j is not None:
+                t.nc += robot.M_q @ a_j
+        self._terms_fresh = True
+
+    def _refresh_terms_2x2(self) -> None:
+        """The terms of the 2x2 path in scalars: ``T = Y (M J^+)^T``, as the general one."""
+        _, (j00, j01, j10, j11), J = self._last
+        robot = self.robot
+        y0, y1, y2, y3, y4, y5, y6, y7 = self._y[:8].tolist()  # nc, ve, in, pl rows
+        (m00, m01), (m10, m11) = robot.M_q.tolist()
+        k00, k01 = m00 * j00 + m01 * j10, m00 * j01 + m01 * j11  # K = M J^+
+        k10, k11 = m10 * j00 + m11 * j10, m10 * j01 + m11 * j11
+        n0, n1 = robot.nle.tolist()
+        b0, b1 = robot.model.damping.tolist()
+        d0, d1 = robot._dq.tolist()
+        (a, b), (c, d) = J.tolist()
+        f0, f1 = self._zF.tolist()
+        self._terms._flat[:] = (
+            y0 * k00 + y1 * k01 + (n0 + b0 * d0),  # nc
+            y0 * k10 + y1 * k11 + (n1 + b1 * d1),
+            y2 * k00 + y3 * k01,  # ve
+            y2 * k10 + y3 * k11,
+            y4 * k00 + y5 * k01 - (a * f0 + c * f1),  # in
+            y4 * k10 + y5 * k11 - (b * f0 + d * f1),
+            y6 * k00 + y7 * k01,  # pl
+            y6 * k10 + y7 * k11,
+            0.0,  # ns
+            0.0,
+        )
+        t = self._terms._buf
         if self._hooked and self._hook_corrections is not None:
             F_extra, a_j = self._hook_corrections
             if F_extra is not None:
