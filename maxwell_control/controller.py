@@ -68,6 +68,7 @@ arithmetic and then named by the full check.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field
 
 import eigenpy  # Pinocchio's own Eigen bindings (installed with pin): small Cholesky solves
@@ -82,6 +83,8 @@ from .robot_model import RobotModel
 
 _F64 = np.dtype(float)
 _LWA = pin.LOCAL_WORLD_ALIGNED
+#: writes 8 floats into a float64 buffer at a byte offset (cheaper than a slice from a tuple)
+_PACK8 = struct.Struct("=8d").pack_into
 
 
 @dataclass
@@ -597,7 +600,9 @@ class PlasticDeformationController:
         robot.dJdq_task_world = acc[i0 : i1 + 1 : i1 - i0] if i1 > i0 else acc[[i0, i1]]
         (a, b), (c, d) = J.tolist()
         z = self._z
-        z[8:16] = (
+        _PACK8(  # z[8:16] = (F, r_e, dr_e, dJ dq)
+            z,
+            64,
             f0,
             f1,
             pl[i0] - self._p00,
@@ -608,7 +613,8 @@ class PlasticDeformationController:
             al[i1],
         )
         y = np.dot(self._LPG, z, out=self._y)
-        y0, y1 = y[8:10].tolist()
+        yl = y[8:18].tolist()  # the sum's right-hand side, then the next reference
+        y0, y1 = yl[0], yl[1]
         # J J^T = [[pp, r], [r, s]]; its smallest eigenvalue is sigma_min^2
         pp, r, s = a * a + b * b, a * c + b * d, c * c + d * d
         half_tr = 0.5 * (pp + s)
@@ -633,7 +639,7 @@ class PlasticDeformationController:
         v0 = jp[0] * y0 + jp[1] * y1
         v1 = jp[2] * y0 + jp[3] * y1
         (m00, m01), (m10, m11) = robot.M_q.tolist()
-        n0, n1 = data.nle.tolist()
+        n0, n1 = robot.nle.tolist()  # a view of data.nle
         t0 = n0 + self._damp2[0] * dq0 + m00 * v0 + m01 * v1 - a * f0 - c * f1
         t1 = n1 + self._damp2[1] * dq1 + m10 * v0 + m11 * v1 - b * f0 - d * f1
         if not math.isfinite(t0 + t1):
@@ -642,7 +648,7 @@ class PlasticDeformationController:
         self.tau = tau
         self._last = ("2x2", jp, J)
         self._terms_fresh = False
-        z[:8] = y[10:18]  # the reference at t_{k+1}
+        _PACK8(z, 0, *yl[2:])  # z[:8] = y[10:18]: the reference at t_{k+1}
         return tau
 
     def _exact_sigma(self, J: np.ndarray) -> float:
