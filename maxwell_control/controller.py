@@ -716,24 +716,22 @@ class PlasticDeformationController:
     def _refresh_terms(self) -> None:
         if self._terms_fresh or self._last is None:
             return
-        m = self.robot.task_dim
-        Y = self._y[: 4 * m].reshape(4, m)  # rows: nc, ve, in, pl right-hand sides
-        kind = self._last[0]
-        robot = self.robot
-        F = self._zF
-        if kind == "2x2":
+        if self._last[0] == "2x2":
             self._refresh_terms_2x2()
             return
+        m = self.robot.task_dim
+        Y = self._y[: 4 * m].reshape(4, m)  # rows: nc, ve, in, pl right-hand sides
+        robot = self.robot
+        F = self._zF
+        _, llt, J, X, tau0 = self._last
+        Lam = llt.solve(np.eye(m))
+        K = J.T @ Lam  # M J^# = J^T Lambda
+        T = Y @ K.T
+        if tau0 is None:
+            ns = np.zeros(robot.nv)
+            X = None
         else:
-            _, llt, J, X, tau0 = self._last
-            Lam = llt.solve(np.eye(m))
-            K = J.T @ Lam  # M J^# = J^T Lambda
-            T = Y @ K.T
-            if tau0 is None:
-                ns = np.zeros(robot.nv)
-                X = None
-            else:
-                ns = tau0 - K @ (J @ X[:, m])
+            ns = tau0 - K @ (J @ X[:, m])
         t = self._terms._buf
         t.nc[:] = T[0] + robot.h
         t.ve[:] = T[1]
