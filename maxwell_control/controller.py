@@ -68,6 +68,7 @@ arithmetic and then named by the full check.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass, field
 
 import eigenpy  # Pinocchio's own Eigen bindings (installed with pin): small Cholesky solves
@@ -82,6 +83,8 @@ from .robot_model import RobotModel
 
 _F64 = np.dtype(float)
 _LWA = pin.LOCAL_WORLD_ALIGNED
+#: writes 8 floats into a float64 buffer at a byte offset (cheaper than a slice from a tuple)
+_PACK8 = struct.Struct("=8d").pack_into
 
 
 @dataclass
@@ -103,9 +106,9 @@ class _LiveTorqueTerms(TorqueTerms):
 
     def __init__(self, owner: PlasticDeformationController, nv: int) -> None:
         self._owner = owner
-        self._buf = TorqueTerms(
-            np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(nv), np.zeros(nv)
-        )
+        #: the five terms as views of one buffer [nc, ve, in, pl, ns] (one write fills all)
+        self._flat = np.zeros(5 * nv)
+        self._buf = TorqueTerms(*(self._flat[i * nv : (i + 1) * nv] for i in range(5)))
 
     def _get(self, name: str) -> np.ndarray:
         self._owner._refresh_terms()
@@ -597,7 +600,9 @@ class PlasticDeformationController:
         robot.dJdq_task_world = acc[i0 : i1 + 1 : i1 - i0] if i1 > i0 else acc[[i0, i1]]
         (a, b), (c, d) = J.tolist()
         z = self._z
-        z[8:16] = (
+        _PACK8(  # z[8:16] = (F, r_e, dr_e, dJ dq)
+            z,
+            64,
             f0,
             f1,
             pl[i0] - self._p00,
@@ -608,7 +613,8 @@ class PlasticDeformationController:
             al[i1],
         )
         y = np.dot(self._LPG, z, out=self._y)
-        y0, y1 = y[8:10].tolist()
+        yl = y[8:18].tolist()  # the sum's right-hand side, then the next reference
+        y0, y1 = yl[0], yl[1]
         # J J^T = [[pp, r], [r, s]]; its smallest eigenvalue is sigma_min^2
         pp, r, s = a * a + b * b, a * c + b * d, c * c + d * d
         half_tr = 0.5 * (pp + s)
@@ -633,7 +639,7 @@ class PlasticDeformationController:
         v0 = jp[0] * y0 + jp[1] * y1
         v1 = jp[2] * y0 + jp[3] * y1
         (m00, m01), (m10, m11) = robot.M_q.tolist()
-        n0, n1 = data.nle.tolist()
+        n0, n1 = robot.nle.tolist()  # a view of data.nle
         t0 = n0 + self._damp2[0] * dq0 + m00 * v0 + m01 * v1 - a * f0 - c * f1
         t1 = n1 + self._damp2[1] * dq1 + m10 * v0 + m11 * v1 - b * f0 - d * f1
         if not math.isfinite(t0 + t1):
@@ -642,7 +648,7 @@ class PlasticDeformationController:
         self.tau = tau
         self._last = ("2x2", jp, J)
         self._terms_fresh = False
-        z[:8] = y[10:18]  # the reference at t_{k+1}
+        _PACK8(z, 0, *yl[2:])  # z[:8] = y[10:18]: the reference at t_{k+1}
         return tau
 
     def _exact_sigma(self, J: np.ndarray) -> float:
@@ -710,33 +716,62 @@ class PlasticDeformationController:
     def _refresh_terms(self) -> None:
         if self._terms_fresh or self._last is None:
             return
+        if self._last[0] == "2x2":
+            self._refresh_terms_2x2()
+            return
         m = self.robot.task_dim
         Y = self._y[: 4 * m].reshape(4, m)  # rows: nc, ve, in, pl right-hand sides
-        kind = self._last[0]
         robot = self.robot
         F = self._zF
-        if kind == "2x2":
-            _, jp, J = self._last
-            Jp = np.array(jp).reshape(2, 2)
-            K = robot.M_q @ Jp  # M J^+
-            T = Y @ K.T
+        _, llt, J, X, tau0 = self._last
+        Lam = llt.solve(np.eye(m))
+        K = J.T @ Lam  # M J^# = J^T Lambda
+        T = Y @ K.T
+        if tau0 is None:
             ns = np.zeros(robot.nv)
+            X = None
         else:
-            _, llt, J, X, tau0 = self._last
-            Lam = llt.solve(np.eye(m))
-            K = J.T @ Lam  # M J^# = J^T Lambda
-            T = Y @ K.T
-            if tau0 is None:
-                ns = np.zeros(robot.nv)
-                X = None
-            else:
-                ns = tau0 - K @ (J @ X[:, m])
+            ns = tau0 - K @ (J @ X[:, m])
         t = self._terms._buf
         t.nc[:] = T[0] + robot.h
         t.ve[:] = T[1]
         t.in_[:] = T[2] - J.T @ F
         t.pl[:] = T[3]
         t.ns[:] = ns
+        if self._hooked and self._hook_corrections is not None:
+            F_extra, a_j = self._hook_corrections
+            if F_extra is not None:
+                t.in_ += J.T @ F_extra
+            if a_j is not None:
+                t.nc += robot.M_q @ a_j
+        self._terms_fresh = True
+
+    def _refresh_terms_2x2(self) -> None:
+        """The terms of the 2x2 path in scalars: ``T = Y (M J^+)^T``, as the general one."""
+        _, (j00, j01, j10, j11), J = self._last
+        robot = self.robot
+        y0, y1, y2, y3, y4, y5, y6, y7 = self._y[:8].tolist()  # nc, ve, in, pl rows
+        (m00, m01), (m10, m11) = robot.M_q.tolist()
+        k00, k01 = m00 * j00 + m01 * j10, m00 * j01 + m01 * j11  # K = M J^+
+        k10, k11 = m10 * j00 + m11 * j10, m10 * j01 + m11 * j11
+        n0, n1 = robot.nle.tolist()
+        b0, b1 = robot.model.damping.tolist()
+        d0, d1 = robot._dq.tolist()
+        (a, b), (c, d) = J.tolist()
+        f0, f1 = self._zF.tolist()
+        self._terms._flat[:] = (
+            y0 * k00 + y1 * k01 + (n0 + b0 * d0),  # nc
+            y0 * k10 + y1 * k11 + (n1 + b1 * d1),
+            y2 * k00 + y3 * k01,  # ve
+            y2 * k10 + y3 * k11,
+            y4 * k00 + y5 * k01 - (a * f0 + c * f1),  # in
+            y4 * k10 + y5 * k11 - (b * f0 + d * f1),
+            y6 * k00 + y7 * k01,  # pl
+            y6 * k10 + y7 * k11,
+            0.0,  # ns
+            0.0,
+        )
+        t = self._terms._buf
         if self._hooked and self._hook_corrections is not None:
             F_extra, a_j = self._hook_corrections
             if F_extra is not None:
