@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_matrix
+from ._validation import as_finite_vector, as_matrix, as_positive_scalar
 from .controller import PlasticDeformationController
 from .deformation import DeformationModel
 from .exceptions import ParameterError
@@ -136,3 +136,55 @@ class JointSpacePlasticController(JointReferenceMixin, PlasticDeformationControl
         """Joint-space IPL: ``G_v,j (dq_ref - dq) + G_p,j (q_ref - q)``, rad/s^2."""
         jr = self.joint_reference
         return self.G_v_joint @ (jr.dq_ref - dq) + self.G_p_joint @ (jr.q_ref - q)
+
+
+def stiction_deadband_gains(
+    robot: RobotModel,
+    q,
+    static_friction,
+    tip_deadband: float = 1e-3,
+    damping_ratio: float = 520.0 / (2.0 * np.sqrt(4000.0)),
+    dt: float = 1e-3,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-joint IPL gains that bound each joint's stiction deadband at the tip.
+
+    A joint held by static friction ``F_s,i`` (N m) moves once the joint-space IPL's
+    torque ``M_ii G_p,i e_i`` exceeds it, i.e. after a joint error
+    ``e_i = F_s,i / (M_ii G_p,i)`` (rad), which moves the task point by
+    ``|J_:,i| e_i`` (m). Asking that to be at most ``tip_deadband`` gives
+
+        G_p,i = F_s,i |J_:,i| / (M_ii tip_deadband)                  (1/s^2)
+        G_v,i = min(2 zeta sqrt(G_p,i), 1 / dt)                       (1/s)
+
+    with ``M_q`` and ``J`` of the model at ``q``. ``zeta`` defaults to the damping ratio
+    of the paper's experimental task gains (G_v = 520 1/s, G_p = 4000 1/s^2: 4.11);
+    ``G_v dt <= 1`` keeps the sampled velocity loop at ``dt`` free of overshoot (it is
+    unstable from ``G_v dt = 2``). ``F_s`` is the breakaway torque of each joint, an
+    identified value (a slow torque ramp until the joint moves), not the controller's
+    model friction.
+
+    Args:
+        robot: The controller's model.
+        q: Configuration the gains are set for, rad (nq,).
+        static_friction: Breakaway torque per joint, N m (nv,), >= 0.
+        tip_deadband: Largest task-point error a stuck joint may hold, m (> 0).
+        damping_ratio: zeta (> 0), dimensionless.
+        dt: Control period, s (> 0).
+
+    Returns:
+        ``(G_p_joint, G_v_joint)``: per-joint gains, 1/s^2 and 1/s, each (nv,).
+    """
+    q = as_finite_vector("q", q, robot.nq)
+    f_s = as_finite_vector("static_friction", static_friction, robot.nv)
+    if np.any(f_s < 0.0):
+        raise ParameterError("static_friction", static_friction, "must be >= 0 N m")
+    delta = as_positive_scalar("tip_deadband", tip_deadband)
+    zeta = as_positive_scalar("damping_ratio", damping_ratio)
+    dt = as_positive_scalar("dt", dt)
+    data = robot.model.createData()
+    M = pin.crba(robot.model, data, q)
+    J = pin.computeFrameJacobian(robot.model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    lever = np.linalg.norm(J[robot.task_rows], axis=0)  # m/rad (or rad/rad) per joint
+    G_p = f_s * lever / (np.diag(M) * delta)
+    G_v = np.minimum(2.0 * zeta * np.sqrt(G_p), 1.0 / dt)
+    return G_p, G_v

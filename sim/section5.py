@@ -37,7 +37,7 @@ from maxwell_control import (
     VoigtModel,
     ZenerModel,
 )
-from maxwell_control.joint_space import JointSpacePlasticController
+from maxwell_control.joint_space import JointSpacePlasticController, stiction_deadband_gains
 from maxwell_control.reference_limits import (
     LimitedPlasticController,
     ReferenceWall,
@@ -48,7 +48,7 @@ from .contact import FreeBody, HumanFinger, ProfileEnvironment
 from .errors import InjectedError, apply_errors
 from .finger import Q_INITIAL, FingerParameters, finger_model
 from .forces import ConstantForce, ForceSequence
-from .friction import JointLimit, finger_friction
+from .friction import FINGER_STATIC, JointLimit, finger_friction
 from .plant import Plant
 from .runner import SimulationResult, simulate
 from .sensor import ForceSensor
@@ -62,6 +62,8 @@ PAD_STIFFNESS, PAD_DAMPING = 500.0, 2.0
 PUSH = dict(gap=0.002, travel=0.035, t_start=0.1, t_push=1.0, t_hold=0.5, t_withdraw=0.5)
 ZENER_K_E = (20.0, 20.0)  # N/m: the Zener baseline's equilibrium spring
 V_REVERSAL = 1e-3  # m/s: hysteresis of the velocity-reversal counter
+SIGMA_STRETCHED = 1e-3  # m/rad: sigma_min(J) below this counts as the stretched singularity
+TIP_DEADBAND = 1e-3  # m: the joint-space IPL's stiction deadband at the tip (deadband_gains)
 
 
 # -- building blocks ----------------------------------------------------------------------
@@ -99,16 +101,45 @@ def deformation(kind: str = "maxwell"):
     raise ParameterError("kind", kind, "must be maxwell, voigt or zener")
 
 
+def deadband_gains() -> tuple[np.ndarray, np.ndarray]:
+    """Per-joint IPL gains for a 1 mm stiction deadband at the tip (rad-space, 1/s^2, 1/s).
+
+    :func:`~maxwell_control.joint_space.stiction_deadband_gains` at the start posture with
+    the joints' breakaway torques (the plant's static friction, as an identification
+    would give them): (22839, 16499) 1/s^2 and (1000, 1000) 1/s.
+    """
+    return stiction_deadband_gains(controller_model(), Q_INITIAL, FINGER_STATIC, TIP_DEADBAND)
+
+
+def stiff_task_gains() -> tuple[float, float]:
+    """Task-space gains of the same level as :func:`deadband_gains` (geometric means)."""
+    G_p, G_v = deadband_gains()
+    return float(np.sqrt(np.prod(G_p))), float(np.sqrt(np.prod(G_v)))
+
+
+CONTROLLER_KINDS = ("nominal", "ipl", "ipl_stiff", "joint", "joint_paper_gains")
+
+
 def make_controller(kind: str, model: str = "maxwell", **kw) -> PlasticDeformationController:
-    """``nominal`` (eq. 9), ``ipl`` (task-space, eq. 12), ``joint`` (joint-space IPL)."""
+    """A controller of the Section 5 set, on the controller's model.
+
+    ``nominal`` (eq. 9), ``ipl`` (task-space IPL, eq. 12, the paper's gains 4000, 520),
+    ``ipl_stiff`` (task-space IPL at :func:`stiff_task_gains`), ``joint`` (joint-space
+    IPL with the per-joint :func:`deadband_gains`: the paper's proposal), and
+    ``joint_paper_gains`` (joint-space IPL with (4000, 520) on both joints).
+    """
     robot = controller_model()
     if kind == "joint":
+        G_p, G_v = deadband_gains()
+        return JointSpacePlasticController(robot, deformation(model), G_p_joint=G_p, G_v_joint=G_v)
+    if kind == "joint_paper_gains":
         return JointSpacePlasticController(robot, deformation(model), G_p_joint=G_P, G_v_joint=G_V)
-    if kind in ("nominal", "ipl"):
+    if kind in ("nominal", "ipl", "ipl_stiff"):
+        G_p, G_v = stiff_task_gains() if kind == "ipl_stiff" else (G_P, G_V)
         return PlasticDeformationController(
-            robot, deformation(model), ipl=kind == "ipl", G_p=G_P, G_v=G_V, **kw
+            robot, deformation(model), ipl=kind != "nominal", G_p=G_p, G_v=G_v, **kw
         )
-    raise ParameterError("kind", kind, "must be nominal, ipl or joint")
+    raise ParameterError("kind", kind, f"must be one of {CONTROLLER_KINDS}")
 
 
 def human_push(**changes: float) -> HumanFinger:
@@ -175,7 +206,7 @@ def _rec(scenario: str, case: str, controller: str, **values: Any) -> dict[str, 
 def run_fig12() -> dict[str, SimulationResult]:
     virtual = ConstantForce([0.2, 0.2], 0.0, 0.5)
     runs = {}
-    for kind in ("nominal", "ipl", "joint"):
+    for kind in CONTROLLER_KINDS:
         env = ProfileEnvironment(ConstantForce([0.0, 0.0], 0.0, 0.5))  # nothing touches it
         runs[kind] = _run(
             make_controller(kind), section5_plant(), env, 2.0, ForceSensor(virtual=virtual),
@@ -184,9 +215,27 @@ def run_fig12() -> dict[str, SimulationResult]:
     return runs
 
 
+def stop_floor_mm(target_world) -> float:
+    """Distance (mm) from a tip position (m, world, from the base) to the tip positions
+    joint 2's stop allows.
+
+    With q2 held at or above the stop angle (the elbow branch of the start), the tip lies
+    within ``R = sqrt(L1^2 + L2^2 + 2 L1 L2 cos q2_lim)`` of the base, so no controller
+    gets closer than ``max(0, |target| - R)`` to a target outside that disc.
+    """
+    links = FingerParameters().links
+    L1, L2 = links[0].length, links[1].length
+    R = np.sqrt(L1 * L1 + L2 * L2 + 2.0 * L1 * L2 * np.cos(joint2_limit_angle()))
+    return 1e3 * max(0.0, float(np.linalg.norm(np.asarray(target_world)[:2])) - R)
+
+
 def metrics_fig12(runs: dict[str, SimulationResult]) -> list[dict[str, Any]]:
     out = []
+    tip0 = finger_model().tip_position_world(Q_INITIAL)
     for kind, r in runs.items():
+        dev = deviation_mm(r)
+        t_lim = limit_contact_time(r)
+        before = r.t < t_lim if t_lim is not None else np.ones(len(r.t), bool)
         desired = np.linalg.norm(r.r_c_world[-1])
         moved = np.linalg.norm(r.r_e_true_world[-1])
         moving = np.abs(r.dq) > 1e-6
@@ -196,7 +245,9 @@ def metrics_fig12(runs: dict[str, SimulationResult]) -> list[dict[str, Any]]:
         out.append(
             _rec(
                 "fig12", "virtual_force", kind,
-                travel_fraction=moved / desired, max_dev_mm=deviation_mm(r).max(),
+                travel_fraction=moved / desired, max_dev_mm=dev.max(),
+                max_dev_before_limit_mm=dev[before].max(), limit_contact_s=t_lim,
+                end_dev_mm=dev[-1], stop_floor_mm=stop_floor_mm(tip0[:2] + r.r_c_world[-1]),
                 path_dev_mm=path_deviation_mm(r), final_true_m=r.r_e_true_world[-1],
                 desired_final_m=r.r_c_world[-1], joint_start_s=start,
                 max_abs_tau_nm=np.abs(r.tau).max(axis=0),
@@ -220,6 +271,12 @@ def run_fig14() -> dict[str, SimulationResult]:
         make_controller("nominal"), section5_plant(joint_limit=False), human_push(),
         env.end_time + 0.2, ForceSensor(), scenario="fig14", controller="nominal_nostop",
     )  # fmt: skip
+    # and as the paper ran it: no singularity handling either (the plain inverse of J)
+    runs["nominal_paper"] = _run(
+        make_controller("nominal", singular_threshold=0.0), section5_plant(joint_limit=False),
+        human_push(), env.end_time + 0.2, ForceSensor(), scenario="fig14",
+        controller="nominal_paper",
+    )  # fmt: skip
     return runs
 
 
@@ -239,11 +296,16 @@ def metrics_fig14(runs: dict[str, SimulationResult], scenario: str = "fig14"):
         before = push & (r.t < t_lim) if t_lim is not None else push
         v = tip_velocity_world(r)
         fx = r.force_true_world[:, 0]
+        singular = r.sigma_min < SIGMA_STRETCHED
+        t_sing = float(r.t[np.argmax(singular)]) if singular.any() else None
         out.append(
             _rec(
                 scenario, "human_push", kind,
                 velocity_reversals=velocity_reversals(v[before, 0]),
                 velocity_reversals_push=velocity_reversals(v[push, 0]),
+                velocity_reversals_run=velocity_reversals(v[:, 0]),
+                stretched_s=t_sing, saturated_fraction=r.saturated_fraction,
+                max_abs_tau_cmd_nm=np.abs(r.tau).max(axis=0),
                 peak_force_n=fx[before].max(), peak_force_push_n=fx[push].max(),
                 peak_measured_force_n=np.linalg.norm(r.force_world[before], axis=1).max(),
                 limit_contact_s=t_lim, x_travel_at_limit_m=(
@@ -329,7 +391,14 @@ def run_joint_limit() -> dict[str, SimulationResult]:
     )
     visc = _run(ctrl, section5_plant(dry_friction=False), human_push(), env.end_time + 0.2,
                 ForceSensor(), scenario="joint_limit", controller="ipl_wall_viscous")  # fmt: skip
-    return {"ipl_wall": wall, "ipl_wall_viscous": visc}
+    # the same wall with the task gains of the deadband rule (stiff_task_gains)
+    G_p, G_v = stiff_task_gains()
+    ctrl = LimitedPlasticController(
+        controller_model(), deformation(), reference_wall(), G_p=G_p, G_v=G_v
+    )
+    stiff = _run(ctrl, section5_plant(), human_push(), env.end_time + 0.2, ForceSensor(),
+                 scenario="joint_limit", controller="ipl_wall_stiff")  # fmt: skip
+    return {"ipl_wall": wall, "ipl_wall_viscous": visc, "ipl_wall_stiff": stiff}
 
 
 # -- baselines: Voigt and Zener through the same machinery ----------------------------------

@@ -26,7 +26,20 @@ from .section5 import (
 )
 
 EXTRA = {
-    "joint": {"color": "#2ca02c", "linestyle": "-", "linewidth": 1.6, "label": "joint-space IPL"},
+    "joint": {
+        "color": "#2ca02c", "linestyle": "-", "linewidth": 1.6,
+        "label": "joint-space IPL, per-joint gains",
+    },
+    "joint_paper_gains": {
+        "color": "#17becf", "linestyle": "-", "linewidth": 1.2,
+        "label": "joint-space IPL, (4000, 520)",
+    },
+    "ipl_stiff": {
+        "color": "#9467bd", "linestyle": "-.", "linewidth": 1.2, "label": "task IPL, same gains",
+    },
+    "ipl_wall_stiff": {
+        "color": "#9467bd", "linestyle": "-", "linewidth": 1.4, "label": "IPL + wall, stiff",
+    },
     "nominal_nostop": {
         "color": "#ff7f0e", "linestyle": ":", "linewidth": 1.6, "label": "nominal, no joint stop",
     },
@@ -62,10 +75,10 @@ def _fig(ncols: int, title: str, width: float = 4.6):
 
 def fig12(runs: dict[str, SimulationResult]):
     with plt.rc_context(RC):
-        fig, (a, b) = _fig(2, "Fig. 12: virtual F = (0.2, 0.2) N for 0.5 s, plant with stiction")
+        fig, (a, b, c) = _fig(3, "Fig. 12: virtual F = (0.2, 0.2) N for 0.5 s, plant with stiction")
         ref = runs["ipl"]
         a.plot(1e3 * ref.r_c_world[:, 0], 1e3 * ref.r_c_world[:, 1], **STYLE["desired"])
-        for k in ("nominal", "ipl", "joint"):
+        for k in ("nominal", "ipl", "joint", "joint_paper_gains", "ipl_stiff"):
             r = runs[k]
             a.plot(1e3 * r.r_e_model_world[:, 0], 1e3 * r.r_e_model_world[:, 1], **_style(k))
         plots._xy_axes(a, "(a) endpoint displacement")
@@ -83,6 +96,17 @@ def fig12(runs: dict[str, SimulationResult]):
         b.set_ylabel("joint angle [deg]")
         b.set_title("(b) joint angles")
         b.legend(loc="best", fontsize=6, ncol=2)
+        for k in ("ipl", "joint", "joint_paper_gains", "ipl_stiff"):
+            r = runs[k]
+            c.plot(r.t, 1e3 * np.linalg.norm(r.r_c_world - r.r_e_model_world, axis=1), **_style(k))
+        hit = [t for t in (runs["joint"].tau_limit_peak[:, 1] > 0).nonzero()[0][:1]]
+        for i in hit:
+            c.axvline(runs["joint"].t[i], color="grey", linestyle=":", label="joint 2 stop reached")
+        c.set_xlim(0, 2.0)
+        c.set_xlabel("time [s]")
+        c.set_ylabel("|r_c - r_e| [mm]")
+        c.set_title("(c) deviation from the desired trajectory")
+        c.legend(loc="best", fontsize=6)
         fig.tight_layout()
     return fig
 
@@ -183,7 +207,7 @@ def joint_limit(runs, no_wall: SimulationResult | None):
     with plt.rc_context(RC):
         fig, (a, b) = _fig(2, "Joint limit in the reference: a virtual wall, no windup")
         cases = [("ipl", no_wall)] if no_wall is not None else []
-        cases += [(k, runs[k]) for k in ("ipl_wall", "ipl_wall_viscous")]
+        cases += [(k, runs[k]) for k in ("ipl_wall", "ipl_wall_viscous", "ipl_wall_stiff")]
         for k, r in cases:
             st = _style(k)
             a.plot(r.t, 1e3 * np.linalg.norm(r.r_c_world - r.r_e_model_world, axis=1), **st)
@@ -294,7 +318,8 @@ def write_figures(results: dict[str, tuple[dict, list]], out: Path) -> list[Path
 
 
 SUMMARY_KEYS = (
-    "travel_fraction", "max_dev_mm", "path_dev_mm", "velocity_reversals", "peak_force_n",
+    "travel_fraction", "max_dev_mm", "max_dev_before_limit_mm", "path_dev_mm",
+    "velocity_reversals", "velocity_reversals_run", "peak_force_n",
     "min_sigma_m_per_rad", "peak_limit_torque_nm", "ref_robot_gap_release_mm",
     "reaction_force_end_n", "final_distance_m", "rebound_speed_mps", "tip_final_along_normal_m",
     "max_abs_tau_cmd_nm",

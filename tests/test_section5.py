@@ -38,18 +38,39 @@ def test_fig12_ipl_path_deviates_because_the_joints_break_away_at_different_time
     assert ipl["max_dev_mm"] > 2.0 and ipl["path_dev_mm"] > 2.0
 
 
-def test_fig12_joint_space_ipl_reduces_the_path_deviation():
+def test_fig12_joint_space_alone_at_the_papers_gains_reduces_the_deviation_a_little():
     r = records("fig12")
-    assert r["joint"]["path_dev_mm"] < r["ipl"]["path_dev_mm"]
-    assert r["joint"]["max_dev_mm"] < r["ipl"]["max_dev_mm"]
+    same = r["joint_paper_gains"]  # joint space, (4000, 520) on both joints
+    assert same["path_dev_mm"] < r["ipl"]["path_dev_mm"]
+    assert same["max_dev_mm"] < r["ipl"]["max_dev_mm"]
+    assert same["max_dev_before_limit_mm"] > 0.5 * r["ipl"]["max_dev_before_limit_mm"]  # only
+
+
+def test_fig12_joint_space_ipl_with_per_joint_gains_halves_the_deviation_until_the_stop():
+    r = records("fig12")
+    joint, ipl = r["joint"], r["ipl"]
+    assert joint["travel_fraction"] > 0.9
+    assert joint["max_dev_before_limit_mm"] <= 0.5 * ipl["max_dev_before_limit_mm"]
+    # ... and so does the task-space IPL at the same gain level: the gains do it
+    assert r["ipl_stiff"]["max_dev_before_limit_mm"] <= 0.5 * ipl["max_dev_before_limit_mm"]
+
+
+def test_fig12_joint_2s_stop_puts_the_desired_end_out_of_reach():
+    r = records("fig12")
+    floor = r["ipl"]["stop_floor_mm"]
+    assert floor > 0.5 * r["ipl"]["max_dev_mm"]  # halving over the whole run is impossible
+    for kind in ("ipl", "ipl_stiff", "joint", "joint_paper_gains"):
+        assert r[kind]["limit_contact_s"] is not None, kind  # every IPL reaches the stop
+        assert r[kind]["end_dev_mm"] >= floor - 0.01, kind  # and none gets below the floor
 
 
 @pytest.mark.xfail(
     strict=True,
-    reason="measured: joint-space IPL with per-joint gains (4000, 520) cuts the max deviation "
-    "6.6 -> 6.1 mm and the path deviation 5.1 -> 4.2 mm, not in half (docs/section5.md)",
+    reason="measured: joint 2's stop keeps every controller >= 3.99 mm from the desired end "
+    "(geometry), more than half of the task IPL's 6.57 mm; per-joint gains: 5.66 mm "
+    "over the whole run, 1.96 mm until the stop (docs/section5.md)",
 )
-def test_fig12_joint_space_ipl_halves_the_maximum_deviation():
+def test_fig12_joint_space_ipl_halves_the_maximum_deviation_over_the_whole_run():
     r = records("fig12")
     assert r["joint"]["max_dev_mm"] <= 0.5 * r["ipl"]["max_dev_mm"]
 
@@ -72,6 +93,14 @@ def test_fig14_nominal_without_the_stop_passes_the_stretched_singularity():
     r = records("fig14")
     assert r["nominal_nostop"]["min_sigma_m_per_rad"] < 1e-3
     assert r["nominal"]["min_sigma_m_per_rad"] > 0.02  # with the stop it cannot stretch
+
+
+def test_fig14_nominal_as_the_paper_ran_it_vibrates_past_the_stretched_configuration():
+    r = records("fig14")
+    paper, damped = r["nominal_paper"], r["nominal_nostop"]  # no stop; plain vs damped J^+
+    assert paper["stretched_s"] is not None and paper["velocity_reversals_run"] >= 20
+    assert paper["saturated_fraction"] > 0.05
+    assert damped["stretched_s"] is not None and damped["velocity_reversals_run"] <= 2
 
 
 @pytest.mark.xfail(
@@ -116,6 +145,12 @@ def test_joint_limit_wall_avoids_the_stop_impact_and_the_windup():
         assert walls[case]["ref_robot_gap_release_mm"] < 0.25 * no_wall["ref_robot_gap_release_mm"]
     assert walls["ipl_wall_viscous"]["ref_robot_gap_release_mm"] < 1.0
     assert walls["ipl_wall_viscous"]["ref_robot_gap_end_mm"] < 1.0
+
+
+def test_joint_limit_wall_with_the_deadband_gains_agrees_within_1mm_with_stiction():
+    w = records("joint_limit")["ipl_wall_stiff"]
+    assert w["peak_limit_torque_nm"] == 0.0
+    assert w["ref_robot_gap_release_mm"] < 1.0 and w["ref_robot_gap_end_mm"] < 1.0
 
 
 @pytest.mark.xfail(

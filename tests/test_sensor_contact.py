@@ -2,10 +2,11 @@
 joint-space reference and the reference wall, and the runner's new log fields."""
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationController
-from maxwell_control.joint_space import JointSpacePlasticController
+from maxwell_control.joint_space import JointSpacePlasticController, stiction_deadband_gains
 from maxwell_control.reference_limits import ReferenceWall, WorkspaceWall
 from maxwell_control.sensor_frame import sensor_force_to_world
 from sim.contact import FreeBody, HumanFinger, minimum_jerk
@@ -124,6 +125,30 @@ def test_joint_reference_solves_the_inverse_kinematics():
     assert np.allclose(jr.J_ref @ jr.dq_ref, [0.1, 0.0], atol=1e-9)
     with pytest.raises(ParameterError, match="G_p_joint"):
         JointSpacePlasticController(robot, MaxwellModel(**PAPER), G_p_joint=[1.0, -1.0])
+
+
+def test_stiction_deadband_gains_put_each_joints_breakaway_error_at_the_tip_deadband():
+    robot = finger_model()
+    f_s, delta = np.array([0.09, 0.021]), 1e-3
+    G_p, G_v = stiction_deadband_gains(robot, Q_INITIAL, f_s, tip_deadband=delta, dt=1e-3)
+    M = pin.crba(robot.model, robot.model.createData(), Q_INITIAL)
+    tip0 = robot.tip_position_world(Q_INITIAL)
+    for i in range(2):
+        e_i = f_s[i] / (M[i, i] * G_p[i])  # the joint error at which M_ii G_p,i e_i = F_s,i
+        q = Q_INITIAL.copy()
+        q[i] += e_i
+        moved = np.linalg.norm(robot.tip_position_world(q) - tip0)
+        assert abs(moved - delta) < 0.02 * delta, (i, moved)  # chord vs arc: < 2%
+    assert np.all(G_v <= 1000.0) and np.all(G_v > 0.0)
+    soft_p, soft_v = stiction_deadband_gains(robot, Q_INITIAL, f_s, tip_deadband=0.1)
+    assert np.allclose(soft_p, G_p / 100.0)
+    assert np.allclose(soft_v, 2.0 * (520.0 / (2.0 * np.sqrt(4000.0))) * np.sqrt(soft_p))
+    with pytest.raises(ParameterError, match="static_friction"):
+        stiction_deadband_gains(robot, Q_INITIAL, [0.09, -0.01])
+    with pytest.raises(ParameterError, match="tip_deadband"):
+        stiction_deadband_gains(robot, Q_INITIAL, f_s, tip_deadband=0.0)
+    with pytest.raises(ParameterError, match="q"):
+        stiction_deadband_gains(robot, [0.0, np.nan], f_s)
 
 
 def test_reference_wall_pushes_only_inside_its_margin():
