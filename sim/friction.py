@@ -166,9 +166,24 @@ FINGER_STRIBECK = (0.05, 0.05)  # rad/s at the joint (2.5 rad/s at the motor, N 
 FINGER_VISCOUS = (0.05, 0.05)  # N m s/rad, the Section 4 true value
 
 
-def finger_friction() -> JointFriction:
-    """The assumed harmonic-drive friction of the two joints (Section 5 plant)."""
-    return JointFriction(FINGER_VISCOUS, FINGER_COULOMB, FINGER_STATIC, FINGER_STRIBECK)
+FINGER_MAX_TORQUE = (0.9, 0.21)  # N m, Table 2
+FINGER_STATIC_FRACTION = 0.10  # F_s as a fraction of each joint's maximum torque
+
+
+def finger_friction(static_fraction: float = FINGER_STATIC_FRACTION) -> JointFriction:
+    """The assumed harmonic-drive friction of the two joints (Section 5 plant).
+
+    Args:
+        static_fraction: Static friction F_s as a fraction of each joint's maximum torque
+            (Table 2: 0.9, 0.21 N m), dimensionless, in [0, 1). Coulomb friction is 0.7 F_s.
+            The default 0.10 gives ``FINGER_STATIC``, ``FINGER_COULOMB``.
+    """
+    if not 0.0 <= float(static_fraction) < 1.0:
+        raise ParameterError("static_fraction", static_fraction, "must be in [0, 1)")
+    if static_fraction == FINGER_STATIC_FRACTION:
+        return JointFriction(FINGER_VISCOUS, FINGER_COULOMB, FINGER_STATIC, FINGER_STRIBECK)
+    f_s = static_fraction * np.array(FINGER_MAX_TORQUE)
+    return JointFriction(FINGER_VISCOUS, 0.7 * f_s, f_s, FINGER_STRIBECK)
 
 
 class JointLimit:

@@ -84,10 +84,16 @@ def joint2_limit_angle(x_travel: float = LIMIT_X_TRAVEL) -> float:
     return float(np.arccos(np.clip(c2, -1.0, 1.0)))  # the elbow branch of Q_INITIAL (q2 > 0)
 
 
-def section5_plant(joint_limit: bool = True, dry_friction: bool = True) -> Plant:
-    """The true finger with stiction and (optionally) joint 2's mechanical stop."""
+def section5_plant(
+    joint_limit: bool = True, dry_friction: bool = True, static_fraction: float = 0.10
+) -> Plant:
+    """The true finger with stiction and (optionally) joint 2's mechanical stop.
+
+    ``static_fraction``: static friction as a fraction of each joint's maximum torque
+    (:func:`sim.friction.finger_friction`), used when ``dry_friction``.
+    """
     limits = JointLimit([-np.inf, joint2_limit_angle()], [np.inf, np.inf]) if joint_limit else None
-    friction = finger_friction() if dry_friction else None
+    friction = finger_friction(static_fraction) if dry_friction else None
     return Plant(finger_model(), friction=friction, limits=limits)
 
 
@@ -101,14 +107,14 @@ def deformation(kind: str = "maxwell"):
     raise ParameterError("kind", kind, "must be maxwell, voigt or zener")
 
 
-def deadband_gains() -> tuple[np.ndarray, np.ndarray]:
+def deadband_gains(static_friction=FINGER_STATIC) -> tuple[np.ndarray, np.ndarray]:
     """Per-joint IPL gains for a 1 mm stiction deadband at the tip (rad-space, 1/s^2, 1/s).
 
     :func:`~maxwell_control.joint_space.stiction_deadband_gains` at the start posture with
     the joints' breakaway torques (the plant's static friction, as an identification
     would give them): (22839, 16499) 1/s^2 and (1000, 1000) 1/s.
     """
-    return stiction_deadband_gains(controller_model(), Q_INITIAL, FINGER_STATIC, TIP_DEADBAND)
+    return stiction_deadband_gains(controller_model(), Q_INITIAL, static_friction, TIP_DEADBAND)
 
 
 def stiff_task_gains() -> tuple[float, float]:

@@ -194,3 +194,32 @@ def test_reproduce_writes_section5_records_and_figures(tmp_path):
     assert {r["scenario"] for r in recs} == {"impact"}
     assert {"peak_force_n", "rebound_speed_mps"} <= recs[0].keys()
     assert (tmp_path / "impact.png").stat().st_size > 10_000
+
+
+# -- the assumed static friction ----------------------------------------------------------
+def test_sensitivity_at_the_documented_friction_reproduces_the_scenario_records():
+    from sim.section5_sensitivity import sensitivity
+
+    row = sensitivity(0.10)
+    f12 = records("fig12")
+    assert row["static_friction_nm"] == pytest.approx([0.09, 0.021])
+    assert row["fig12_ipl_max_dev_before_limit_mm"] == pytest.approx(
+        f12["ipl"]["max_dev_before_limit_mm"], rel=1e-9
+    )
+    assert row["fig12_joint_max_dev_before_limit_mm"] == pytest.approx(
+        f12["joint"]["max_dev_before_limit_mm"], rel=1e-9
+    )
+    wall = records("joint_limit")["ipl_wall"]
+    assert row["joint_limit_gap_release_mm"] == pytest.approx(
+        wall["ref_robot_gap_release_mm"], rel=1e-9
+    )
+
+
+def test_finger_friction_scales_with_the_static_fraction():
+    from sim.friction import finger_friction
+
+    f = finger_friction(0.05)
+    assert np.allclose(f.static, [0.045, 0.0105]) and np.allclose(f.coulomb, 0.7 * f.static)
+    assert np.allclose(finger_friction().static, [0.09, 0.021])
+    with pytest.raises(ValueError, match="static_fraction"):
+        finger_friction(1.5)
