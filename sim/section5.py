@@ -149,12 +149,20 @@ def make_controller(kind: str, model: str = "maxwell", **kw) -> PlasticDeformati
 
 
 def human_push(**changes: float) -> HumanFinger:
-    """The human fingertip of experiment 2: its pad starts ``gap`` m before the tip."""
-    p = {**PUSH, **changes}
+    """The human fingertip of experiment 2: its pad starts ``gap`` m before the tip.
+
+    ``changes`` override entries of ``PUSH`` (m, s) and the pad's ``stiffness`` (N/m) and
+    ``damping`` (N s/m).
+    """
+    p = {**PUSH, "stiffness": PAD_STIFFNESS, "damping": PAD_DAMPING}
+    unknown = set(changes) - set(p)
+    if unknown:
+        raise ParameterError("changes", sorted(unknown), f"must be among {sorted(p)}")
+    p.update(changes)
     tip0 = finger_model().tip_position_world(Q_INITIAL)
     return HumanFinger(
         tip0 - np.array([p["gap"], 0.0, 0.0]), (1.0, 0.0, 0.0), p["travel"], p["t_start"],
-        p["t_push"], p["t_hold"], p["t_withdraw"], PAD_STIFFNESS, PAD_DAMPING,
+        p["t_push"], p["t_hold"], p["t_withdraw"], p["stiffness"], p["damping"],
     )  # fmt: skip
 
 

@@ -93,10 +93,41 @@ def sensitivity(static_fraction: float) -> dict[str, Any]:
     }
 
 
+def pad_sensitivity(stiffness: float, damping: float, t_push: float) -> dict[str, Any]:
+    """Nominal control under the human push with another pad (N/m, N s/m) or push time (s)."""
+    env = human_push(t_push=t_push, stiffness=stiffness, damping=damping)
+    r = _run(
+        PlasticDeformationController(controller_model(), deformation(), ipl=False),
+        section5_plant(), env, env.end_time + 0.2, ForceSensor(),
+    )  # fmt: skip
+    during = (r.t >= env.t_start) & (r.t < env.t_release)
+    touching = r.force_true_world[during, 0] > 0.0
+    return {
+        "pad_stiffness_n_per_m": stiffness, "pad_damping_ns_per_m": damping, "t_push_s": t_push,
+        "velocity_reversals_push": velocity_reversals(tip_velocity_world(r)[during, 0]),
+        "contact_losses_push": int(np.count_nonzero(touching[:-1] & ~touching[1:])),
+        "peak_force_n": float(r.force_true_world[during, 0].max()),
+    }  # fmt: skip
+
+
+PADS = ((200.0, 1.0), (500.0, 2.0), (2000.0, 5.0), (5000.0, 10.0))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sim.section5_sensitivity", description=__doc__)
     ap.add_argument("--fractions", type=float, nargs="+", default=[0.05, 0.10, 0.15])
+    ap.add_argument("--pads", action="store_true", help="also vary the finger pad and push time")
     args = ap.parse_args(argv)
+    if args.pads:
+        for k, c in PADS:
+            for t_push in (1.0, 0.5):
+                row = pad_sensitivity(k, c, t_push)
+                print(
+                    f"pad {k:g} N/m, {c:g} N s/m, push in {t_push:g} s: nominal reversals "
+                    f"while pushed {row['velocity_reversals_push']}, contact losses "
+                    f"{row['contact_losses_push']}, peak force {row['peak_force_n']:.2f} N",
+                    flush=True,
+                )
     for f in args.fractions:
         row = sensitivity(f)
         print(

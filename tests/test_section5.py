@@ -223,3 +223,11 @@ def test_finger_friction_scales_with_the_static_fraction():
     assert np.allclose(finger_friction().static, [0.09, 0.021])
     with pytest.raises(ValueError, match="static_fraction"):
         finger_friction(1.5)
+
+
+def test_human_push_rejects_an_unknown_setting():
+    from sim.section5 import human_push
+
+    assert human_push(stiffness=800.0).stiffness == 800.0
+    with pytest.raises(ValueError, match="changes"):
+        human_push(stifness=800.0)
