@@ -40,8 +40,12 @@ EXTRA = {
     "ipl_wall_stiff": {
         "color": "#9467bd", "linestyle": "-", "linewidth": 1.4, "label": "IPL + wall, stiff",
     },
+    "nominal_paper": {
+        "color": "#d62728", "linestyle": "-", "linewidth": 1.0,
+        "label": "nominal, no stop, plain inverse (as the paper)",
+    },
     "nominal_nostop": {
-        "color": "#ff7f0e", "linestyle": ":", "linewidth": 1.6, "label": "nominal, no joint stop",
+        "color": "#ff7f0e", "linestyle": ":", "linewidth": 1.6, "label": "nominal, no stop, damped inverse",
     },
     "voigt": {"color": "#9467bd", "linestyle": "-", "linewidth": 1.6, "label": "Voigt (impedance)"},
     "maxwell": {**STYLE["ipl"], "label": "Maxwell"},
@@ -182,6 +186,32 @@ def fig16(runs):
     return fig
 
 
+def fig14_nominal(runs):
+    """Nominal control under the push without the stop: damped vs plain inverse of J."""
+    with plt.rc_context(RC):
+        fig, (a, b, c) = _fig(3, "Nominal control pushed to the stretched configuration",
+                              width=4.0)  # fmt: skip
+        release = human_push().t_release
+        for k in ("nominal_nostop", "nominal_paper"):
+            r = runs[k]
+            st = _style(k)
+            a.plot(r.t, 1e3 * r.sigma_min, **st)
+            b.plot(r.t, 1e3 * np.gradient(r.r_tip_true_world[:, 0], r.t), **st)
+            c.semilogy(r.t, np.abs(r.tau).max(axis=1) + 1e-6, **st)
+        c.axhline(0.9, color="grey", linestyle=":", label="joint 1 limit 0.9 N m")
+        a.set_ylabel(r"$\sigma_{min}(J)$ [mm/rad]")
+        b.set_ylabel("tip velocity x [mm/s]")
+        c.set_ylabel("max |computed torque| [N m]")
+        titles = ("(a) smallest singular value", "(b) tip velocity", "(c) command")
+        for ax, t in zip((a, b, c), titles, strict=True):
+            ax.axvline(release, color="grey", linestyle="--", linewidth=0.8)
+            ax.set_xlabel("time [s] (dashed: the human lets go)")
+            ax.set_title(t)
+            ax.legend(loc="best", fontsize=7)
+        fig.tight_layout()
+    return fig
+
+
 def singularity(runs):
     with plt.rc_context(RC):
         fig, (a, b, c) = _fig(3, "Singularity: push to full stretch and back", width=4.0)
@@ -274,7 +304,10 @@ def impact(runs):
 
 
 #: Which scenarios each figure name needs (``--only fig15`` runs fig14).
-FIGURE_SCENARIO = {"fig12": "fig12", "fig14": "fig14", "fig15": "fig14", "fig16": "fig14"}
+FIGURE_SCENARIO = {
+    "fig12": "fig12", "fig14": "fig14", "fig15": "fig14", "fig16": "fig14",
+    "fig14_nominal": "fig14",
+}  # fmt: skip
 
 
 def select(only: list[str] | None) -> list[str]:
@@ -301,7 +334,9 @@ def write_figures(results: dict[str, tuple[dict, list]], out: Path) -> list[Path
         paths.append(plots.save(fig12(results["fig12"][0]), out / "fig12.png"))
     if "fig14" in results:
         runs = results["fig14"][0]
-        for name, fn in (("fig14", fig14), ("fig15", fig15), ("fig16", fig16)):
+        figures = (("fig14", fig14), ("fig15", fig15), ("fig16", fig16),
+                   ("fig14_nominal", fig14_nominal))  # fmt: skip
+        for name, fn in figures:
             paths.append(plots.save(fn(runs), out / f"{name}.png"))
     if "singularity" in results:
         paths.append(plots.save(singularity(results["singularity"][0]), out / "singularity.png"))
