@@ -45,7 +45,8 @@ EXTRA = {
         "label": "nominal, no stop, plain inverse (as the paper)",
     },
     "nominal_nostop": {
-        "color": "#ff7f0e", "linestyle": ":", "linewidth": 1.6, "label": "nominal, no stop, damped inverse",
+        "color": "#ff7f0e", "linestyle": ":", "linewidth": 1.6,
+        "label": "nominal, no stop, damped inverse",
     },
     "voigt": {"color": "#9467bd", "linestyle": "-", "linewidth": 1.6, "label": "Voigt (impedance)"},
     "maxwell": {**STYLE["ipl"], "label": "Maxwell"},
