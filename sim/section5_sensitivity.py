@@ -23,7 +23,7 @@ from maxwell_control.reference_limits import LimitedPlasticController
 
 from .contact import ProfileEnvironment
 from .forces import ConstantForce
-from .friction import FINGER_MAX_TORQUE
+from .friction import FINGER_MAX_TORQUE, FINGER_STATIC
 from .section5 import (
     G_P,
     G_V,
@@ -110,6 +110,21 @@ def pad_sensitivity(stiffness: float, damping: float, t_push: float) -> dict[str
     }  # fmt: skip
 
 
+def identification_sensitivity(factor: float) -> dict[str, Any]:
+    """fig12's joint-space IPL when the breakaway torques behind its gains are off by factor."""
+    G_p, G_v = deadband_gains(factor * np.array(FINGER_STATIC))
+    ctrl = JointSpacePlasticController(
+        controller_model(), deformation(), G_p_joint=G_p, G_v_joint=G_v
+    )
+    env = ProfileEnvironment(ConstantForce([0.0, 0.0], 0.0, 0.5))
+    virtual = ConstantForce([0.2, 0.2], 0.0, 0.5)
+    r = _run(ctrl, section5_plant(), env, 2.0, ForceSensor(virtual=virtual))
+    return {
+        "identified_over_true": factor, "G_p_joint": G_p.tolist(),
+        "max_dev_before_limit_mm": _before_stop_max_dev(r),
+    }  # fmt: skip
+
+
 PADS = ((200.0, 1.0), (500.0, 2.0), (2000.0, 5.0), (5000.0, 10.0))
 
 
@@ -117,7 +132,20 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sim.section5_sensitivity", description=__doc__)
     ap.add_argument("--fractions", type=float, nargs="+", default=[0.05, 0.10, 0.15])
     ap.add_argument("--pads", action="store_true", help="also vary the finger pad and push time")
+    ap.add_argument(
+        "--identification", action="store_true",
+        help="also give the per-joint gain rule breakaway torques 0.5-1.5x the true ones",
+    )  # fmt: skip
     args = ap.parse_args(argv)
+    if args.identification:
+        for factor in (0.5, 0.7, 1.3, 1.5):
+            row = identification_sensitivity(factor)
+            print(
+                f"F_s identified at {factor:g} x true: joint-space IPL gains "
+                f"{np.round(row['G_p_joint']).tolist()} 1/s^2, fig12 max dev until the stop "
+                f"{row['max_dev_before_limit_mm']:.2f} mm",
+                flush=True,
+            )
     if args.pads:
         for k, c in PADS:
             for t_push in (1.0, 0.5):
