@@ -13,12 +13,15 @@ reasons: ``docs/section5.md``.
 Scenarios (each returns its runs and its metric records):
 
 - ``fig12``: virtual F_x = F_y = 0.2 N for 0.5 s written over the sensor reading;
-  nominal, task-space IPL, joint-space IPL.
-- ``fig14`` (with ``fig15``, ``fig16`` drawn from the same runs): a human fingertip
-  pushes the tip along +x; nominal and IPL; the force is the pad contact force through
-  the sensor model.
+  nominal, task-space IPL (the paper's gains and ``ipl_stiff`` at the deadband rule's
+  gain level), joint-space IPL (per-joint deadband gains, and the paper's gains).
+- ``fig14`` (with ``fig15``, ``fig16``, ``fig14_nominal`` drawn from the same runs): a
+  human fingertip pushes the tip along +x; nominal and IPL, and nominal without joint 2's
+  stop with the damped (``nominal_nostop``) and the plain (``nominal_paper``) inverse of
+  J; the force is the pad contact force through the sensor model.
 - ``singularity``: a push to full stretch and back, damped vs plain pseudo-inverse.
-- ``joint_limit``: the push of fig14 with a virtual wall in the reference.
+- ``joint_limit``: the push of fig14 with a virtual wall in the reference (the paper's
+  gains, without stiction, and ``ipl_wall_stiff`` at the deadband rule's gain level).
 - ``voigt_vs_maxwell``: push, hold (a held obstacle), release; Voigt, Maxwell, Zener.
 - ``impact``: a free body hits the fingertip; Voigt, Maxwell nominal, Maxwell IPL.
 """
