@@ -21,6 +21,24 @@ Per sub-step of ``dt_sub`` seconds, with the command torque held over the contro
 justified by ``tests/test_plant.py``: halving it moves the Fig. 5 endpoint path by less
 than 0.05 mm.
 
+``integrator="trapezoidal"`` (viscous friction and a held force only; what Section 4's
+scenarios use, one 1 ms sub-step per control period) treats the viscous friction with
+the trapezoidal rule (Crank-Nicolson) and integrates the position with the mean velocity:
+
+    M (dq+ - dq) / h = tau - h(q, dq) + J^T F - B (dq + dq+) / 2
+      <=>  dq+ = dq + h (M + h B / 2)^-1 (tau - B dq + J^T F - h(q, dq))
+    q+ = integrate(q, h (dq + dq+) / 2)
+
+``(M + h B / 2)^-1 (...)`` is Pinocchio's ABA on a copy of the true model whose
+armature is raised by ``h B / 2`` (B is diagonal, and the armature enters M's diagonal
+only, not the nonlinear terms h(q, dq); a test checks this against CRBA). The sub-step
+time constant of the friction, ``M / B``, is about 1.5 ms for joint 2 of the finger, so
+explicit friction at 1 ms is poor (a velocity decay of 1 - h B / M = 0.34 per step
+against the exact exp(-h B / M) = 0.52); the trapezoidal rule gives 0.50 and is
+A-stable. ``tests/test_plant.py`` checks that its 1 ms path stays within 0.05 mm of an
+explicit 1/16 ms reference for every Section 4 case, nominal and IPL, where the explicit
+scheme at 1 ms does not.
+
 The force F is either held over the control period (a force profile, ``force_world``) or,
 with an ``environment`` (:mod:`sim.contact`), computed at every sub-step from the plant
 state: ``F = environment.force_world(t, r_tip, dr_tip)``, after which the environment
@@ -43,6 +61,8 @@ from .friction import JointFriction, JointLimit
 
 _F64 = np.dtype(float)
 _LWA = pin.LOCAL_WORLD_ALIGNED
+#: time-stepping schemes of :class:`Plant` (see the module docstring)
+INTEGRATORS = ("euler", "trapezoidal")
 
 
 class Plant:
@@ -54,6 +74,10 @@ class Plant:
         saturate: Clip commands at the model's effort limits (N m).
         friction: Joint friction; None = the model's viscous friction (``damping``) only.
         limits: Stiff one-sided joint stops; None = none.
+        integrator: ``"euler"`` (semi-implicit Euler, friction explicit; any plant) or
+            ``"trapezoidal"`` (trapezoidal viscous friction and mean-velocity position
+            update; viscous friction and a held force only: no dry friction, stops or
+            environment).
     """
 
     def __init__(
@@ -63,6 +87,7 @@ class Plant:
         saturate: bool = True,
         friction: JointFriction | None = None,
         limits: JointLimit | None = None,
+        integrator: str = "euler",
     ) -> None:
         if not isinstance(robot, RobotModel):
             raise ParameterError("robot", robot, "must be a RobotModel")
@@ -85,6 +110,24 @@ class Plant:
             raise ParameterError("limits", limits, f"must be a JointLimit of {nv} joints")
         self.friction = friction if friction is not None and friction.has_dry else None
         self.limits = limits
+        if integrator not in INTEGRATORS:
+            raise ParameterError("integrator", integrator, f"must be one of {INTEGRATORS}")
+        self.integrator = integrator
+        self._trapezoidal = integrator == "trapezoidal"
+        if self._trapezoidal:
+            if self.friction is not None or limits is not None:
+                raise ParameterError(
+                    "integrator",
+                    integrator,
+                    "'trapezoidal' covers viscous friction and a held force only; "
+                    "use 'euler' with dry friction or joint stops",
+                )
+            # ABA on this copy gives (M + h B / 2)^-1 (tau' - h(q, dq)): see the docstring
+            self._aba_model = pin.Model(self.model)
+            self._aba_model.armature = self.model.armature + 0.5 * self.dt_sub * self.damping
+            self._aba_data = self._aba_model.createData()
+        self._dt_checked = -1.0  # the last control period checked, s, and its sub-steps
+        self._n_checked = 0
         self.q = pin.neutral(self.model)
         self.dq = np.zeros(nv)
         self.tau_applied = np.zeros(nv)
@@ -137,9 +180,13 @@ class Plant:
         Returns:
             True when any joint's command was clipped at its effort limit.
         """
-        n = int(round(dt / self.dt_sub))
-        if n < 1 or abs(n * self.dt_sub - dt) > 1e-9 * dt:
-            raise ParameterError("dt", dt, f"must be a whole multiple of dt_sub={self.dt_sub}")
+        if dt == self._dt_checked:
+            n = self._n_checked
+        else:
+            n = int(round(dt / self.dt_sub))
+            if n < 1 or abs(n * self.dt_sub - dt) > 1e-9 * dt:
+                raise ParameterError("dt", dt, f"must be a whole multiple of dt_sub={self.dt_sub}")
+            self._dt_checked, self._n_checked = dt, n
         tau = tau_cmd
         if not (type(tau) is np.ndarray and tau.dtype is _F64 and tau.shape == (self._nv,)):
             tau = np.asarray(tau_cmd, dtype=float)
@@ -171,6 +218,10 @@ class Plant:
         tau = self.tau_applied
         if environment is None and self.friction is None and self.limits is None:
             self._step_viscous(tau, force_world, n)
+        elif self._trapezoidal:
+            raise ParameterError(
+                "environment", environment, "the 'trapezoidal' plant takes a held force only"
+            )
         else:
             self.tip_start_world[:] = self.tip_position_world()
             self._step_general(tau, force_world, n, environment)
@@ -198,6 +249,21 @@ class Plant:
         total = self._total
         multiply, subtract = np.multiply, np.subtract
         aba, integrate = pin.aba, pin.integrate
+        if self._trapezoidal:
+            m2, d2, hh = self._aba_model, self._aba_data, 0.5 * h
+            for i in range(n):
+                multiply(damping, dq, out=total)
+                subtract(tau, total, out=total)  # tau - B dq
+                if apply_force:
+                    J = pin.computeFrameJacobian(model, data, q, fid, _LWA)
+                    total += (J if six else J[:3]).T @ F
+                    if i == 0:
+                        self.tip_start_world[:] = data.oMf[fid].translation
+                v = dq + h * aba(m2, d2, q, dq, total)  # (M + h B / 2)^-1 (total - h(q, dq))
+                q = integrate(model, q, hh * (dq + v))
+                dq = v
+            self.q, self.dq = q, dq
+            return
         for i in range(n):
             multiply(damping, dq, out=total)
             subtract(tau, total, out=total)  # tau - B dq

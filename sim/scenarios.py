@@ -48,6 +48,10 @@ class Scenario:
         errors: Errors of the controller's model against the true finger.
         duration: Simulated time, s.
         G_p, G_v: IPL gains (diagonals), 1/s^2 and 1/s.
+        dt, dt_sub: Control period and plant sub-step, s.
+        integrator: The plant's scheme (:data:`sim.plant.INTEGRATORS`): one 1 ms
+            trapezoidal sub-step per period by default (see :mod:`sim.plant`; within
+            0.05 mm of a 1/16 ms explicit reference for every case, tests/test_plant.py).
     """
 
     name: str
@@ -63,7 +67,8 @@ class Scenario:
     G_v: tuple[float, float] = (1000.0, 1000.0)
     q0: tuple[float, ...] = tuple(Q_INITIAL)
     dt: float = 1e-3
-    dt_sub: float = 5e-4
+    dt_sub: float = 1e-3
+    integrator: str = "trapezoidal"
     true_params: FingerParameters = field(default_factory=FingerParameters)
 
     @property
@@ -74,9 +79,12 @@ class Scenario:
         return MaxwellModel(self.M_d, self.K_d, self.C_d)
 
     def build(
-        self, controller: str, dt_sub: float | None = None
+        self, controller: str, dt_sub: float | None = None, integrator: str | None = None
     ) -> tuple[PlasticDeformationController, Plant]:
-        """The controller (on the erroneous model) and the plant (the true finger)."""
+        """The controller (on the erroneous model) and the plant (the true finger).
+
+        ``dt_sub`` (s) and ``integrator`` override the scenario's plant settings.
+        """
         if controller not in CONTROLLERS:
             raise ParameterError("controller", controller, f"must be one of {CONTROLLERS}")
         model_params = apply_errors(self.true_params, self.errors)
@@ -88,12 +96,18 @@ class Scenario:
             G_p=self.G_p,
             G_v=self.G_v,
         )
-        plant = Plant(finger_model(self.true_params), dt_sub=dt_sub or self.dt_sub)
+        plant = Plant(
+            finger_model(self.true_params),
+            dt_sub=dt_sub or self.dt_sub,
+            integrator=integrator or self.integrator,
+        )
         return ctrl, plant
 
-    def run(self, controller: str, dt_sub: float | None = None) -> SimulationResult:
-        """Simulate with ``controller`` in ``("nominal", "ipl")``."""
-        ctrl, plant = self.build(controller, dt_sub)
+    def run(
+        self, controller: str, dt_sub: float | None = None, integrator: str | None = None
+    ) -> SimulationResult:
+        """Simulate with ``controller`` in ``("nominal", "ipl")`` (plant overrides as in build)."""
+        ctrl, plant = self.build(controller, dt_sub, integrator)
         meta = {
             "scenario": self.name,
             "case": self.case,
