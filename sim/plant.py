@@ -126,6 +126,7 @@ class Plant:
             self._aba_model = pin.Model(self.model)
             self._aba_model.armature = self.model.armature + 0.5 * self.dt_sub * self.damping
             self._aba_data = self._aba_model.createData()
+        self._oMf = self.data.oMf  # a view of data's placements (one attribute look-up saved)
         self._dt_checked = -1.0  # the last control period checked, s, and its sub-steps
         self._n_checked = 0
         self.q = pin.neutral(self.model)
@@ -216,7 +217,9 @@ class Plant:
         else:
             self.tau_applied[:] = tau
         tau = self.tau_applied
-        if environment is None and self.friction is None and self.limits is None:
+        if self._trapezoidal and environment is None:
+            self._step_trapezoidal(tau, force_world, n)
+        elif environment is None and self.friction is None and self.limits is None:
             self._step_viscous(tau, force_world, n)
         elif self._trapezoidal:
             raise ParameterError(
@@ -249,21 +252,6 @@ class Plant:
         total = self._total
         multiply, subtract = np.multiply, np.subtract
         aba, integrate = pin.aba, pin.integrate
-        if self._trapezoidal:
-            m2, d2, hh = self._aba_model, self._aba_data, 0.5 * h
-            for i in range(n):
-                multiply(damping, dq, out=total)
-                subtract(tau, total, out=total)  # tau - B dq
-                if apply_force:
-                    J = pin.computeFrameJacobian(model, data, q, fid, _LWA)
-                    total += (J if six else J[:3]).T @ F
-                    if i == 0:
-                        self.tip_start_world[:] = data.oMf[fid].translation
-                v = dq + h * aba(m2, d2, q, dq, total)  # (M + h B / 2)^-1 (total - h(q, dq))
-                q = integrate(model, q, hh * (dq + v))
-                dq = v
-            self.q, self.dq = q, dq
-            return
         for i in range(n):
             multiply(damping, dq, out=total)
             subtract(tau, total, out=total)  # tau - B dq
@@ -275,6 +263,41 @@ class Plant:
             ddq = aba(model, data, q, dq, total)
             dq = dq + h * ddq
             q = integrate(model, q, h * dq)
+        self.q, self.dq = q, dq
+
+    def _step_trapezoidal(self, tau: np.ndarray, force_world, n: int) -> None:
+        """Section 4's sub-step, trapezoidal (see the module docstring; hot path).
+
+        Per sub-step: the frame Jacobian (only under a non-zero force), ABA on the
+        raised-armature copy, integrate; the torque in a preallocated buffer. The first
+        sub-step leaves the true tip position at the step's start in
+        :attr:`tip_start_world`, as :meth:`_step_viscous` does.
+        """
+        model, data, fid, h = self.model, self.data, self.robot.frame_id, self.dt_sub
+        F = force_world
+        if not (type(F) is np.ndarray and F.dtype is _F64):
+            F = np.asarray(force_world, dtype=float)
+        six = F.shape == (6,)
+        apply_force = any(F.tolist()) if F.ndim == 1 else bool(np.any(F != 0.0))
+        q, dq, damping = self.q, self.dq, self.damping
+        if not apply_force:  # ABA (local convention) places no frame: forward kinematics
+            pin.framesForwardKinematics(model, data, q)
+            self.tip_start_world[:] = self._oMf[fid].translation
+        total = self._total
+        multiply, subtract, dot = np.multiply, np.subtract, np.dot
+        m2, d2, hh = self._aba_model, self._aba_data, 0.5 * h
+        aba, integrate = pin.aba, pin.integrate
+        for i in range(n):
+            multiply(damping, dq, out=total)
+            subtract(tau, total, out=total)  # tau - B dq
+            if apply_force:
+                J = pin.computeFrameJacobian(model, data, q, fid, _LWA)
+                total += dot(F, J if six else J[:3])  # J^T F
+                if i == 0:  # the Jacobian's forward kinematics placed the frame at q
+                    self.tip_start_world[:] = self._oMf[fid].translation
+            v = dq + h * aba(m2, d2, q, dq, total)  # (M + h B / 2)^-1 (total - h(q, dq))
+            q = integrate(model, q, hh * (dq + v))
+            dq = v
         self.q, self.dq = q, dq
 
     def _step_general(self, tau: np.ndarray, force_world, n: int, environment) -> None:
