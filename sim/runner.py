@@ -196,53 +196,62 @@ def simulate(
 def _loop_profile(controller, plant, force, log, n, dt, observer=None) -> None:
     """Section 4: a held force profile, an ideal sensor (the hot path).
 
-    Per step: one read of the terms (the first refreshes them, the rest read the same
-    buffer), the controller's buffers read in place (the log rows copy them), and the
+    Per step: ten row writes into preallocated arrays; the reference state at t_k
+    (r_c, dr_c, the internal state, ∫F dt: the controller's contiguous buffer) in one row,
+    the four terms (one refresh, one row of the terms' shared buffer) in one row; the
     true tip position at t_k taken from the plant's first sub-step
-    (:attr:`Plant.tip_start_world`) instead of a second forward kinematics.
+    (:attr:`Plant.tip_start_world`) instead of a second forward kinematics. The blocks are
+    split into the log's arrays after the loop.
     """
-    rows = controller.robot.task_rows
-    m = len(rows)
+    m = len(controller.robot.task_rows)
+    nv = plant.model.nv
+    rows = controller.robot._rows  # a slice when the rows are contiguous (a view, no copy)
     terms = controller.terms
-    buf = getattr(terms, "_buf", terms)  # the live terms' storage, filled by one read
-    s = controller._s
-    r_c, dr_c = s[:m], s[m : 2 * m]
-    impulse = controller._impulse
+    refresh = controller._refresh_terms
+    flat4 = terms._flat[: 4 * nv]  # [nc, ve, in, pl], filled by one refresh
+    ref4 = controller._z[: 4 * m]  # [r_c, dr_c, internal, ∫F dt] at the next step's time
     r_e = getattr(controller, "_zre", None)
+    L_ref = np.empty((n, 4 * m))
+    L_terms = np.empty((n, 4 * nv))
     L_q, L_dq, L_tip = log["q"], log["dq"], log["r_tip_true_world"]
-    L_rc, L_drc, L_imp = log["r_c_world"], log["dr_c_world"], log["impulse_world"]
     L_re, L_F, L_tau = log["r_e_model_world"], log["force_world"], log["tau"]
-    L_nc, L_ve, L_in, L_pl = log["tau_nc"], log["tau_ve"], log["tau_in"], log["tau_pl"]
     L_sat, L_app = log["saturated"], log["tau_applied"]
     tip_start = plant.tip_start_world
     # a subclass with its own step (e.g. sim.wall.WallPlant) may not fill tip_start_world
     own_step = type(plant).step is Plant.step
+    step, plant_step = controller.step, plant.step
     for k in range(n):
-        t = k * dt
-        f_world = force(t)
+        f_world = force(k * dt)
         f_task = f_world[rows]
         q, dq = plant.q, plant.dq
         L_q[k] = q
         L_dq[k] = dq
-        L_rc[k] = r_c
-        L_drc[k] = dr_c
-        L_imp[k] = impulse
+        L_ref[k] = ref4
         if not own_step:
             L_tip[k] = plant.tip_position_world()
-        tau = controller.step(q, dq, f_task)
+        tau = step(q, dq, f_task)
         L_re[k] = controller.r_e_world if r_e is None else r_e
         L_F[k] = f_task
         L_tau[k] = tau
-        L_nc[k] = terms.nc  # refreshes the buffer once
-        L_ve[k] = buf.ve
-        L_in[k] = buf.in_
-        L_pl[k] = buf.pl
-        L_sat[k] = plant.step(tau, f_world, dt)
+        refresh()
+        L_terms[k] = flat4
+        L_sat[k] = plant_step(tau, f_world, dt)
         if own_step:
             L_tip[k] = tip_start  # the true tip at t_k, from the step's first sub-step
         L_app[k] = plant.tau_applied
-        if observer is not None:
+        if observer is not None:  # the observer reads row k of every array: split it now
+            _split_rows(log, L_ref[k : k + 1], L_terms[k : k + 1], m, nv, slice(k, k + 1))
             observer(k, log)
+    _split_rows(log, L_ref, L_terms, m, nv, slice(None))
+
+
+def _split_rows(log, L_ref, L_terms, m, nv, at) -> None:
+    """Rows of the reference and terms blocks into the log's arrays (at: row or slice)."""
+    log["r_c_world"][at] = L_ref[:, :m]
+    log["dr_c_world"][at] = L_ref[:, m : 2 * m]
+    log["impulse_world"][at] = L_ref[:, 3 * m :]
+    for i, name in enumerate(("tau_nc", "tau_ve", "tau_in", "tau_pl")):
+        log[name][at] = L_terms[:, i * nv : (i + 1) * nv]
 
 
 def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt, observer=None) -> None:
