@@ -82,6 +82,7 @@ from .model_checks import check_rk4_stability, check_velocity_loop
 from .robot_model import RobotModel
 
 _F64 = np.dtype(float)
+_ND = np.ndarray
 _LWA = pin.LOCAL_WORLD_ALIGNED
 #: writes 8 floats into a float64 buffer at a byte offset (cheaper than a slice from a tuple)
 _PACK8 = struct.Struct("=8d").pack_into
@@ -108,6 +109,7 @@ class _LiveTorqueTerms(TorqueTerms):
         self._owner = owner
         #: the five terms as views of one buffer [nc, ve, in, pl, ns] (one write fills all)
         self._flat = np.zeros(5 * nv)
+        self._flat8 = self._flat[: 4 * nv]  # nc, ve, in, pl
         self._buf = TorqueTerms(*(self._flat[i * nv : (i + 1) * nv] for i in range(5)))
 
     def _get(self, name: str) -> np.ndarray:
@@ -230,6 +232,7 @@ class PlasticDeformationController:
         self._p0 = np.zeros(len(robot.position_rows))
         self._R0T = np.eye(3)
         self._fast2 = m == 2 and nv == 2 and robot.nq == 2 and not robot.has_rotation
+        self._shapes = ((robot.nq,), (nv,), (m,))  # of q, dq, force_world
         self._rows2 = tuple(int(i) for i in robot.task_rows)
         self._p00 = self._p01 = 0.0
         if robot.nq != robot.nv and self.redundant and self._posture_on:
@@ -472,18 +475,16 @@ class PlasticDeformationController:
         """
         if not self._is_reset:
             raise ParameterError("reset", None, "call reset(q) before the first step")
-        robot = self.robot
         F = force_world
+        shapes = self._shapes  # ((nq,), (nv,), (m,))
         if not (
-            type(q) is np.ndarray
-            and type(dq) is np.ndarray
-            and type(F) is np.ndarray
+            type(q) is _ND
+            and type(dq) is _ND
+            and type(F) is _ND
             and q.dtype is _F64
             and dq.dtype is _F64
             and F.dtype is _F64
-            and q.shape == (robot.nq,)
-            and dq.shape == (robot.nv,)
-            and F.shape == (robot.task_dim,)
+            and (q.shape, dq.shape, F.shape) == shapes
         ):
             q, dq, F = self._check_inputs(q, dq, F)
         if self._hooked:
@@ -638,15 +639,20 @@ class PlasticDeformationController:
             jp = (a * i00 + c * i01, a * i01 + c * i11, b * i00 + d * i01, b * i01 + d * i11)
         v0 = jp[0] * y0 + jp[1] * y1
         v1 = jp[2] * y0 + jp[3] * y1
-        (m00, m01), (m10, m11) = robot.M_q.tolist()
+        M = robot.M_q.tolist()
+        (m00, m01), (m10, m11) = M
         n0, n1 = robot.nle.tolist()  # a view of data.nle
-        t0 = n0 + self._damp2[0] * dq0 + m00 * v0 + m01 * v1 - a * f0 - c * f1
-        t1 = n1 + self._damp2[1] * dq1 + m10 * v0 + m11 * v1 - b * f0 - d * f1
+        b0, b1 = self._damp2
+        h0, h1 = n0 + b0 * dq0, n1 + b1 * dq1  # h = nle + damping dq
+        jf0, jf1 = a * f0 + c * f1, b * f0 + d * f1  # J^T F
+        t0 = h0 + m00 * v0 + m01 * v1 - a * f0 - c * f1
+        t1 = h1 + m10 * v0 + m11 * v1 - b * f0 - d * f1
         if not math.isfinite(t0 + t1):
             raise NumericalError(f"non-finite torque {(t0, t1)} at q={q}, dq={dq}, F={F}")
         tau = np.array((t0, t1))
         self.tau = tau
-        self._last = ("2x2", jp, J)
+        # what the terms need, so that reading them fetches nothing again
+        self._last = ("2x2", jp, J, M, (h0, h1, jf0, jf1))
         self._terms_fresh = False
         _PACK8(z, 0, *yl[2:])  # z[:8] = y[10:18]: the reference at t_{k+1}
         return tau
@@ -748,28 +754,20 @@ class PlasticDeformationController:
 
     def _refresh_terms_2x2(self) -> None:
         """The terms of the 2x2 path in scalars: ``T = Y (M J^+)^T``, as the general one."""
-        _, (j00, j01, j10, j11), J = self._last
+        _, (j00, j01, j10, j11), J, ((m00, m01), (m10, m11)), (h0, h1, jf0, jf1) = self._last
         robot = self.robot
         y0, y1, y2, y3, y4, y5, y6, y7 = self._y[:8].tolist()  # nc, ve, in, pl rows
-        (m00, m01), (m10, m11) = robot.M_q.tolist()
         k00, k01 = m00 * j00 + m01 * j10, m00 * j01 + m01 * j11  # K = M J^+
         k10, k11 = m10 * j00 + m11 * j10, m10 * j01 + m11 * j11
-        n0, n1 = robot.nle.tolist()
-        b0, b1 = robot.model.damping.tolist()
-        d0, d1 = robot._dq.tolist()
-        (a, b), (c, d) = J.tolist()
-        f0, f1 = self._zF.tolist()
-        self._terms._flat[:] = (
-            y0 * k00 + y1 * k01 + (n0 + b0 * d0),  # nc
-            y0 * k10 + y1 * k11 + (n1 + b1 * d1),
+        self._terms._flat8[:] = (  # ns (the last two) stays zero
+            y0 * k00 + y1 * k01 + h0,  # nc = K y_nc + h
+            y0 * k10 + y1 * k11 + h1,
             y2 * k00 + y3 * k01,  # ve
             y2 * k10 + y3 * k11,
-            y4 * k00 + y5 * k01 - (a * f0 + c * f1),  # in
-            y4 * k10 + y5 * k11 - (b * f0 + d * f1),
+            y4 * k00 + y5 * k01 - jf0,  # in = K y_in - J^T F
+            y4 * k10 + y5 * k11 - jf1,
             y6 * k00 + y7 * k01,  # pl
             y6 * k10 + y7 * k11,
-            0.0,  # ns
-            0.0,
         )
         t = self._terms._buf
         if self._hooked and self._hook_corrections is not None:

@@ -61,6 +61,7 @@ from .friction import JointFriction, JointLimit
 
 _F64 = np.dtype(float)
 _LWA = pin.LOCAL_WORLD_ALIGNED
+_WORLD = pin.Convention.WORLD
 #: time-stepping schemes of :class:`Plant` (see the module docstring)
 INTEGRATORS = ("euler", "trapezoidal")
 
@@ -271,7 +272,9 @@ class Plant:
         Per sub-step: the frame Jacobian (only under a non-zero force), ABA on the
         raised-armature copy, integrate; the torque in a preallocated buffer. The first
         sub-step leaves the true tip position at the step's start in
-        :attr:`tip_start_world`, as :meth:`_step_viscous` does.
+        :attr:`tip_start_world`, as :meth:`_step_viscous` does; without a force, from ABA
+        in Pinocchio's world convention (it places the joints: no separate forward
+        kinematics; the accelerations agree with the local convention to 1e-15).
         """
         model, data, fid, h = self.model, self.data, self.robot.frame_id, self.dt_sub
         F = force_world
@@ -280,9 +283,6 @@ class Plant:
         six = F.shape == (6,)
         apply_force = any(F.tolist()) if F.ndim == 1 else bool(np.any(F != 0.0))
         q, dq, damping = self.q, self.dq, self.damping
-        if not apply_force:  # ABA (local convention) places no frame: forward kinematics
-            pin.framesForwardKinematics(model, data, q)
-            self.tip_start_world[:] = self._oMf[fid].translation
         total = self._total
         multiply, subtract, dot = np.multiply, np.subtract, np.dot
         m2, d2, hh = self._aba_model, self._aba_data, 0.5 * h
@@ -295,7 +295,13 @@ class Plant:
                 total += dot(F, J if six else J[:3])  # J^T F
                 if i == 0:  # the Jacobian's forward kinematics placed the frame at q
                     self.tip_start_world[:] = self._oMf[fid].translation
-            v = dq + h * aba(m2, d2, q, dq, total)  # (M + h B / 2)^-1 (total - h(q, dq))
+                acc = aba(m2, d2, q, dq, total)  # (M + h B / 2)^-1 (total - h(q, dq))
+            else:
+                # the world convention also places the joints at q (same accelerations)
+                acc = aba(m2, d2, q, dq, total, _WORLD)
+                if i == 0:
+                    self.tip_start_world[:] = pin.updateFramePlacement(m2, d2, fid).translation
+            v = dq + h * acc
             q = integrate(model, q, hh * (dq + v))
             dq = v
         self.q, self.dq = q, dq
