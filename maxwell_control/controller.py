@@ -83,6 +83,7 @@ from .robot_model import RobotModel
 
 _F64 = np.dtype(float)
 _ND = np.ndarray
+_dot, _vdot = np.dot, np.vdot
 _LWA = pin.LOCAL_WORLD_ALIGNED
 #: writes 8 floats into a float64 buffer at a byte offset (cheaper than a slice from a tuple)
 _PACK8 = struct.Struct("=8d").pack_into
@@ -205,6 +206,7 @@ class PlasticDeformationController:
         self._impulse = self._z[3 * m : 4 * m]
         self._zF = self._z[4 * m : 5 * m]
         self._zre = self._z[5 * m : 6 * m]
+        self._zre_p, self._zre_r = self._zre[:3], self._zre[3:]  # a pose task's halves
         self._zdre = self._z[6 * m : 7 * m]
         self._zdJ = self._z[7 * m : 8 * m]
         self._n4 = 4 * m
@@ -215,6 +217,8 @@ class PlasticDeformationController:
         self._ytau0 = self._y[9 * m : 9 * m + nv]
         self._yc = self._y[9 * m + nv :]
         self._B = np.zeros((m + 1, nv))  # rows [J; tau_0], solved as (nv, m+1)
+        self._B_tau0 = self._B[m] if self.redundant else None
+        self._ysum = self._y[4 * m : 5 * m]  # the sum of the terms' right-hand sides
         self._llt_M = eigenpy.LLT(np.eye(nv))
         self._llt_L = eigenpy.LLT(np.eye(m))
         self._J_ref: np.ndarray | None = None
@@ -244,6 +248,7 @@ class PlasticDeformationController:
         #: viscous friction of the model, read once here, N m s/rad
         self._damp2 = robot.model.damping.tolist()
         self._pose6 = robot.task_dim == 6 and robot.rows_sorted
+        self._xyz = robot.task_rows.tolist() == [0, 1, 2]  # r_e = p - p_0 whole
         self._is_reset = False
         cls = type(self)
         #: a subclass overrides an extension point: step through _step_hooked
@@ -504,11 +509,13 @@ class PlasticDeformationController:
         z = self._z
         self._zF[:] = F
         # r_e: position rows p - p_0; rotation rows log3(R R_0^T) (world rotation vector)
-        if robot._lin_only:
+        if self._xyz:
+            np.subtract(robot.r_tip_world, self._p0, out=self._zre)
+        elif robot._lin_only:
             np.subtract(robot.r_tip_world[robot._pos], self._p0, out=self._zre)
         elif self._pose6:
-            np.subtract(robot.r_tip_world, self._p0, out=self._zre[:3])
-            self._zre[3:] = _log3(robot.R_tip_world @ self._R0T)
+            np.subtract(robot.r_tip_world, self._p0, out=self._zre_p)
+            self._zre_r[:] = _log3(robot.R_tip_world @ self._R0T)
         else:
             self._zre[:] = robot.task_displacement_world(
                 robot.r_tip_world, robot.R_tip_world, self.placement_0
@@ -662,7 +669,7 @@ class PlasticDeformationController:
         if not np.all(np.isfinite(A)):
             return math.nan
         sigma = float(np.sqrt(max(np.linalg.eigvalsh(A)[0], 0.0)))
-        self._J_ref = J.ravel().copy()
+        self._J_ref = J.copy()
         self._sigma_ref = sigma
         return sigma
 
@@ -678,8 +685,8 @@ class PlasticDeformationController:
             margin = self._sigma_ref - thr
             ok = False
             if self._J_ref is not None and margin > 0.0:
-                dJ = J.ravel() - self._J_ref
-                ok = dJ @ dJ <= margin * margin
+                dJ = J - self._J_ref
+                ok = _vdot(dJ, dJ) <= margin * margin  # ||J - J_ref||_F^2
             if not ok:
                 sigma = self._exact_sigma(J)
                 self._sigma_last = sigma
@@ -699,14 +706,14 @@ class PlasticDeformationController:
         llt = self._llt_L
         llt.compute(Linv)
         if self.redundant:
-            mu = llt.solve(y[4 * m : 5 * m] - JX[:, m])  # Lambda (ysum - J M^-1 tau_0)
+            mu = llt.solve(self._ysum - JX[:, m])  # Lambda (ysum - J M^-1 tau_0)
         else:
-            mu = llt.solve(y[4 * m : 5 * m])
+            mu = llt.solve(self._ysum)
         mu -= F
-        tau = J.T @ mu
+        tau = _dot(mu, J)  # J^T mu
         tau += robot.nle
         tau += self._yc  # damping * dq + tau_0
-        self._last = ("general", llt, J, X, B[m] if self.redundant else None)
+        self._last = ("general", llt, J, X, self._B_tau0)
         return tau
 
     # -- the terms, formed when read ----------------------------------------------
