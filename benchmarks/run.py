@@ -10,8 +10,9 @@ Groups (all by default):
   cannot build yet is printed as ``not available yet: <reason>``.
 - ``rk4``: one reference step: the textbook :func:`maxwell_control.deformation.rk4_step`
   and the cached linear map ``Phi s + Gamma F`` the controller uses (µs).
-- ``plant``: one plant sub-step (0.5 ms of :meth:`sim.plant.Plant.step`, with and without
-  the external force), µs.
+- ``plant``: one plant sub-step (:meth:`sim.plant.Plant.step` over one sub-step, with
+  and without the external force), µs: 0.5 ms semi-implicit Euler (the default, Section
+  5's plant) and 1 ms trapezoidal (Section 4's plant, one sub-step per control period).
 - ``closed_loop``: the Fig. 5 case (8 s simulated, nominal and IPL, as ``maxwell-sim run``
   does it, logging included), ms of wall time per simulated second.
 - ``reproduce``: wall time of ``maxwell-sim reproduce`` (Section 4), s, in a subprocess.
@@ -253,18 +254,23 @@ def bench_plant(rep: Report, n: int, warmup: int) -> None:
     from sim.finger import Q_INITIAL, finger_model
     from sim.plant import Plant
 
-    plant = Plant(finger_model(), dt_sub=5e-4)
     tau = np.array([0.001, -0.001])
-    for key, label, F in (
-        ("plant_substep_force", "plant sub-step 0.5 ms, with force", np.array([0.2, 0.2, 0.0])),
-        ("plant_substep_noforce", "plant sub-step 0.5 ms, no force", np.zeros(3)),
-    ):
+    force, zero = np.array([0.2, 0.2, 0.0]), np.zeros(3)
+    euler = Plant(finger_model(), dt_sub=5e-4)  # the default (Section 5's scheme)
+    trapezoidal = Plant(finger_model(), dt_sub=1e-3, integrator="trapezoidal")  # Section 4
+    for key, label, plant, F in (
+        ("plant_substep_force", "plant sub-step 0.5 ms Euler, with force", euler, force),
+        ("plant_substep_noforce", "plant sub-step 0.5 ms Euler, no force", euler, zero),
+        ("plant_substep_trap_force", "plant sub-step 1 ms trapezoidal, with force", trapezoidal, force),
+        ("plant_substep_trap_noforce", "plant sub-step 1 ms trapezoidal, no force", trapezoidal, zero),
+    ):  # fmt: skip
         chunks = []
+        h = plant.dt_sub
         plant.reset(Q_INITIAL)
-        time_calls(plant.step, (tau, F, 5e-4), warmup, 0)
+        time_calls(plant.step, (tau, F, h), warmup, 0)
         for _ in range(max(n // 1000, 1)):  # restart now and then so the finger stays near q0
             plant.reset(Q_INITIAL)
-            chunks.append(time_calls(plant.step, (tau, F, 5e-4), 1000, 0))
+            chunks.append(time_calls(plant.step, (tau, F, h), 1000, 0))
         rep.timing(key, label, stats_us(np.concatenate(chunks)))
 
 

@@ -24,6 +24,8 @@ def test_quick_run_writes_every_group_it_prints(tmp_path, capsys):
         "control_finger_ipl",
         "rk4_textbook",
         "plant_substep_force",
+        "plant_substep_trap_force",
+        "plant_substep_trap_noforce",
     ):
         assert data[key]["median_us"] > 0 and data[key]["p99_us"] >= data[key]["median_us"]
     for key in ("control_ur5_3d", "control_panda_6d"):  # measured, or the reason it is not
