@@ -257,13 +257,13 @@ def bench_plant(rep: Report, n: int, warmup: int) -> None:
     tau = np.array([0.001, -0.001])
     force, zero = np.array([0.2, 0.2, 0.0]), np.zeros(3)
     euler = Plant(finger_model(), dt_sub=5e-4)  # the default (Section 5's scheme)
-    trapezoidal = Plant(finger_model(), dt_sub=1e-3, integrator="trapezoidal")  # Section 4
+    trap = Plant(finger_model(), dt_sub=1e-3, integrator="trapezoidal")  # Section 4's
     for key, label, plant, F in (
         ("plant_substep_force", "plant sub-step 0.5 ms Euler, with force", euler, force),
         ("plant_substep_noforce", "plant sub-step 0.5 ms Euler, no force", euler, zero),
-        ("plant_substep_trap_force", "plant sub-step 1 ms trapezoidal, with force", trapezoidal, force),
-        ("plant_substep_trap_noforce", "plant sub-step 1 ms trapezoidal, no force", trapezoidal, zero),
-    ):  # fmt: skip
+        ("plant_substep_trap_force", "plant sub-step 1 ms trapezoidal, with force", trap, force),
+        ("plant_substep_trap_noforce", "plant sub-step 1 ms trapezoidal, no force", trap, zero),
+    ):
         chunks = []
         h = plant.dt_sub
         plant.reset(Q_INITIAL)
