@@ -219,6 +219,7 @@ class PlasticDeformationController:
         self._B = np.zeros((m + 1, nv))  # rows [J; tau_0], solved as (nv, m+1)
         self._B_tau0 = self._B[m] if self.redundant else None
         self._ysum = self._y[4 * m : 5 * m]  # the sum of the terms' right-hand sides
+        self._y8 = self._y[: 4 * m]  # the four terms' right-hand sides (nc, ve, in, pl)
         self._llt_M = eigenpy.LLT(np.eye(nv))
         self._llt_L = eigenpy.LLT(np.eye(m))
         self._J_ref: np.ndarray | None = None
@@ -634,7 +635,7 @@ class PlasticDeformationController:
         self._J_last = J
         if sigma >= self.singular_threshold and det != 0.0:
             # J^-1 = [[d, -b], [-c, a]] / det
-            jp = (d / det, -b / det, -c / det, a / det)
+            j00, j01, j10, j11 = d / det, -b / det, -c / det, a / det
         else:
             lam2 = self._damping_lambda2(sigma)
             if lam2 == 0.0 and det == 0.0:
@@ -643,11 +644,11 @@ class PlasticDeformationController:
             p2, s2 = pp + lam2, s + lam2
             dA = p2 * s2 - r * r
             i00, i01, i11 = s2 / dA, -r / dA, p2 / dA
-            jp = (a * i00 + c * i01, a * i01 + c * i11, b * i00 + d * i01, b * i01 + d * i11)
-        v0 = jp[0] * y0 + jp[1] * y1
-        v1 = jp[2] * y0 + jp[3] * y1
-        M = robot.M_q.tolist()
-        (m00, m01), (m10, m11) = M
+            j00, j01 = a * i00 + c * i01, a * i01 + c * i11
+            j10, j11 = b * i00 + d * i01, b * i01 + d * i11
+        v0 = j00 * y0 + j01 * y1
+        v1 = j10 * y0 + j11 * y1
+        (m00, m01), (m10, m11) = robot.M_q.tolist()
         n0, n1 = robot.nle.tolist()  # a view of data.nle
         b0, b1 = self._damp2
         h0, h1 = n0 + b0 * dq0, n1 + b1 * dq1  # h = nle + damping dq
@@ -658,8 +659,8 @@ class PlasticDeformationController:
             raise NumericalError(f"non-finite torque {(t0, t1)} at q={q}, dq={dq}, F={F}")
         tau = np.array((t0, t1))
         self.tau = tau
-        # what the terms need, so that reading them fetches nothing again
-        self._last = ("2x2", jp, J, M, (h0, h1, jf0, jf1))
+        # what the terms need (see terms_2x2), so that reading them fetches nothing again
+        self._last = ("2x2", (j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1), J)
         self._terms_fresh = False
         _PACK8(z, 0, *yl[2:])  # z[:8] = y[10:18]: the reference at t_{k+1}
         return tau
@@ -761,9 +762,9 @@ class PlasticDeformationController:
 
     def _refresh_terms_2x2(self) -> None:
         """The terms of the 2x2 path in scalars: ``T = Y (M J^+)^T``, as the general one."""
-        _, (j00, j01, j10, j11), J, ((m00, m01), (m10, m11)), (h0, h1, jf0, jf1) = self._last
+        _, (j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1), J = self._last
         robot = self.robot
-        y0, y1, y2, y3, y4, y5, y6, y7 = self._y[:8].tolist()  # nc, ve, in, pl rows
+        y0, y1, y2, y3, y4, y5, y6, y7 = self._y8.tolist()  # nc, ve, in, pl rows
         k00, k01 = m00 * j00 + m01 * j10, m00 * j01 + m01 * j11  # K = M J^+
         k10, k11 = m10 * j00 + m11 * j10, m10 * j01 + m11 * j11
         self._terms._flat8[:] = (  # ns (the last two) stays zero
@@ -806,3 +807,31 @@ class PlasticDeformationController:
 
 
 _log3 = pin.log3
+
+
+def terms_2x2(y_rows: np.ndarray, records: np.ndarray) -> np.ndarray:
+    """The four terms of many 2x2 steps at once, N m: (n, 8) rows [nc, ve, in, pl].
+
+    ``y_rows`` (n, 8): the terms' right-hand sides of each step (the controller's
+    ``_y8`` after the step); ``records`` (n, 12): each step's
+    ``(J^+ row-major, M_q row-major, h, J^T F)`` (the second item of ``_last``). The
+    same operations in the same order as :meth:`PlasticDeformationController._refresh_terms_2x2`,
+    so the values are bitwise those of reading :attr:`~PlasticDeformationController.terms`
+    after each step (a test compares them).
+    """
+    j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1 = records.T
+    y0, y1, y2, y3, y4, y5, y6, y7 = y_rows.T
+    k00, k01 = m00 * j00 + m01 * j10, m00 * j01 + m01 * j11  # K = M J^+
+    k10, k11 = m10 * j00 + m11 * j10, m10 * j01 + m11 * j11
+    return np.column_stack(
+        (
+            y0 * k00 + y1 * k01 + h0,
+            y0 * k10 + y1 * k11 + h1,
+            y2 * k00 + y3 * k01,
+            y2 * k10 + y3 * k11,
+            y4 * k00 + y5 * k01 - jf0,
+            y4 * k10 + y5 * k11 - jf1,
+            y6 * k00 + y7 * k01,
+            y6 * k10 + y7 * k11,
+        )
+    )

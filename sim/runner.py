@@ -23,6 +23,7 @@ import numpy as np
 
 from maxwell_control import ParameterError, PlasticDeformationController
 from maxwell_control._validation import as_positive_scalar
+from maxwell_control.controller import terms_2x2
 from maxwell_control.sensor_frame import sensor_force_to_world
 
 from .contact import Environment, ProfileEnvironment
@@ -220,6 +221,18 @@ def _loop_profile(controller, plant, force, log, n, dt, observer=None) -> None:
     # a subclass with its own step (e.g. sim.wall.WallPlant) may not fill tip_start_world
     own_step = type(plant).step is Plant.step
     step, plant_step = controller.step, plant.step
+    # the finger's 2x2 path: the terms from each step's record, all at once after the loop
+    bulk = observer is None and getattr(controller, "_fast2", False) and not controller._hooked
+    if bulk:
+        _loop_profile_2x2(
+            controller, plant, force, log, n, dt, rows, ref4, r_e, L_ref, own_step, tip_start
+        )
+        _split_rows(log, L_ref, None, m, nv, slice(None))
+        L_y = log.pop("_y_rows")
+        log_terms = terms_2x2(L_y, np.array(log.pop("_records")))
+        for i, name in enumerate(("tau_nc", "tau_ve", "tau_in", "tau_pl")):
+            log[name][:] = log_terms[:, i * nv : (i + 1) * nv]
+        return
     for k in range(n):
         f_world = force(k * dt)
         f_task = f_world[rows]
@@ -250,8 +263,46 @@ def _split_rows(log, L_ref, L_terms, m, nv, at) -> None:
     log["r_c_world"][at] = L_ref[:, :m]
     log["dr_c_world"][at] = L_ref[:, m : 2 * m]
     log["impulse_world"][at] = L_ref[:, 3 * m :]
-    for i, name in enumerate(("tau_nc", "tau_ve", "tau_in", "tau_pl")):
-        log[name][at] = L_terms[:, i * nv : (i + 1) * nv]
+    if L_terms is not None:
+        for i, name in enumerate(("tau_nc", "tau_ve", "tau_in", "tau_pl")):
+            log[name][at] = L_terms[:, i * nv : (i + 1) * nv]
+
+
+def _loop_profile_2x2(
+    controller, plant, force, log, n, dt, rows, ref4, r_e, L_ref, own_step, tip_start
+) -> None:
+    """:func:`_loop_profile` for the finger's 2x2 controller path: instead of reading the
+    terms each step, each step's right-hand sides and record are kept (one row, one list
+    append) and :func:`maxwell_control.controller.terms_2x2` forms the terms afterwards
+    (bitwise the values :attr:`terms` gives step by step; a test compares them)."""
+    L_q, L_dq, L_tip = log["q"], log["dq"], log["r_tip_true_world"]
+    L_re, L_F, L_tau = log["r_e_model_world"], log["force_world"], log["tau"]
+    L_sat, L_app = log["saturated"], log["tau_applied"]
+    L_y = np.empty((n, 8))
+    records: list[tuple] = []
+    keep = records.append
+    y8 = controller._y8
+    step, plant_step = controller.step, plant.step
+    for k in range(n):
+        f_world = force(k * dt)
+        f_task = f_world[rows]
+        q, dq = plant.q, plant.dq
+        L_q[k] = q
+        L_dq[k] = dq
+        L_ref[k] = ref4
+        if not own_step:
+            L_tip[k] = plant.tip_position_world()
+        tau = step(q, dq, f_task)
+        L_re[k] = r_e
+        L_F[k] = f_task
+        L_tau[k] = tau
+        L_y[k] = y8
+        keep(controller._last[1])
+        L_sat[k] = plant_step(tau, f_world, dt)
+        if own_step:
+            L_tip[k] = tip_start
+        L_app[k] = plant.tau_applied
+    log["_y_rows"], log["_records"] = L_y, records
 
 
 def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt, observer=None) -> None:

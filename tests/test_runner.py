@@ -32,6 +32,33 @@ def test_log_shapes_and_contents(short_run):
     assert r.meta["case"] == "short" and r.meta["ipl"] is True
 
 
+@pytest.mark.parametrize("controller", ["nominal", "ipl"])
+def test_logged_terms_and_reference_are_those_of_each_step(controller):
+    """The Section 4 loop forms the finger's terms after the loop and splits the reference
+    state from one block: the log must hold, bitwise, what the controller gives step by
+    step (a hand-written loop of the same data flow, reading the terms after each step)."""
+    s = get_scenario("fig8/sequential")  # forces along y, then x: every term moves
+    ctrl, plant = s.build(controller)
+    from sim.runner import simulate
+
+    r = simulate(ctrl, plant, s.force, 1.2, np.array(s.q0))
+    ctrl, plant = s.build(controller)
+    plant.reset(np.array(s.q0))
+    ctrl.reset(plant.q)
+    for k in range(len(r.t)):
+        f_world = s.force(k * 1e-3)
+        assert np.array_equal(r.r_c_world[k], ctrl.r_c_world)
+        assert np.array_equal(r.dr_c_world[k], ctrl.dr_c_world)
+        assert np.array_equal(r.impulse_world[k], ctrl.reference.impulse)
+        tau = ctrl.step(plant.q, plant.dq, f_world[:2])
+        t = ctrl.terms
+        for name, term in (("tau_nc", t.nc), ("tau_ve", t.ve), ("tau_in", t.in_), ("tau_pl", t.pl)):
+            assert np.array_equal(getattr(r, name)[k], term), (k, name)
+        assert np.array_equal(r.tau[k], tau)
+        plant.step(tau, f_world, 1e-3)
+    assert np.abs(r.tau_ve).max() > 0 and np.abs(r.tau_pl).max() > 0
+
+
 def test_save_and_load_round_trip(short_run, tmp_path):
     path = short_run.save(tmp_path / "run.npz")
     loaded = SimulationResult.load(path)
