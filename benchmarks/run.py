@@ -15,7 +15,9 @@ Groups (all by default):
   5's plant) and 1 ms trapezoidal (Section 4's plant, one sub-step per control period).
 - ``closed_loop``: the Fig. 5 case (8 s simulated, nominal and IPL, as ``maxwell-sim run``
   does it, logging included), ms of wall time per simulated second.
-- ``reproduce``: wall time of ``maxwell-sim reproduce`` (Section 4), s, in a subprocess.
+- ``reproduce``: wall time of ``maxwell-sim reproduce``, s, in a subprocess: the Section 4
+  set (``--only fig5 fig7 fig8 fig9 fig10``: its 22 runs and figures) and the default
+  command (Section 4 and Section 5 together).
 - ``sweep``: throughput of :func:`sim.sweep.sweep` on a local process pool with 1 and 2
   workers (runs/s, from the best of the repeats) and their ratio, repeated and interleaved
   (1, 2, 1, 2, ...), each repeat with the CPU share other processes took meanwhile.
@@ -302,18 +304,30 @@ def bench_closed_loop(rep: Report, repeats: int, duration: float | None) -> None
         )
 
 
+#: ``maxwell-sim reproduce --only`` these: the Section 4 set (all its scenarios, no Section 5)
+SECTION4_NAMES = ("fig5", "fig7", "fig8", "fig9", "fig10")
+
+
 def bench_reproduce(rep: Report) -> None:
-    with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "sim.cli", "reproduce", "--out", tmp, "--quiet"]
-        t0 = time.perf_counter_ns()
-        proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False)
-        wall = (time.perf_counter_ns() - t0) / 1e9
-    if proc.returncode != 0:
-        rep.unavailable("reproduce", "maxwell-sim reproduce", proc.stderr.strip()[-300:])
-        return
+    """Wall time of ``maxwell-sim reproduce``: the Section 4 set, then everything (Sections
+    4 and 5, as the command runs by default), each in a fresh subprocess."""
     jobs = min(os.cpu_count() or 1, 4)
-    rep.data["reproduce"] = {"wall_s": wall, "jobs": jobs}
-    rep.line(f"{'maxwell-sim reproduce (Section 4)':<44s} wall {wall:9.2f} s  ({jobs} workers)")
+    for key, label, extra in (
+        ("reproduce_section4", "maxwell-sim reproduce --only fig5..fig10", SECTION4_NAMES),
+        ("reproduce", "maxwell-sim reproduce (Sections 4 and 5)", ()),
+    ):
+        with tempfile.TemporaryDirectory() as tmp:
+            cmd = [sys.executable, "-m", "sim.cli", "reproduce", "--out", tmp, "--quiet"]
+            if extra:
+                cmd += ["--only", *extra]
+            t0 = time.perf_counter_ns()
+            proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False)
+            wall = (time.perf_counter_ns() - t0) / 1e9
+        if proc.returncode != 0:
+            rep.unavailable(key, label, proc.stderr.strip()[-300:])
+            continue
+        rep.data[key] = {"wall_s": wall, "jobs": jobs}
+        rep.line(f"{label:<44s} wall {wall:9.2f} s  ({jobs} workers)")
 
 
 class OthersCpu:
