@@ -10,11 +10,14 @@ Groups (all by default):
   cannot build yet is printed as ``not available yet: <reason>``.
 - ``rk4``: one reference step: the textbook :func:`maxwell_control.deformation.rk4_step`
   and the cached linear map ``Phi s + Gamma F`` the controller uses (µs).
-- ``plant``: one plant sub-step (0.5 ms of :meth:`sim.plant.Plant.step`, with and without
-  the external force), µs.
+- ``plant``: one plant sub-step (:meth:`sim.plant.Plant.step` over one sub-step, with
+  and without the external force), µs: 0.5 ms semi-implicit Euler (the default, Section
+  5's plant) and 1 ms trapezoidal (Section 4's plant, one sub-step per control period).
 - ``closed_loop``: the Fig. 5 case (8 s simulated, nominal and IPL, as ``maxwell-sim run``
   does it, logging included), ms of wall time per simulated second.
-- ``reproduce``: wall time of ``maxwell-sim reproduce`` (Section 4), s, in a subprocess.
+- ``reproduce``: wall time of ``maxwell-sim reproduce``, s, in a subprocess: the Section 4
+  set (``--only fig5 fig7 fig8 fig9 fig10``: its 22 runs and figures) and the default
+  command (Section 4 and Section 5 together).
 - ``sweep``: throughput of :func:`sim.sweep.sweep` on a local process pool with 1 and 2
   workers (runs/s, from the best of the repeats) and their ratio, repeated and interleaved
   (1, 2, 1, 2, ...), each repeat with the CPU share other processes took meanwhile.
@@ -253,18 +256,23 @@ def bench_plant(rep: Report, n: int, warmup: int) -> None:
     from sim.finger import Q_INITIAL, finger_model
     from sim.plant import Plant
 
-    plant = Plant(finger_model(), dt_sub=5e-4)
     tau = np.array([0.001, -0.001])
-    for key, label, F in (
-        ("plant_substep_force", "plant sub-step 0.5 ms, with force", np.array([0.2, 0.2, 0.0])),
-        ("plant_substep_noforce", "plant sub-step 0.5 ms, no force", np.zeros(3)),
+    force, zero = np.array([0.2, 0.2, 0.0]), np.zeros(3)
+    euler = Plant(finger_model(), dt_sub=5e-4)  # the default (Section 5's scheme)
+    trap = Plant(finger_model(), dt_sub=1e-3, integrator="trapezoidal")  # Section 4's
+    for key, label, plant, F in (
+        ("plant_substep_force", "plant sub-step 0.5 ms Euler, with force", euler, force),
+        ("plant_substep_noforce", "plant sub-step 0.5 ms Euler, no force", euler, zero),
+        ("plant_substep_trap_force", "plant sub-step 1 ms trapezoidal, with force", trap, force),
+        ("plant_substep_trap_noforce", "plant sub-step 1 ms trapezoidal, no force", trap, zero),
     ):
         chunks = []
+        h = plant.dt_sub
         plant.reset(Q_INITIAL)
-        time_calls(plant.step, (tau, F, 5e-4), warmup, 0)
+        time_calls(plant.step, (tau, F, h), warmup, 0)
         for _ in range(max(n // 1000, 1)):  # restart now and then so the finger stays near q0
             plant.reset(Q_INITIAL)
-            chunks.append(time_calls(plant.step, (tau, F, 5e-4), 1000, 0))
+            chunks.append(time_calls(plant.step, (tau, F, h), 1000, 0))
         rep.timing(key, label, stats_us(np.concatenate(chunks)))
 
 
@@ -296,18 +304,30 @@ def bench_closed_loop(rep: Report, repeats: int, duration: float | None) -> None
         )
 
 
+#: ``maxwell-sim reproduce --only`` these: the Section 4 set (all its scenarios, no Section 5)
+SECTION4_NAMES = ("fig5", "fig7", "fig8", "fig9", "fig10")
+
+
 def bench_reproduce(rep: Report) -> None:
-    with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "sim.cli", "reproduce", "--out", tmp, "--quiet"]
-        t0 = time.perf_counter_ns()
-        proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False)
-        wall = (time.perf_counter_ns() - t0) / 1e9
-    if proc.returncode != 0:
-        rep.unavailable("reproduce", "maxwell-sim reproduce", proc.stderr.strip()[-300:])
-        return
+    """Wall time of ``maxwell-sim reproduce``: the Section 4 set, then everything (Sections
+    4 and 5, as the command runs by default), each in a fresh subprocess."""
     jobs = min(os.cpu_count() or 1, 4)
-    rep.data["reproduce"] = {"wall_s": wall, "jobs": jobs}
-    rep.line(f"{'maxwell-sim reproduce (Section 4)':<44s} wall {wall:9.2f} s  ({jobs} workers)")
+    for key, label, extra in (
+        ("reproduce_section4", "maxwell-sim reproduce --only fig5..fig10", SECTION4_NAMES),
+        ("reproduce", "maxwell-sim reproduce (Sections 4 and 5)", ()),
+    ):
+        with tempfile.TemporaryDirectory() as tmp:
+            cmd = [sys.executable, "-m", "sim.cli", "reproduce", "--out", tmp, "--quiet"]
+            if extra:
+                cmd += ["--only", *extra]
+            t0 = time.perf_counter_ns()
+            proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False)
+            wall = (time.perf_counter_ns() - t0) / 1e9
+        if proc.returncode != 0:
+            rep.unavailable(key, label, proc.stderr.strip()[-300:])
+            continue
+        rep.data[key] = {"wall_s": wall, "jobs": jobs}
+        rep.line(f"{label:<44s} wall {wall:9.2f} s  ({jobs} workers)")
 
 
 class OthersCpu:

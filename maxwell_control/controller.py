@@ -82,6 +82,8 @@ from .model_checks import check_rk4_stability, check_velocity_loop
 from .robot_model import RobotModel
 
 _F64 = np.dtype(float)
+_ND = np.ndarray
+_dot, _vdot = np.dot, np.vdot
 _LWA = pin.LOCAL_WORLD_ALIGNED
 #: writes 8 floats into a float64 buffer at a byte offset (cheaper than a slice from a tuple)
 _PACK8 = struct.Struct("=8d").pack_into
@@ -108,6 +110,7 @@ class _LiveTorqueTerms(TorqueTerms):
         self._owner = owner
         #: the five terms as views of one buffer [nc, ve, in, pl, ns] (one write fills all)
         self._flat = np.zeros(5 * nv)
+        self._flat8 = self._flat[: 4 * nv]  # nc, ve, in, pl
         self._buf = TorqueTerms(*(self._flat[i * nv : (i + 1) * nv] for i in range(5)))
 
     def _get(self, name: str) -> np.ndarray:
@@ -203,6 +206,7 @@ class PlasticDeformationController:
         self._impulse = self._z[3 * m : 4 * m]
         self._zF = self._z[4 * m : 5 * m]
         self._zre = self._z[5 * m : 6 * m]
+        self._zre_p, self._zre_r = self._zre[:3], self._zre[3:]  # a pose task's halves
         self._zdre = self._z[6 * m : 7 * m]
         self._zdJ = self._z[7 * m : 8 * m]
         self._n4 = 4 * m
@@ -213,6 +217,9 @@ class PlasticDeformationController:
         self._ytau0 = self._y[9 * m : 9 * m + nv]
         self._yc = self._y[9 * m + nv :]
         self._B = np.zeros((m + 1, nv))  # rows [J; tau_0], solved as (nv, m+1)
+        self._B_tau0 = self._B[m] if self.redundant else None
+        self._ysum = self._y[4 * m : 5 * m]  # the sum of the terms' right-hand sides
+        self._y8 = self._y[: 4 * m]  # the four terms' right-hand sides (nc, ve, in, pl)
         self._llt_M = eigenpy.LLT(np.eye(nv))
         self._llt_L = eigenpy.LLT(np.eye(m))
         self._J_ref: np.ndarray | None = None
@@ -230,6 +237,7 @@ class PlasticDeformationController:
         self._p0 = np.zeros(len(robot.position_rows))
         self._R0T = np.eye(3)
         self._fast2 = m == 2 and nv == 2 and robot.nq == 2 and not robot.has_rotation
+        self._shapes = ((robot.nq,), (nv,), (m,))  # of q, dq, force_world
         self._rows2 = tuple(int(i) for i in robot.task_rows)
         self._p00 = self._p01 = 0.0
         if robot.nq != robot.nv and self.redundant and self._posture_on:
@@ -241,6 +249,7 @@ class PlasticDeformationController:
         #: viscous friction of the model, read once here, N m s/rad
         self._damp2 = robot.model.damping.tolist()
         self._pose6 = robot.task_dim == 6 and robot.rows_sorted
+        self._xyz = robot.task_rows.tolist() == [0, 1, 2]  # r_e = p - p_0 whole
         self._is_reset = False
         cls = type(self)
         #: a subclass overrides an extension point: step through _step_hooked
@@ -472,18 +481,16 @@ class PlasticDeformationController:
         """
         if not self._is_reset:
             raise ParameterError("reset", None, "call reset(q) before the first step")
-        robot = self.robot
         F = force_world
+        shapes = self._shapes  # ((nq,), (nv,), (m,))
         if not (
-            type(q) is np.ndarray
-            and type(dq) is np.ndarray
-            and type(F) is np.ndarray
+            type(q) is _ND
+            and type(dq) is _ND
+            and type(F) is _ND
             and q.dtype is _F64
             and dq.dtype is _F64
             and F.dtype is _F64
-            and q.shape == (robot.nq,)
-            and dq.shape == (robot.nv,)
-            and F.shape == (robot.task_dim,)
+            and (q.shape, dq.shape, F.shape) == shapes
         ):
             q, dq, F = self._check_inputs(q, dq, F)
         if self._hooked:
@@ -503,11 +510,13 @@ class PlasticDeformationController:
         z = self._z
         self._zF[:] = F
         # r_e: position rows p - p_0; rotation rows log3(R R_0^T) (world rotation vector)
-        if robot._lin_only:
+        if self._xyz:
+            np.subtract(robot.r_tip_world, self._p0, out=self._zre)
+        elif robot._lin_only:
             np.subtract(robot.r_tip_world[robot._pos], self._p0, out=self._zre)
         elif self._pose6:
-            np.subtract(robot.r_tip_world, self._p0, out=self._zre[:3])
-            self._zre[3:] = _log3(robot.R_tip_world @ self._R0T)
+            np.subtract(robot.r_tip_world, self._p0, out=self._zre_p)
+            self._zre_r[:] = _log3(robot.R_tip_world @ self._R0T)
         else:
             self._zre[:] = robot.task_displacement_world(
                 robot.r_tip_world, robot.R_tip_world, self.placement_0
@@ -626,7 +635,7 @@ class PlasticDeformationController:
         self._J_last = J
         if sigma >= self.singular_threshold and det != 0.0:
             # J^-1 = [[d, -b], [-c, a]] / det
-            jp = (d / det, -b / det, -c / det, a / det)
+            j00, j01, j10, j11 = d / det, -b / det, -c / det, a / det
         else:
             lam2 = self._damping_lambda2(sigma)
             if lam2 == 0.0 and det == 0.0:
@@ -635,18 +644,23 @@ class PlasticDeformationController:
             p2, s2 = pp + lam2, s + lam2
             dA = p2 * s2 - r * r
             i00, i01, i11 = s2 / dA, -r / dA, p2 / dA
-            jp = (a * i00 + c * i01, a * i01 + c * i11, b * i00 + d * i01, b * i01 + d * i11)
-        v0 = jp[0] * y0 + jp[1] * y1
-        v1 = jp[2] * y0 + jp[3] * y1
+            j00, j01 = a * i00 + c * i01, a * i01 + c * i11
+            j10, j11 = b * i00 + d * i01, b * i01 + d * i11
+        v0 = j00 * y0 + j01 * y1
+        v1 = j10 * y0 + j11 * y1
         (m00, m01), (m10, m11) = robot.M_q.tolist()
         n0, n1 = robot.nle.tolist()  # a view of data.nle
-        t0 = n0 + self._damp2[0] * dq0 + m00 * v0 + m01 * v1 - a * f0 - c * f1
-        t1 = n1 + self._damp2[1] * dq1 + m10 * v0 + m11 * v1 - b * f0 - d * f1
+        b0, b1 = self._damp2
+        h0, h1 = n0 + b0 * dq0, n1 + b1 * dq1  # h = nle + damping dq
+        jf0, jf1 = a * f0 + c * f1, b * f0 + d * f1  # J^T F
+        t0 = h0 + m00 * v0 + m01 * v1 - a * f0 - c * f1
+        t1 = h1 + m10 * v0 + m11 * v1 - b * f0 - d * f1
         if not math.isfinite(t0 + t1):
             raise NumericalError(f"non-finite torque {(t0, t1)} at q={q}, dq={dq}, F={F}")
         tau = np.array((t0, t1))
         self.tau = tau
-        self._last = ("2x2", jp, J)
+        # what the terms need (see terms_2x2), so that reading them fetches nothing again
+        self._last = ("2x2", (j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1), J)
         self._terms_fresh = False
         _PACK8(z, 0, *yl[2:])  # z[:8] = y[10:18]: the reference at t_{k+1}
         return tau
@@ -656,7 +670,7 @@ class PlasticDeformationController:
         if not np.all(np.isfinite(A)):
             return math.nan
         sigma = float(np.sqrt(max(np.linalg.eigvalsh(A)[0], 0.0)))
-        self._J_ref = J.ravel().copy()
+        self._J_ref = J.copy()
         self._sigma_ref = sigma
         return sigma
 
@@ -672,8 +686,8 @@ class PlasticDeformationController:
             margin = self._sigma_ref - thr
             ok = False
             if self._J_ref is not None and margin > 0.0:
-                dJ = J.ravel() - self._J_ref
-                ok = dJ @ dJ <= margin * margin
+                dJ = J - self._J_ref
+                ok = _vdot(dJ, dJ) <= margin * margin  # ||J - J_ref||_F^2
             if not ok:
                 sigma = self._exact_sigma(J)
                 self._sigma_last = sigma
@@ -693,14 +707,14 @@ class PlasticDeformationController:
         llt = self._llt_L
         llt.compute(Linv)
         if self.redundant:
-            mu = llt.solve(y[4 * m : 5 * m] - JX[:, m])  # Lambda (ysum - J M^-1 tau_0)
+            mu = llt.solve(self._ysum - JX[:, m])  # Lambda (ysum - J M^-1 tau_0)
         else:
-            mu = llt.solve(y[4 * m : 5 * m])
+            mu = llt.solve(self._ysum)
         mu -= F
-        tau = J.T @ mu
+        tau = _dot(mu, J)  # J^T mu
         tau += robot.nle
         tau += self._yc  # damping * dq + tau_0
-        self._last = ("general", llt, J, X, B[m] if self.redundant else None)
+        self._last = ("general", llt, J, X, self._B_tau0)
         return tau
 
     # -- the terms, formed when read ----------------------------------------------
@@ -748,28 +762,20 @@ class PlasticDeformationController:
 
     def _refresh_terms_2x2(self) -> None:
         """The terms of the 2x2 path in scalars: ``T = Y (M J^+)^T``, as the general one."""
-        _, (j00, j01, j10, j11), J = self._last
+        _, (j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1), J = self._last
         robot = self.robot
-        y0, y1, y2, y3, y4, y5, y6, y7 = self._y[:8].tolist()  # nc, ve, in, pl rows
-        (m00, m01), (m10, m11) = robot.M_q.tolist()
+        y0, y1, y2, y3, y4, y5, y6, y7 = self._y8.tolist()  # nc, ve, in, pl rows
         k00, k01 = m00 * j00 + m01 * j10, m00 * j01 + m01 * j11  # K = M J^+
         k10, k11 = m10 * j00 + m11 * j10, m10 * j01 + m11 * j11
-        n0, n1 = robot.nle.tolist()
-        b0, b1 = robot.model.damping.tolist()
-        d0, d1 = robot._dq.tolist()
-        (a, b), (c, d) = J.tolist()
-        f0, f1 = self._zF.tolist()
-        self._terms._flat[:] = (
-            y0 * k00 + y1 * k01 + (n0 + b0 * d0),  # nc
-            y0 * k10 + y1 * k11 + (n1 + b1 * d1),
+        self._terms._flat8[:] = (  # ns (the last two) stays zero
+            y0 * k00 + y1 * k01 + h0,  # nc = K y_nc + h
+            y0 * k10 + y1 * k11 + h1,
             y2 * k00 + y3 * k01,  # ve
             y2 * k10 + y3 * k11,
-            y4 * k00 + y5 * k01 - (a * f0 + c * f1),  # in
-            y4 * k10 + y5 * k11 - (b * f0 + d * f1),
+            y4 * k00 + y5 * k01 - jf0,  # in = K y_in - J^T F
+            y4 * k10 + y5 * k11 - jf1,
             y6 * k00 + y7 * k01,  # pl
             y6 * k10 + y7 * k11,
-            0.0,  # ns
-            0.0,
         )
         t = self._terms._buf
         if self._hooked and self._hook_corrections is not None:
@@ -801,3 +807,31 @@ class PlasticDeformationController:
 
 
 _log3 = pin.log3
+
+
+def terms_2x2(y_rows: np.ndarray, records: np.ndarray) -> np.ndarray:
+    """The four terms of many 2x2 steps at once, N m: (n, 8) rows [nc, ve, in, pl].
+
+    ``y_rows`` (n, 8): the terms' right-hand sides of each step (the controller's
+    ``_y8`` after the step); ``records`` (n, 12): each step's
+    ``(J^+ row-major, M_q row-major, h, J^T F)`` (the second item of ``_last``). The
+    same operations in the same order as :meth:`PlasticDeformationController._refresh_terms_2x2`,
+    so the values are bitwise those of reading :attr:`~PlasticDeformationController.terms`
+    after each step (a test compares them).
+    """
+    j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1 = records.T
+    y0, y1, y2, y3, y4, y5, y6, y7 = y_rows.T
+    k00, k01 = m00 * j00 + m01 * j10, m00 * j01 + m01 * j11  # K = M J^+
+    k10, k11 = m10 * j00 + m11 * j10, m10 * j01 + m11 * j11
+    return np.column_stack(
+        (
+            y0 * k00 + y1 * k01 + h0,
+            y0 * k10 + y1 * k11 + h1,
+            y2 * k00 + y3 * k01,
+            y2 * k10 + y3 * k11,
+            y4 * k00 + y5 * k01 - jf0,
+            y4 * k10 + y5 * k11 - jf1,
+            y6 * k00 + y7 * k01,
+            y6 * k10 + y7 * k11,
+        )
+    )
