@@ -103,17 +103,17 @@ def test_zener_rest_and_held_force_equilibrium(M, K, C, K_e, history):
     assert np.allclose(s[:2], expect, atol=1e-9) and np.allclose(s[4:], expect, atol=1e-9)
 
 
-def exact_blocks(model, history, block_time):
-    """Exact states at every block boundary for the piecewise-constant force (augmented
-    matrix exponential of ds = A s + B F)."""
+def exact_steps(model, history, h, steps_per_block):
+    """Exact states after every step of length h for the piecewise-constant force
+    (augmented matrix exponential of ds = A s + B F)."""
     A, B = model.A, model.B
     s, out = np.zeros(6), []
     for f, blocks in history:
         aug = np.zeros((7, 7))
         aug[:6, :6] = A
         aug[:6, 6] = B @ f
-        e = expm(aug * block_time)
-        for _ in range(blocks):
+        e = expm(aug * h)
+        for _ in range(blocks * steps_per_block):
             s = e[:6, :6] @ s + e[:6, 6]
             out.append(s)
     return np.array(out)
@@ -124,20 +124,22 @@ def exact_blocks(model, history, block_time):
 def test_halving_dt_shrinks_the_rk4_error_about_16_times(M, K, C, kind, history):
     """Global RK4 error ~ h^4: from h to h/2 it shrinks by ~16. The step is set from the
     model's fastest pole, |lambda_max| h = 0.2 (the asymptotic regime); the error is the
-    largest over the block boundaries (blocks of 10 coarse steps, where the force switches:
-    a held force's equilibrium is exact under RK4, so the end state alone can be exact)."""
+    largest over every coarse step time (the force switches every 10 coarse steps). The
+    largest over many times, not the error at one instant: an underdamped model's error
+    oscillates, and at a single instant its leading h^4 term can be near a zero crossing
+    (Voigt, M = 0.2, K = 100, C = 5, one block gave 24 at the block boundary alone)."""
     model = (MaxwellModel if kind == "maxwell" else VoigtModel)(M, K, C)
     h = 0.2 / np.abs(np.linalg.eigvals(model.A)).max()
-    exact = exact_blocks(model, history, 10 * h)
+    exact = exact_steps(model, history, h, 10)
     errors = []
     for dt, n_per_block in ((h, 10), (h / 2, 20)):
         s, states = np.zeros(6), []
         for f, blocks in history:
-            for _ in range(blocks):
-                for _ in range(n_per_block):
-                    s = rk4_step(model.derivative, s, f, dt)
+            for _ in range(blocks * n_per_block):
+                s = rk4_step(model.derivative, s, f, dt)
                 states.append(s)
-        errors.append(np.abs(np.array(states) - exact).max())
+        states = np.array(states)[n_per_block // 10 - 1 :: n_per_block // 10]
+        errors.append(np.abs(states - exact).max())
     n_steps = 20 * sum(b for _, b in history)
     round_off = np.finfo(float).eps * np.abs(exact).max() * n_steps
     assert errors[0] > 100 * round_off  # the ratio is one of truncation errors
