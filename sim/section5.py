@@ -220,16 +220,29 @@ def _rec(scenario: str, case: str, controller: str, **values: Any) -> dict[str, 
 
 
 # -- experiment 1: virtual constant force (Figs. 11, 12) -------------------------------------
-def run_fig12() -> dict[str, SimulationResult]:
+def run_virtual_force(ctrl, plant: Plant | None = None, **meta) -> SimulationResult:
+    """Experiment 1's run (2 s): virtual F = (0.2, 0.2) N for 0.5 s over the sensor reading.
+
+    ``plant``: the true finger, :func:`section5_plant` by default.
+    """
     virtual = ConstantForce([0.2, 0.2], 0.0, 0.5)
-    runs = {}
-    for kind in CONTROLLER_KINDS:
-        env = ProfileEnvironment(ConstantForce([0.0, 0.0], 0.0, 0.5))  # nothing touches it
-        runs[kind] = _run(
-            make_controller(kind), section5_plant(), env, 2.0, ForceSensor(virtual=virtual),
-            scenario="fig12", controller=kind,
-        )  # fmt: skip
-    return runs
+    env = ProfileEnvironment(ConstantForce([0.0, 0.0], 0.0, 0.5))  # nothing touches it
+    plant = section5_plant() if plant is None else plant
+    return _run(ctrl, plant, env, 2.0, ForceSensor(virtual=virtual), **meta)
+
+
+def run_fig12() -> dict[str, SimulationResult]:
+    return {
+        kind: run_virtual_force(make_controller(kind), scenario="fig12", controller=kind)
+        for kind in CONTROLLER_KINDS
+    }
+
+
+def max_dev_before_limit_mm(r: SimulationResult) -> float:
+    """Largest |r_e - r_c| (mm) before joint 2's stop first pushes (the whole run if never)."""
+    t_lim = limit_contact_time(r)
+    dev = deviation_mm(r)
+    return float(dev[r.t < t_lim].max() if t_lim is not None else dev.max())
 
 
 def stop_floor_mm(target_world) -> float:
@@ -251,8 +264,6 @@ def metrics_fig12(runs: dict[str, SimulationResult]) -> list[dict[str, Any]]:
     tip0 = finger_model().tip_position_world(Q_INITIAL)
     for kind, r in runs.items():
         dev = deviation_mm(r)
-        t_lim = limit_contact_time(r)
-        before = r.t < t_lim if t_lim is not None else np.ones(len(r.t), bool)
         desired = np.linalg.norm(r.r_c_world[-1])
         moved = np.linalg.norm(r.r_e_true_world[-1])
         moving = np.abs(r.dq) > 1e-6
@@ -263,7 +274,8 @@ def metrics_fig12(runs: dict[str, SimulationResult]) -> list[dict[str, Any]]:
             _rec(
                 "fig12", "virtual_force", kind,
                 travel_fraction=moved / desired, max_dev_mm=dev.max(),
-                max_dev_before_limit_mm=dev[before].max(), limit_contact_s=t_lim,
+                max_dev_before_limit_mm=max_dev_before_limit_mm(r),
+                limit_contact_s=limit_contact_time(r),
                 end_dev_mm=dev[-1], stop_floor_mm=stop_floor_mm(tip0[:2] + r.r_c_world[-1]),
                 path_dev_mm=path_deviation_mm(r), final_true_m=r.r_e_true_world[-1],
                 desired_final_m=r.r_c_world[-1], joint_start_s=start,
@@ -274,25 +286,31 @@ def metrics_fig12(runs: dict[str, SimulationResult]) -> list[dict[str, Any]]:
 
 
 # -- experiment 2: a human finger pushes (Figs. 13-16) ---------------------------------------
+def run_push(ctrl, plant: Plant | None = None, env=None, **meta) -> SimulationResult:
+    """Experiment 2's run: ``env`` (:func:`human_push` by default) until 0.2 s after its end.
+
+    ``plant``: the true finger, :func:`section5_plant` by default.
+    """
+    env = human_push() if env is None else env
+    plant = section5_plant() if plant is None else plant
+    return _run(ctrl, plant, env, env.end_time + 0.2, ForceSensor(), **meta)
+
+
 def run_fig14() -> dict[str, SimulationResult]:
-    runs = {}
-    env = human_push()
-    for kind in ("nominal", "ipl"):
-        runs[kind] = _run(
-            make_controller(kind), section5_plant(), human_push(), env.end_time + 0.2,
-            ForceSensor(), scenario="fig14", controller=kind,
-        )  # fmt: skip
+    runs = {
+        kind: run_push(make_controller(kind), scenario="fig14", controller=kind)
+        for kind in ("nominal", "ipl")
+    }
     # the paper's nominal run passes the stretched configuration, which joint 2's stop
     # forbids: the same push without the stop shows where nominal control goes
-    runs["nominal_nostop"] = _run(
-        make_controller("nominal"), section5_plant(joint_limit=False), human_push(),
-        env.end_time + 0.2, ForceSensor(), scenario="fig14", controller="nominal_nostop",
-    )  # fmt: skip
+    no_stop = section5_plant(joint_limit=False)
+    runs["nominal_nostop"] = run_push(
+        make_controller("nominal"), no_stop, scenario="fig14", controller="nominal_nostop"
+    )
     # and as the paper ran it: no singularity handling either (the plain inverse of J)
-    runs["nominal_paper"] = _run(
+    runs["nominal_paper"] = run_push(
         make_controller("nominal", singular_threshold=0.0), section5_plant(joint_limit=False),
-        human_push(), env.end_time + 0.2, ForceSensor(), scenario="fig14",
-        controller="nominal_paper",
+        scenario="fig14", controller="nominal_paper",
     )  # fmt: skip
     return runs
 
@@ -395,27 +413,29 @@ def reference_wall() -> ReferenceWall:
     return ReferenceWall([-np.inf, joint2_limit_angle()], [np.inf, np.inf])
 
 
-def run_joint_limit() -> dict[str, SimulationResult]:
-    env = human_push()
-    ctrl = LimitedPlasticController(
-        controller_model(), deformation(), reference_wall(), G_p=G_P, G_v=G_V
-    )
-    wall = _run(ctrl, section5_plant(), env, env.end_time + 0.2, ForceSensor(),
-                scenario="joint_limit", controller="ipl_wall")  # fmt: skip
-    # the same without dry friction: what is left of the gap is not the stiction deadband
-    ctrl = LimitedPlasticController(
-        controller_model(), deformation(), reference_wall(), G_p=G_P, G_v=G_V
-    )
-    visc = _run(ctrl, section5_plant(dry_friction=False), human_push(), env.end_time + 0.2,
-                ForceSensor(), scenario="joint_limit", controller="ipl_wall_viscous")  # fmt: skip
-    # the same wall with the task gains of the deadband rule (stiff_task_gains)
-    G_p, G_v = stiff_task_gains()
-    ctrl = LimitedPlasticController(
+def walled_controller(G_p=G_P, G_v=G_V) -> LimitedPlasticController:
+    """Task-space IPL with :func:`reference_wall` (gains 1/s^2, 1/s; the paper's by default)."""
+    return LimitedPlasticController(
         controller_model(), deformation(), reference_wall(), G_p=G_p, G_v=G_v
     )
-    stiff = _run(ctrl, section5_plant(), human_push(), env.end_time + 0.2, ForceSensor(),
-                 scenario="joint_limit", controller="ipl_wall_stiff")  # fmt: skip
-    return {"ipl_wall": wall, "ipl_wall_viscous": visc, "ipl_wall_stiff": stiff}
+
+
+def run_joint_limit() -> dict[str, SimulationResult]:
+    meta = {"scenario": "joint_limit"}
+    return {
+        "ipl_wall": run_push(walled_controller(), controller="ipl_wall", **meta),
+        # without dry friction: what is left of the gap is not the stiction deadband
+        "ipl_wall_viscous": run_push(
+            walled_controller(),
+            section5_plant(dry_friction=False),
+            controller="ipl_wall_viscous",
+            **meta,
+        ),  # fmt: skip
+        # the task gains of the deadband rule (stiff_task_gains)
+        "ipl_wall_stiff": run_push(
+            walled_controller(*stiff_task_gains()), controller="ipl_wall_stiff", **meta
+        ),
+    }
 
 
 # -- baselines: Voigt and Zener through the same machinery ----------------------------------

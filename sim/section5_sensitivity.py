@@ -17,76 +17,55 @@ from typing import Any
 
 import numpy as np
 
-from maxwell_control import PlasticDeformationController
 from maxwell_control.joint_space import JointSpacePlasticController
-from maxwell_control.reference_limits import LimitedPlasticController
 
-from .contact import ProfileEnvironment
-from .forces import ConstantForce
 from .friction import FINGER_MAX_TORQUE, FINGER_STATIC
 from .section5 import (
-    G_P,
-    G_V,
-    _run,
     controller_model,
     deadband_gains,
     deformation,
     deviation_mm,
     human_push,
-    limit_contact_time,
-    reference_wall,
+    make_controller,
+    max_dev_before_limit_mm,
+    run_push,
+    run_virtual_force,
     section5_plant,
     tip_velocity_world,
     velocity_reversals,
+    walled_controller,
 )
-from .sensor import ForceSensor
 
 
-def _before_stop_max_dev(r) -> float:
-    t_lim = limit_contact_time(r)
-    dev = deviation_mm(r)
-    return float(dev[r.t < t_lim].max() if t_lim is not None else dev.max())
+def _joint_ipl(static_friction) -> JointSpacePlasticController:
+    """Joint-space IPL with the per-joint gains of the deadband rule for ``static_friction``."""
+    G_p, G_v = deadband_gains(static_friction)
+    return JointSpacePlasticController(
+        controller_model(), deformation(), G_p_joint=G_p, G_v_joint=G_v
+    )
 
 
 def sensitivity(static_fraction: float) -> dict[str, Any]:
     """The Section 5 numbers at one static-friction fraction (see the module docstring)."""
     plant = lambda: section5_plant(static_fraction=static_fraction)  # noqa: E731
     f_s = static_fraction * np.array(FINGER_MAX_TORQUE)
-    virtual = ConstantForce([0.2, 0.2], 0.0, 0.5)
-    G_p, G_v = deadband_gains(f_s)
-    ctrls = {
-        "nominal": PlasticDeformationController(controller_model(), deformation(), ipl=False),
-        "ipl": PlasticDeformationController(
-            controller_model(), deformation(), ipl=True, G_p=G_P, G_v=G_V
-        ),
-        "joint": JointSpacePlasticController(
-            controller_model(), deformation(), G_p_joint=G_p, G_v_joint=G_v
-        ),
-    }
-    fig12 = {}
-    for kind, ctrl in ctrls.items():
-        env = ProfileEnvironment(ConstantForce([0.0, 0.0], 0.0, 0.5))
-        fig12[kind] = _run(ctrl, plant(), env, 2.0, ForceSensor(virtual=virtual))
-    nominal = fig12["nominal"]
+    nominal = run_virtual_force(make_controller("nominal"), plant())
     travel = np.linalg.norm(nominal.r_e_true_world[-1]) / np.linalg.norm(nominal.r_c_world[-1])
     env = human_push()
-    push = _run(
-        PlasticDeformationController(controller_model(), deformation(), ipl=False), plant(),
-        human_push(), env.end_time + 0.2, ForceSensor(),
-    )  # fmt: skip
+    push = run_push(make_controller("nominal"), plant())
     during = (push.t >= env.t_start) & (push.t < env.t_release)
-    walled = _run(
-        LimitedPlasticController(controller_model(), deformation(), reference_wall(), G_p=G_P,
-                                 G_v=G_V),
-        plant(), human_push(), env.end_time + 0.2, ForceSensor(),
-    )  # fmt: skip
+    walled = run_push(walled_controller(), plant())
     i_rel = np.searchsorted(walled.t, env.t_release)
     return {
         "static_fraction": static_fraction,
         "static_friction_nm": f_s.tolist(),
         "fig12_nominal_travel_fraction": float(travel),
-        "fig12_ipl_max_dev_before_limit_mm": _before_stop_max_dev(fig12["ipl"]),
-        "fig12_joint_max_dev_before_limit_mm": _before_stop_max_dev(fig12["joint"]),
+        "fig12_ipl_max_dev_before_limit_mm": max_dev_before_limit_mm(
+            run_virtual_force(make_controller("ipl"), plant())
+        ),
+        "fig12_joint_max_dev_before_limit_mm": max_dev_before_limit_mm(
+            run_virtual_force(_joint_ipl(f_s), plant())
+        ),
         "fig14_nominal_peak_force_n": float(push.force_true_world[during, 0].max()),
         "fig14_nominal_reversals_push": velocity_reversals(tip_velocity_world(push)[during, 0]),
         "joint_limit_gap_release_mm": float(deviation_mm(walled)[i_rel]),
@@ -96,10 +75,7 @@ def sensitivity(static_fraction: float) -> dict[str, Any]:
 def pad_sensitivity(stiffness: float, damping: float, t_push: float) -> dict[str, Any]:
     """Nominal control under the human push with another pad (N/m, N s/m) or push time (s)."""
     env = human_push(t_push=t_push, stiffness=stiffness, damping=damping)
-    r = _run(
-        PlasticDeformationController(controller_model(), deformation(), ipl=False),
-        section5_plant(), env, env.end_time + 0.2, ForceSensor(),
-    )  # fmt: skip
+    r = run_push(make_controller("nominal"), env=env)
     during = (r.t >= env.t_start) & (r.t < env.t_release)
     touching = r.force_true_world[during, 0] > 0.0
     return {
@@ -112,16 +88,10 @@ def pad_sensitivity(stiffness: float, damping: float, t_push: float) -> dict[str
 
 def identification_sensitivity(factor: float) -> dict[str, Any]:
     """fig12's joint-space IPL when the breakaway torques behind its gains are off by factor."""
-    G_p, G_v = deadband_gains(factor * np.array(FINGER_STATIC))
-    ctrl = JointSpacePlasticController(
-        controller_model(), deformation(), G_p_joint=G_p, G_v_joint=G_v
-    )
-    env = ProfileEnvironment(ConstantForce([0.0, 0.0], 0.0, 0.5))
-    virtual = ConstantForce([0.2, 0.2], 0.0, 0.5)
-    r = _run(ctrl, section5_plant(), env, 2.0, ForceSensor(virtual=virtual))
+    ctrl = _joint_ipl(factor * np.array(FINGER_STATIC))
     return {
-        "identified_over_true": factor, "G_p_joint": G_p.tolist(),
-        "max_dev_before_limit_mm": _before_stop_max_dev(r),
+        "identified_over_true": factor, "G_p_joint": np.diag(ctrl.G_p_joint).tolist(),
+        "max_dev_before_limit_mm": max_dev_before_limit_mm(run_virtual_force(ctrl)),
     }  # fmt: skip
 
 
