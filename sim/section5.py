@@ -14,11 +14,14 @@ Scenarios (each returns its runs and its metric records):
 
 - ``fig12``: virtual F_x = F_y = 0.2 N for 0.5 s written over the sensor reading;
   nominal, task-space IPL (the paper's gains and ``ipl_stiff`` at the deadband rule's
-  gain level), joint-space IPL (per-joint deadband gains, and the paper's gains).
+  gain level), joint-space IPL (per-joint deadband gains, and the paper's gains); the
+  IPLs again without joint 2's stop (``*_no_stop``).
 - ``fig14`` (with ``fig15``, ``fig16``, ``fig14_nominal`` drawn from the same runs): a
   human fingertip pushes the tip along +x; nominal and IPL, and nominal without joint 2's
   stop with the damped (``nominal_nostop``) and the plain (``nominal_paper``) inverse of
-  J; the force is the pad contact force through the sensor model.
+  J, and the latter under a human who follows the finger on to full stretch
+  (``nominal_paper_follow``, :data:`PUSH_FOLLOW`); the force is the pad contact force
+  through the sensor model.
 - ``singularity``: a push to full stretch and back, damped vs plain pseudo-inverse.
 - ``joint_limit``: the push of fig14 with a virtual wall in the reference (the paper's
   gains, without stiction, and ``ipl_wall_stiff`` at the deadband rule's gain level).
@@ -63,6 +66,10 @@ LIMIT_X_TRAVEL = 0.025  # m: joint 2's stop is where the tip has moved this far 
 #: Finger pad (series of pad and finger): stiffness N/m and damping N s/m (docs/section5.md).
 PAD_STIFFNESS, PAD_DAMPING = 500.0, 2.0
 PUSH = dict(gap=0.002, travel=0.035, t_start=0.1, t_push=1.0, t_hold=0.5, t_withdraw=0.5)
+#: The human who follows the finger on to full stretch (``nominal_paper_follow``): the pad
+#: travels 65 mm (past the 62.6 mm at which the tip is stretched) in 1.8 s, the same
+#: peak speed as PUSH (68 vs 66 mm/s).
+PUSH_FOLLOW = dict(PUSH, travel=0.065, t_push=1.8)
 ZENER_K_E = (20.0, 20.0)  # N/m: the Zener baseline's equilibrium spring
 V_REVERSAL = 1e-3  # m/s: hysteresis of the velocity-reversal counter
 SIGMA_STRETCHED = 1e-3  # m/rad: sigma_min(J) below this counts as the stretched singularity
@@ -231,11 +238,29 @@ def run_virtual_force(ctrl, plant: Plant | None = None, **meta) -> SimulationRes
     return _run(ctrl, plant, env, 2.0, ForceSensor(virtual=virtual), **meta)
 
 
+#: fig12's IPL controllers run again without joint 2's stop (key suffix ``_no_stop``)
+NO_STOP_KINDS = ("ipl", "ipl_stiff", "joint", "joint_paper_gains")
+
+
 def run_fig12() -> dict[str, SimulationResult]:
-    return {
+    """Experiment 1 on the finger with joint 2's stop, and its IPL runs without the stop.
+
+    The issue's experiment 1 names no stop, but the desired end (X = Y = 0.05 m) needs
+    q2 = 54.7 deg, beyond the stop of experiment 2 (62.3 deg): with the stop no controller
+    gets closer than :func:`stop_floor_mm`. The ``*_no_stop`` runs measure the IPLs over the
+    whole run (nominal does not move, so the stop changes nothing for it).
+    """
+    runs = {
         kind: run_virtual_force(make_controller(kind), scenario="fig12", controller=kind)
         for kind in CONTROLLER_KINDS
     }
+    for kind in NO_STOP_KINDS:
+        key = f"{kind}_no_stop"
+        runs[key] = run_virtual_force(
+            make_controller(kind), section5_plant(joint_limit=False), scenario="fig12",
+            controller=key,
+        )  # fmt: skip
+    return runs
 
 
 def max_dev_before_limit_mm(r: SimulationResult) -> float:
@@ -272,7 +297,8 @@ def metrics_fig12(runs: dict[str, SimulationResult]) -> list[dict[str, Any]]:
         ]
         out.append(
             _rec(
-                "fig12", "virtual_force", kind,
+                "fig12", "virtual_force_no_stop" if kind.endswith("_no_stop") else "virtual_force",
+                kind,
                 travel_fraction=moved / desired, max_dev_mm=dev.max(),
                 max_dev_before_limit_mm=max_dev_before_limit_mm(r),
                 limit_contact_s=limit_contact_time(r),
@@ -312,7 +338,18 @@ def run_fig14() -> dict[str, SimulationResult]:
         make_controller("nominal", singular_threshold=0.0), section5_plant(joint_limit=False),
         scenario="fig14", controller="nominal_paper",
     )  # fmt: skip
+    # the paper's nominal run passed the singular configuration while the person pushed:
+    # the same controller and plant under a human who keeps pushing on to full stretch
+    runs["nominal_paper_follow"] = run_push(
+        make_controller("nominal", singular_threshold=0.0), section5_plant(joint_limit=False),
+        human_push(**PUSH_FOLLOW), scenario="fig14", controller="nominal_paper_follow",
+    )  # fmt: skip
     return runs
+
+
+def push_of(kind: str) -> HumanFinger:
+    """The human push a fig14 / joint_limit run used (:data:`PUSH_FOLLOW` for ``*_follow``)."""
+    return human_push(**PUSH_FOLLOW) if kind.endswith("_follow") else human_push()
 
 
 def limit_contact_time(r: SimulationResult) -> float | None:
@@ -321,11 +358,17 @@ def limit_contact_time(r: SimulationResult) -> float | None:
     return float(r.t[np.argmax(hit)]) if hit.any() else None
 
 
+def contact_losses(force: np.ndarray) -> int:
+    """How often a contact force (N) drops from > 0 to 0: the contact is lost."""
+    on = np.asarray(force) > 0.0
+    return int(np.count_nonzero(on[:-1] & ~on[1:]))
+
+
 def metrics_fig14(runs: dict[str, SimulationResult], scenario: str = "fig14"):
-    env = human_push()
     out = []
     q2_lim = joint2_limit_angle()
     for kind, r in runs.items():
+        env = push_of(kind)
         push = (r.t >= env.t_start) & (r.t < env.t_release)
         t_lim = limit_contact_time(r)
         before = push & (r.t < t_lim) if t_lim is not None else push
@@ -339,7 +382,10 @@ def metrics_fig14(runs: dict[str, SimulationResult], scenario: str = "fig14"):
                 velocity_reversals=velocity_reversals(v[before, 0]),
                 velocity_reversals_push=velocity_reversals(v[push, 0]),
                 velocity_reversals_run=velocity_reversals(v[:, 0]),
-                stretched_s=t_sing, saturated_fraction=r.saturated_fraction,
+                contact_losses_push=contact_losses(fx[push]),
+                stretched_s=t_sing, stretched_while_pushed=bool(np.any(singular & push)),
+                push_travel_m=env.travel, release_s=env.t_release,
+                saturated_fraction=r.saturated_fraction,
                 max_abs_tau_cmd_nm=np.abs(r.tau).max(axis=0),
                 peak_force_n=fx[before].max(), peak_force_push_n=fx[push].max(),
                 peak_measured_force_n=np.linalg.norm(r.force_world[before], axis=1).max(),

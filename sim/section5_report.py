@@ -22,6 +22,7 @@ from .section5 import (
     SCENARIOS,
     human_push,
     joint2_limit_angle,
+    push_of,
     run_scenario,
 )
 
@@ -43,6 +44,10 @@ EXTRA = {
     "nominal_paper": {
         "color": "#d62728", "linestyle": "-", "linewidth": 1.0,
         "label": "nominal, no stop, plain inverse (as the paper)",
+    },
+    "nominal_paper_follow": {
+        "color": "#8c564b", "linestyle": "-", "linewidth": 1.0,
+        "label": "as the paper, human follows to the stretch",
     },
     "nominal_nostop": {
         "color": "#ff7f0e", "linestyle": ":", "linewidth": 1.6,
@@ -78,6 +83,12 @@ def _fig(ncols: int, title: str, width: float = 4.6):
     return fig, np.atleast_1d(axes)
 
 
+def _no_stop_style(key: str) -> dict[str, Any]:
+    st = _style(key)
+    st.update(linestyle=":", linewidth=1.4, label=f"{st['label']}, no stop")
+    return st
+
+
 def fig12(runs: dict[str, SimulationResult]):
     with plt.rc_context(RC):
         fig, (a, b, c) = _fig(3, "Fig. 12: virtual F = (0.2, 0.2) N for 0.5 s, plant with stiction")
@@ -86,6 +97,10 @@ def fig12(runs: dict[str, SimulationResult]):
         for k in ("nominal", "ipl", "joint", "joint_paper_gains", "ipl_stiff"):
             r = runs[k]
             a.plot(1e3 * r.r_e_model_world[:, 0], 1e3 * r.r_e_model_world[:, 1], **_style(k))
+        for k in ("ipl", "joint"):  # the same controllers without joint 2's stop
+            r, st = runs.get(f"{k}_no_stop"), _no_stop_style(k)
+            if r is not None:
+                a.plot(1e3 * r.r_e_model_world[:, 0], 1e3 * r.r_e_model_world[:, 1], **st)
         plots._xy_axes(a, "(a) endpoint displacement")
         a.legend(loc="best", fontsize=8)
         qd = runs["joint"].q_ref
@@ -104,6 +119,11 @@ def fig12(runs: dict[str, SimulationResult]):
         for k in ("ipl", "joint", "joint_paper_gains", "ipl_stiff"):
             r = runs[k]
             c.plot(r.t, 1e3 * np.linalg.norm(r.r_c_world - r.r_e_model_world, axis=1), **_style(k))
+        for k in ("ipl", "joint"):
+            r = runs.get(f"{k}_no_stop")
+            if r is not None:
+                dev = np.linalg.norm(r.r_c_world - r.r_e_model_world, axis=1)
+                c.plot(r.t, 1e3 * dev, **_no_stop_style(k))
         hit = [t for t in (runs["joint"].tau_limit_peak[:, 1] > 0).nonzero()[0][:1]]
         for i in hit:
             c.axvline(runs["joint"].t[i], color="grey", linestyle=":", label="joint 2 stop reached")
@@ -188,27 +208,32 @@ def fig16(runs):
 
 
 def fig14_nominal(runs):
-    """Nominal control under the push without the stop: damped vs plain inverse of J."""
+    """Nominal control without the stop: damped vs plain inverse of J, and the plain one
+    under a human who follows the finger on to full stretch."""
+    keys = [k for k in ("nominal_nostop", "nominal_paper", "nominal_paper_follow") if k in runs]
     with plt.rc_context(RC):
-        fig, (a, b, c) = _fig(3, "Nominal control pushed to the stretched configuration",
-                              width=4.0)  # fmt: skip
-        release = human_push().t_release
-        for k in ("nominal_nostop", "nominal_paper"):
+        fig, axes = _fig(4, "Nominal control pushed to the stretched configuration", width=3.6)
+        a, b, c, d = axes
+        for k in keys:
             r = runs[k]
             st = _style(k)
             a.plot(r.t, 1e3 * r.sigma_min, **st)
             b.plot(r.t, 1e3 * np.gradient(r.r_tip_true_world[:, 0], r.t), **st)
             c.semilogy(r.t, np.abs(r.tau).max(axis=1) + 1e-6, **st)
+            d.plot(r.t, r.force_true_world[:, 0], **st)
         c.axhline(0.9, color="grey", linestyle=":", label="joint 1 limit 0.9 N m")
         a.set_ylabel(r"$\sigma_{min}(J)$ [mm/rad]")
         b.set_ylabel("tip velocity x [mm/s]")
         c.set_ylabel("max |computed torque| [N m]")
-        titles = ("(a) smallest singular value", "(b) tip velocity", "(c) command")
-        for ax, t in zip((a, b, c), titles, strict=True):
-            ax.axvline(release, color="grey", linestyle="--", linewidth=0.8)
+        d.set_ylabel("contact force x [N]")
+        titles = ("(a) smallest singular value", "(b) tip velocity", "(c) command", "(d) force")
+        for ax, t in zip(axes, titles, strict=True):
+            for k in keys:  # dashed: when the human lets go
+                ax.axvline(push_of(k).t_release, color=_style(k)["color"], linestyle="--",
+                           linewidth=0.8)  # fmt: skip
             ax.set_xlabel("time [s] (dashed: the human lets go)")
             ax.set_title(t)
-            ax.legend(loc="best", fontsize=7)
+            ax.legend(loc="best", fontsize=6)
         fig.tight_layout()
     return fig
 

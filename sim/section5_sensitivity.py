@@ -7,7 +7,8 @@ nominal travel, the task IPL's and the joint-space IPL's maximum deviation until
 2's stop (the per-joint gains recomputed from that F_s by the deadband rule), the nominal
 human push's peak force and velocity reversals while pushed, and the walled IPL's
 reference-robot gap at release at the paper's gains. The documented values
-(``docs/section5.md``) use 0.10.
+(``docs/section5.md``) use 0.10. ``--pads``, ``--identification`` and ``--follow`` add
+other settings the paper does not give (see their help).
 """
 
 from __future__ import annotations
@@ -21,11 +22,14 @@ from maxwell_control.joint_space import JointSpacePlasticController
 
 from .friction import FINGER_MAX_TORQUE, FINGER_STATIC
 from .section5 import (
+    SIGMA_STRETCHED,
+    contact_losses,
     controller_model,
     deadband_gains,
     deformation,
     deviation_mm,
     human_push,
+    limit_contact_time,
     make_controller,
     max_dev_before_limit_mm,
     run_push,
@@ -77,11 +81,10 @@ def pad_sensitivity(stiffness: float, damping: float, t_push: float) -> dict[str
     env = human_push(t_push=t_push, stiffness=stiffness, damping=damping)
     r = run_push(make_controller("nominal"), env=env)
     during = (r.t >= env.t_start) & (r.t < env.t_release)
-    touching = r.force_true_world[during, 0] > 0.0
     return {
         "pad_stiffness_n_per_m": stiffness, "pad_damping_ns_per_m": damping, "t_push_s": t_push,
         "velocity_reversals_push": velocity_reversals(tip_velocity_world(r)[during, 0]),
-        "contact_losses_push": int(np.count_nonzero(touching[:-1] & ~touching[1:])),
+        "contact_losses_push": contact_losses(r.force_true_world[during, 0]),
         "peak_force_n": float(r.force_true_world[during, 0].max()),
     }  # fmt: skip
 
@@ -95,18 +98,63 @@ def identification_sensitivity(factor: float) -> dict[str, Any]:
     }  # fmt: skip
 
 
+def follow_sensitivity(travel: float, t_push: float, stiffness: float) -> dict[str, Any]:
+    """The paper's nominal (no stop, plain J^-1) and the task IPL under a human who pushes
+    ``travel`` m in ``t_push`` s through a pad of ``stiffness`` N/m (fig14's
+    ``nominal_paper_follow`` and ``ipl`` records, for another push)."""
+    env = human_push(travel=travel, t_push=t_push, stiffness=stiffness)
+    paper = run_push(
+        make_controller("nominal", singular_threshold=0.0), section5_plant(joint_limit=False), env
+    )
+    ipl = run_push(make_controller("ipl"), env=env)
+    during = (paper.t >= env.t_start) & (paper.t < env.t_release)
+    t_lim = limit_contact_time(ipl)
+    before = during & (ipl.t < t_lim) if t_lim is not None else during
+    return {
+        "travel_m": travel, "t_push_s": t_push, "pad_stiffness_n_per_m": stiffness,
+        "paper_reversals_push": velocity_reversals(tip_velocity_world(paper)[during, 0]),
+        "paper_contact_losses_push": contact_losses(paper.force_true_world[during, 0]),
+        "paper_stretched_while_pushed": bool(np.any(paper.sigma_min[during] < SIGMA_STRETCHED)),
+        "paper_peak_force_n": float(paper.force_true_world[during, 0].max()),
+        "ipl_reversals_until_limit": velocity_reversals(tip_velocity_world(ipl)[before, 0]),
+        "ipl_peak_force_until_limit_n": float(ipl.force_true_world[before, 0].max()),
+    }  # fmt: skip
+
+
 PADS = ((200.0, 1.0), (500.0, 2.0), (2000.0, 5.0), (5000.0, 10.0))
+FOLLOW = [(tr, tp, k) for tr in (0.06, 0.065, 0.07, 0.08) for tp in (1.6, 1.8, 2.2)
+          for k in (300.0, 500.0, 1000.0)]  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sim.section5_sensitivity", description=__doc__)
-    ap.add_argument("--fractions", type=float, nargs="+", default=[0.05, 0.10, 0.15])
+    ap.add_argument(
+        "--fractions", type=float, nargs="*", default=[0.05, 0.10, 0.15],
+        help="static friction fractions to run (none: skip)",
+    )  # fmt: skip
     ap.add_argument("--pads", action="store_true", help="also vary the finger pad and push time")
     ap.add_argument(
         "--identification", action="store_true",
         help="also give the per-joint gain rule breakaway torques 0.5-1.5x the true ones",
     )  # fmt: skip
+    ap.add_argument(
+        "--follow", action="store_true",
+        help="also vary how far and how fast the person pushes the paper's nominal on to "
+        "full stretch (travel 60-80 mm, 1.6-2.2 s, pads 300-1000 N/m)",
+    )  # fmt: skip
     args = ap.parse_args(argv)
+    if args.follow:
+        for tr, tp, k in FOLLOW:
+            row = follow_sensitivity(tr, tp, k)
+            print(
+                f"push {1e3 * tr:g} mm in {tp:g} s, pad {k:g} N/m: nominal as the paper "
+                f"{row['paper_reversals_push']} reversals and {row['paper_contact_losses_push']}"
+                f" contact losses while pushed, stretched while pushed "
+                f"{row['paper_stretched_while_pushed']}, peak force "
+                f"{row['paper_peak_force_n']:.2f} N; IPL {row['ipl_reversals_until_limit']} "
+                f"reversals, peak force {row['ipl_peak_force_until_limit_n']:.2f} N until the stop",
+                flush=True,
+            )
     if args.identification:
         for factor in (0.5, 0.7, 1.3, 1.5):
             row = identification_sensitivity(factor)

@@ -2,9 +2,9 @@
 
 Each scenario runs once per module (sim.section5.run_scenario); the assertions are on its
 metric records, the same numbers `maxwell-sim reproduce` writes to metrics.json. Where a
-claim does not hold with the documented physical values (docs/section5.md), the test
-states the claim and is marked xfail(strict=True): it fails the suite if the claim ever
-starts to hold unnoticed, and is never counted as a pass.
+claim depends on a setting the paper does not give (joint 2's stop in experiment 1, how far
+the person pushes, the IPL gains), the test says which setting it uses, and a second test
+asserts what the other setting gives and why (docs/section5.md).
 """
 
 import json
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from sim.cli import main
-from sim.section5 import run_scenario
+from sim.section5 import PUSH, run_scenario
 
 _cache = {}
 
@@ -64,15 +64,16 @@ def test_fig12_joint_2s_stop_puts_the_desired_end_out_of_reach():
         assert r[kind]["end_dev_mm"] >= floor - 0.01, kind  # and none gets below the floor
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: joint 2's stop keeps every controller >= 3.99 mm from the desired end "
-    "(geometry), more than half of the task IPL's 6.57 mm; per-joint gains: 5.66 mm "
-    "over the whole run, 1.96 mm until the stop (docs/section5.md)",
-)
-def test_fig12_joint_space_ipl_halves_the_maximum_deviation_over_the_whole_run():
+def test_fig12_without_the_stop_joint_space_ipl_halves_the_deviation_over_the_whole_run():
     r = records("fig12")
-    assert r["joint"]["max_dev_mm"] <= 0.5 * r["ipl"]["max_dev_mm"]
+    joint, ipl = r["joint_no_stop"], r["ipl_no_stop"]
+    assert joint["case"] == ipl["case"] == "virtual_force_no_stop"
+    assert joint["limit_contact_s"] is None and ipl["limit_contact_s"] is None
+    assert joint["travel_fraction"] > 0.95 and ipl["travel_fraction"] > 0.9
+    assert joint["max_dev_mm"] <= 0.5 * ipl["max_dev_mm"]  # the whole run, end included
+    assert joint["path_dev_mm"] <= 0.5 * ipl["path_dev_mm"]
+    # until the stop the runs with and without it are the same
+    assert ipl["max_dev_mm"] == pytest.approx(r["ipl"]["max_dev_before_limit_mm"], rel=0.02)
 
 
 # -- experiment 2 (Figs. 13-16) -----------------------------------------------------------
@@ -103,13 +104,25 @@ def test_fig14_nominal_as_the_paper_ran_it_vibrates_past_the_stretched_configura
     assert damped["stretched_s"] is not None and damped["velocity_reversals_run"] <= 2
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: nominal breaks away once and runs off (no velocity reversal while "
-    "pushed); the vibration of the paper's Fig. 14a is not reproduced (docs/section5.md)",
-)
-def test_fig14_nominal_shows_stick_slip_vibration():
-    assert records("fig14")["nominal"]["velocity_reversals"] >= 2
+def test_fig14_nominal_as_the_paper_ran_it_vibrates_while_pushed_and_reaches_the_stretch():
+    r = records("fig14")
+    follow, ipl = r["nominal_paper_follow"], r["ipl"]  # the human pushes on to full stretch
+    assert follow["push_travel_m"] > 0.0626  # past the x travel of the stretched tip
+    # stuck, a large force, a sudden move: the contact is lost and found again
+    assert follow["peak_force_push_n"] > 2.0 * ipl["peak_force_n"]
+    assert follow["contact_losses_push"] >= 3
+    # the finger reaches the stretched configuration while pushed, and vibrates there
+    assert follow["stretched_while_pushed"]
+    assert follow["velocity_reversals_push"] >= 10
+    assert ipl["velocity_reversals"] == 0 and ipl["contact_losses_push"] <= 2
+
+
+def test_fig14_nominal_with_the_stop_breaks_away_once_and_runs_off():
+    """Why the stop's nominal run does not vibrate: one slip carries it past the finger."""
+    n = records("fig14")["nominal"]
+    assert n["velocity_reversals_push"] == 0 and n["contact_losses_push"] == 1
+    assert n["max_x_travel_m"] > PUSH["travel"]  # further than the pad ever goes
+    assert n["stretched_s"] is None
 
 
 # -- singularities ------------------------------------------------------------------------
@@ -153,13 +166,21 @@ def test_joint_limit_wall_with_the_deadband_gains_agrees_within_1mm_with_stictio
     assert w["ref_robot_gap_release_mm"] < 1.0 and w["ref_robot_gap_end_mm"] < 1.0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: with stiction the robot stops ~4 mm short of the walled reference, "
-    "the task IPL's stiction deadband at G_p = 4000 (as in fig12), not windup",
-)
-def test_joint_limit_wall_reference_and_robot_agree_within_1mm_with_stiction():
-    assert records("joint_limit")["ipl_wall"]["ref_robot_gap_release_mm"] < 1.0
+def test_joint_limit_wall_gap_at_the_papers_gains_is_the_stiction_deadband_not_windup():
+    """At G_p = 4000 the walled run ends a few mm short; the gap scales as 1 / G_p."""
+    from sim.section5 import G_P, deadband_gains, stiff_task_gains
+
+    w = records("joint_limit")
+    paper, stiff = (
+        w["ipl_wall"]["ref_robot_gap_release_mm"],
+        w["ipl_wall_stiff"]["ref_robot_gap_release_mm"],
+    )
+    # each joint's deadband at the tip at the paper's gains: 1 mm x G_p,i(1 mm) / G_p
+    deadband_mm = deadband_gains()[0] / G_P
+    assert 0.5 * deadband_mm.min() < paper <= deadband_mm.max()
+    ratio = stiff_task_gains()[0] / G_P  # 4.85
+    assert paper / stiff == pytest.approx(ratio, rel=0.3)
+    assert w["ipl_wall_viscous"]["ref_robot_gap_release_mm"] < 1.0  # without stiction: none
 
 
 # -- Voigt / Maxwell / Zener --------------------------------------------------------------
@@ -231,3 +252,27 @@ def test_human_push_rejects_an_unknown_setting():
     assert human_push(stiffness=800.0).stiffness == 800.0
     with pytest.raises(ValueError, match="changes"):
         human_push(stifness=800.0)
+
+
+def test_follow_sensitivity_at_the_scenarios_push_reproduces_the_fig14_records():
+    from sim.section5 import PAD_STIFFNESS, PUSH_FOLLOW
+    from sim.section5_sensitivity import follow_sensitivity
+
+    row = follow_sensitivity(PUSH_FOLLOW["travel"], PUSH_FOLLOW["t_push"], PAD_STIFFNESS)
+    r = records("fig14")
+    follow, ipl = r["nominal_paper_follow"], r["ipl"]
+    assert row["paper_reversals_push"] == follow["velocity_reversals_push"]
+    assert row["paper_contact_losses_push"] == follow["contact_losses_push"]
+    assert row["paper_stretched_while_pushed"] == follow["stretched_while_pushed"]
+    assert row["paper_peak_force_n"] == pytest.approx(follow["peak_force_push_n"], rel=1e-12)
+    # the task IPL under the same longer push: smooth, and a fraction of the force, until
+    # joint 2's stop (fig14's ipl record is for the shorter push)
+    assert row["ipl_reversals_until_limit"] == ipl["velocity_reversals"] == 0
+    assert row["ipl_peak_force_until_limit_n"] <= 0.5 * row["paper_peak_force_n"]
+
+
+def test_contact_losses_counts_drops_to_zero():
+    from sim.section5 import contact_losses
+
+    assert contact_losses([0.0, 1.0, 2.0, 0.0, 0.0, 0.5, 0.0, 1.0]) == 2
+    assert contact_losses([1.0, 1.0]) == 0
