@@ -148,6 +148,79 @@ class HumanFinger(Environment):
         return self.surface(self._t)[0]
 
 
+class HumanGrip(Environment):
+    """A person grips the fingertip, moves it, holds it still, and lets go.
+
+    A two-sided (pinch) spring-damper between a grip point ``g(t)`` and the tip:
+    ``F = k (g - r_tip) + c (dg - v_tip)`` on the tip (N, world) while gripped, zero
+    from ``t_release`` on. ``g(t) = grip_start + direction travel m(t)`` with a
+    minimum-jerk move m from ``t_start`` over ``t_move``, then held for ``t_hold`` s.
+    During the hold the grip is a held obstacle: the force it feels is the tip's
+    reaction (a stress-relaxation test). Peak grip speed 1.875 travel / t_move.
+
+    Args:
+        grip_start: Grip point at t = 0, m, world (2,) or (3,): usually the tip.
+        direction: Move direction (unit after normalising), world (2,) or (3,).
+        travel: Move distance, m (> 0).
+        t_start, t_move, t_hold: Timing, s (t_start >= 0, the others > 0).
+        stiffness: Grip stiffness k, N/m (> 0). damping: Grip damping c, N s/m (>= 0).
+    """
+
+    state_names = ("grip_x", "grip_y", "grip_z")
+
+    def __init__(
+        self,
+        grip_start,
+        direction=(1.0, 0.0, 0.0),
+        travel: float = 0.02,
+        t_start: float = 0.1,
+        t_move: float = 0.5,
+        t_hold: float = 1.0,
+        stiffness: float = 500.0,
+        damping: float = 2.0,
+    ) -> None:
+        self.grip_start = _vec3("grip_start", grip_start)
+        n = _vec3("direction", direction)
+        if np.linalg.norm(n) == 0.0:
+            raise ParameterError("direction", direction, "must not be zero")
+        self.direction = n / np.linalg.norm(n)
+        self.travel = as_positive_scalar("travel", travel)
+        if not (np.isfinite(t_start) and t_start >= 0.0):
+            raise ParameterError("t_start", t_start, "must be finite and >= 0, s")
+        self.t_start = float(t_start)
+        self.t_move = as_positive_scalar("t_move", t_move)
+        self.t_hold = as_positive_scalar("t_hold", t_hold)
+        self.stiffness = as_positive_scalar("stiffness", stiffness)
+        if not (np.isfinite(damping) and damping >= 0.0):
+            raise ParameterError("damping", damping, "must be finite and >= 0, N s/m")
+        self.damping = float(damping)
+        self.t_hold_start = self.t_start + self.t_move
+        self.t_release = self.t_hold_start + self.t_hold
+        self.end_time = self.t_release
+        self._t = 0.0
+
+    def grip(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Grip point (m, world) and its velocity (m/s, world) at t (s)."""
+        m, d = minimum_jerk((t - self.t_start) / self.t_move)
+        u = self.direction * self.travel
+        return self.grip_start + m * u, (d / self.t_move) * u
+
+    def force_world(self, t, r_tip_world, v_tip_world):
+        if t >= self.t_release:
+            return np.zeros(3)
+        g, dg = self.grip(t)
+        return self.stiffness * (g - r_tip_world) + self.damping * (dg - v_tip_world)
+
+    def advance(self, t, h, force_on_tip_world):
+        self._t = t + h
+
+    def reset(self) -> None:
+        self._t = 0.0
+
+    def state(self) -> np.ndarray:
+        return self.grip(self._t)[0]
+
+
 class FreeBody(Environment):
     """A free point mass that hits the fingertip through a soft one-sided contact.
 

@@ -18,8 +18,8 @@ from . import plots
 from .plots import RC, STYLE, plt
 from .runner import SimulationResult
 from .section5 import (
-    HOLD,
     SCENARIOS,
+    human_grip,
     human_push,
     joint2_limit_angle,
     push_of,
@@ -286,22 +286,31 @@ def joint_limit(runs, no_wall: SimulationResult | None):
 
 def voigt_vs_maxwell(runs):
     with plt.rc_context(RC):
-        fig, (a, b) = _fig(2, "Push, hold, release: Voigt vs Maxwell vs Zener (IPL)")
+        fig, (a, b) = _fig(2, "Grip, move, hold, let go: Voigt vs Maxwell vs Zener (IPL)")
         for k in ("voigt", "maxwell", "zener"):
-            r = runs[k]
-            a.plot(r.t, 1e3 * r.r_e_true_world[:, 0], **_style(k))
-            b.plot(r.t, r.force_world[:, 0], **_style(k))
-        env = human_push(**HOLD)
+            for key, extra in ((k, {}), (f"{k}_stiction", {"linewidth": 0.8, "alpha": 0.6})):
+                r, st = runs.get(key), _style(k)
+                if r is None:
+                    continue
+                st.update(extra)
+                if extra:
+                    st.update(linestyle=":", label=f"{st['label']}, with stiction")
+                a.plot(r.t, 1e3 * r.r_e_true_world[:, 0], **st)
+                b.plot(r.t, r.force_true_world[:, 0], **st)
+        env = human_grip()
         t = runs["maxwell"].t
-        a.plot(t, 1e3 * (np.array([env.surface(x)[0][0] for x in t]) - env.surface(0)[0][0])
-               - 1e3 * 0.002, color="grey", linestyle=":", label="human pad surface")  # fmt: skip
+        g0 = env.grip(0.0)[0][0]
+        a.plot(t, [1e3 * (env.grip(x)[0][0] - g0) for x in t], color="grey", linestyle=":",
+               label="grip point (let go at the dashed line)")  # fmt: skip
         a.set_ylabel("tip x displacement [mm]")
         a.set_title("(a) tip")
-        b.set_ylabel("measured $F_x$ [N]")
-        b.set_title("(b) reaction force")
+        b.set_ylabel("force of the grip on the tip, x [N]")
+        b.set_title("(b) reaction force on the held grip")
         for ax in (a, b):
-            ax.set_xlabel("time [s]")
-            ax.legend(loc="best", fontsize=8)
+            ax.axvline(env.t_hold_start, color="grey", linestyle=":", linewidth=0.8)
+            ax.axvline(env.t_release, color="grey", linestyle="--", linewidth=0.8)
+            ax.set_xlabel("time [s] (dotted: hold starts)")
+            ax.legend(loc="best", fontsize=6)
         fig.tight_layout()
     return fig
 

@@ -184,14 +184,40 @@ def test_joint_limit_wall_gap_at_the_papers_gains_is_the_stiction_deadband_not_w
 
 
 # -- Voigt / Maxwell / Zener --------------------------------------------------------------
-def test_voigt_returns_and_presses_maxwell_stays_and_relaxes_zener_in_between():
+def test_voigt_presses_the_held_grip_with_K_d_x_maxwell_relaxes_to_zero_zener_to_K_e_x():
     r = records("voigt_vs_maxwell")
     v, m, z = r["voigt"], r["maxwell"], r["zener"]
-    assert v["final_distance_m"] < 2e-3  # back at r_0 (within the stiction deadband)
-    assert abs(v["reaction_force_end_n"] - v["K_d_x_hold_n"]) < 0.15 * v["K_d_x_hold_n"]
-    assert m["reaction_force_end_n"] < 0.02 and m["final_distance_m"] > 0.01
-    assert 0.0 < z["reaction_force_end_n"] < v["reaction_force_end_n"]
-    assert z["reaction_force_end_n"] > m["reaction_force_end_n"]
+    assert v["case"] == "grip_hold_release"
+    # during the hold (second half): the grip holds every tip near its 20 mm
+    for x in (v, m, z):
+        assert 0.5 * x["grip_travel_m"] < x["x_hold_m"] <= 1.05 * x["grip_travel_m"]
+    assert v["reaction_force_hold_n"] == pytest.approx(v["K_d_x_hold_n"], rel=0.05)
+    assert abs(m["reaction_force_hold_n"]) < 0.02 * v["reaction_force_hold_n"]
+    assert max(abs(f) for f in m["reaction_force_hold_range_n"]) < 0.1  # no force left
+    assert abs(m["reaction_force_hold_start_n"]) > 2.0 * abs(m["reaction_force_hold_n"])
+    assert z["reaction_force_hold_n"] == pytest.approx(z["K_e_x_hold_n"], rel=0.1)
+    assert m["reaction_force_hold_n"] < z["reaction_force_hold_n"] < v["reaction_force_hold_n"]
+
+
+def test_after_the_grip_lets_go_voigt_and_zener_return_maxwell_stays():
+    r = records("voigt_vs_maxwell")
+    v, m, z = r["voigt"], r["maxwell"], r["zener"]
+    assert v["final_distance_m"] < 1e-3 and z["final_distance_m"] < 1e-3  # back at r_0
+    assert m["final_distance_m"] == pytest.approx(m["x_hold_m"], abs=1e-3)  # stays
+    assert all(x["limit_contact_s"] is None for x in (v, m, z))
+
+
+def test_with_stiction_the_models_keep_their_order_and_the_ipl_hunts():
+    r = records("voigt_vs_maxwell")
+    v, m, z = (r[f"{k}_stiction"] for k in ("voigt", "maxwell", "zener"))
+    assert abs(m["reaction_force_hold_n"]) < 0.1 * v["reaction_force_hold_n"]
+    assert m["reaction_force_hold_n"] < z["reaction_force_hold_n"] < v["reaction_force_hold_n"]
+    lo, hi = m["reaction_force_hold_range_n"]
+    assert hi - lo > 5.0 * (
+        r["maxwell"]["reaction_force_hold_range_n"][1]
+        - r["maxwell"]["reaction_force_hold_range_n"][0]
+    )  # stick-slip hunting of the IPL under the grip
+    assert v["final_distance_m"] < 3e-3 and m["final_distance_m"] > 0.015
 
 
 # -- impact ---------------------------------------------------------------------------------

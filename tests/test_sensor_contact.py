@@ -9,7 +9,7 @@ from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationCont
 from maxwell_control.joint_space import JointSpacePlasticController, stiction_deadband_gains
 from maxwell_control.reference_limits import ReferenceWall, WorkspaceWall
 from maxwell_control.sensor_frame import sensor_force_to_world
-from sim.contact import FreeBody, HumanFinger, minimum_jerk
+from sim.contact import FreeBody, HumanFinger, HumanGrip, minimum_jerk
 from sim.finger import Q_INITIAL, finger_model
 from sim.forces import ConstantForce
 from sim.plant import Plant
@@ -79,6 +79,22 @@ def test_human_finger_is_one_sided_smooth_and_returns():
     assert np.allclose(f.force_world(1.3, tip, np.array([100.0, 0, 0])), 0.0)  # never pulls
     with pytest.raises(ParameterError, match="t_push"):
         HumanFinger([0.0, 0.0], t_push=0.0)
+
+
+def test_human_grip_is_two_sided_holds_still_and_lets_go():
+    g = HumanGrip([0.0, 0.0], (2.0, 0.0), travel=0.02, t_start=0.1, t_move=0.5, t_hold=1.0,
+                  stiffness=500.0, damping=2.0)  # fmt: skip
+    assert np.allclose(g.grip(0.35)[1], [0.02 * 1.875 / 0.5, 0.0, 0.0])  # peak speed
+    assert np.allclose(g.grip(1.0)[0], [0.02, 0.0, 0.0]) and np.allclose(g.grip(1.0)[1], 0.0)
+    ahead, behind = np.array([0.03, 0.001, 0.0]), np.array([0.01, 0.0, 0.0])
+    assert np.allclose(g.force_world(1.0, ahead, np.zeros(3)), [-5.0, -0.5, 0.0])  # it pulls
+    assert np.allclose(g.force_world(1.0, behind, [0.1, 0.0, 0.0]), [5.0 - 0.2, 0.0, 0.0])
+    assert g.t_hold_start == pytest.approx(0.6) and g.t_release == pytest.approx(1.6)
+    assert np.allclose(g.force_world(1.6, ahead, np.zeros(3)), 0.0)  # let go
+    with pytest.raises(ParameterError, match="t_move"):
+        HumanGrip([0.0, 0.0], t_move=-1.0)
+    with pytest.raises(ParameterError, match="direction"):
+        HumanGrip([0.0, 0.0], direction=(0.0, 0.0))
 
 
 def test_free_body_conserves_momentum_through_a_contact():
