@@ -365,6 +365,27 @@ def contact_losses(force: np.ndarray) -> int:
     return int(np.count_nonzero(on[:-1] & ~on[1:]))
 
 
+def stick_slip_cycles(dq: np.ndarray, min_stick_steps: int = 5, v_stuck: float = 1e-6) -> int:
+    """Stick -> slip transitions: every joint below ``v_stuck`` (rad/s) for at least
+    ``min_stick_steps`` log steps, then some joint moving."""
+    stuck = np.all(np.abs(dq) < v_stuck, axis=1)
+    count, run = 0, 0
+    for s in stuck:
+        if s:
+            run += 1
+        else:
+            if run >= min_stick_steps:
+                count += 1
+            run = 0
+    return count
+
+
+def breakaway_force_n(r: SimulationResult, t_from: float) -> float | None:
+    """Contact force x (N) when the tip first moves (any |dq| > 1e-6 rad/s) after t_from."""
+    moving = (r.t >= t_from) & np.any(np.abs(r.dq) > 1e-6, axis=1)
+    return float(r.force_true_world[np.argmax(moving), 0]) if moving.any() else None
+
+
 def metrics_fig14(runs: dict[str, SimulationResult], scenario: str = "fig14"):
     out = []
     q2_lim = joint2_limit_angle()
@@ -377,6 +398,7 @@ def metrics_fig14(runs: dict[str, SimulationResult], scenario: str = "fig14"):
         fx = r.force_true_world[:, 0]
         singular = r.sigma_min < SIGMA_STRETCHED
         t_sing = float(r.t[np.argmax(singular)]) if singular.any() else None
+        pre = push & (r.t < t_sing) if t_sing is not None else push  # pushed, not yet stretched
         out.append(
             _rec(
                 scenario, "human_push", kind,
@@ -384,6 +406,11 @@ def metrics_fig14(runs: dict[str, SimulationResult], scenario: str = "fig14"):
                 velocity_reversals_push=velocity_reversals(v[push, 0]),
                 velocity_reversals_run=velocity_reversals(v[:, 0]),
                 contact_losses_push=contact_losses(fx[push]),
+                stick_slip_cycles_push=stick_slip_cycles(r.dq[push]),
+                breakaway_force_n=breakaway_force_n(r, env.t_start),
+                velocity_reversals_push_before_stretch=velocity_reversals(v[pre, 0]),
+                velocity_reversals_push_after_stretch=velocity_reversals(v[push & ~pre, 0]),
+                contact_losses_push_before_stretch=contact_losses(fx[pre]),
                 stretched_s=t_sing, stretched_while_pushed=bool(np.any(singular & push)),
                 push_travel_m=env.travel, release_s=env.t_release,
                 saturated_fraction=r.saturated_fraction,

@@ -108,19 +108,25 @@ def test_fig14_nominal_as_the_paper_ran_it_vibrates_while_pushed_and_reaches_the
     r = records("fig14")
     follow, ipl = r["nominal_paper_follow"], r["ipl"]  # the human pushes on to full stretch
     assert follow["push_travel_m"] > 0.0626  # past the x travel of the stretched tip
-    # stuck, a large force, a sudden move: the contact is lost and found again
-    assert follow["peak_force_push_n"] > 2.0 * ipl["peak_force_n"]
-    assert follow["contact_losses_push"] >= 3
-    # the finger reaches the stretched configuration while pushed, and vibrates there
+    # stuck until a large force (static friction), then a sudden move
+    assert follow["breakaway_force_n"] > 2.0 * ipl["breakaway_force_n"]
+    assert follow["contact_losses_push"] >= 3  # the contact is lost and found again
+    # the finger reaches the stretched configuration while pushed, and vibrates
     assert follow["stretched_while_pushed"]
     assert follow["velocity_reversals_push"] >= 10
-    assert ipl["velocity_reversals"] == 0 and ipl["contact_losses_push"] <= 2
+    assert ipl["velocity_reversals"] == 0
+    # ... and it vibrates there, where J breaks down (the paper's cause), not before:
+    # one stick-slip cycle, not a repeated one
+    assert follow["velocity_reversals_push_after_stretch"] >= 10
+    assert follow["velocity_reversals_push_before_stretch"] <= 2
+    assert follow["stick_slip_cycles_push"] == 1
 
 
 def test_fig14_nominal_with_the_stop_breaks_away_once_and_runs_off():
     """Why the stop's nominal run does not vibrate: one slip carries it past the finger."""
     n = records("fig14")["nominal"]
     assert n["velocity_reversals_push"] == 0 and n["contact_losses_push"] == 1
+    assert n["stick_slip_cycles_push"] == 1 and n["breakaway_force_n"] > 2.0
     assert n["max_x_travel_m"] > PUSH["travel"]  # further than the pad ever goes
     assert n["stretched_s"] is None
 
@@ -295,6 +301,17 @@ def test_follow_sensitivity_at_the_scenarios_push_reproduces_the_fig14_records()
     # joint 2's stop (fig14's ipl record is for the shorter push)
     assert row["ipl_reversals_until_limit"] == ipl["velocity_reversals"] == 0
     assert row["ipl_peak_force_until_limit_n"] <= 0.5 * row["paper_peak_force_n"]
+
+
+def test_stick_slip_cycles_counts_rests_of_at_least_five_steps_then_motion():
+    from sim.section5 import stick_slip_cycles
+
+    dq = np.zeros((30, 2))
+    dq[5:8, 0] = 0.1  # after 5 stuck steps: one
+    dq[10:12, 1] = -0.1  # after 2 stuck steps: none
+    dq[20:, 0] = 0.1  # after 8 stuck steps: one
+    assert stick_slip_cycles(dq) == 2
+    assert stick_slip_cycles(dq, min_stick_steps=2) == 3
 
 
 def test_contact_losses_counts_drops_to_zero():
