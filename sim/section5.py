@@ -15,7 +15,8 @@ Scenarios (each returns its runs and its metric records):
 - ``fig12``: virtual F_x = F_y = 0.2 N for 0.5 s written over the sensor reading;
   nominal, task-space IPL (the paper's gains and ``ipl_stiff`` at the deadband rule's
   gain level), joint-space IPL (per-joint deadband gains, and the paper's gains); the
-  IPLs again without joint 2's stop (``*_no_stop``).
+  IPLs again without joint 2's stop (``*_no_stop``), and the task IPL without stiction
+  either (``ipl_no_stiction``).
 - ``fig14`` (with ``fig15``, ``fig16``, ``fig14_nominal`` drawn from the same runs): a
   human fingertip pushes the tip along +x; nominal and IPL, and nominal without joint 2's
   stop with the damped (``nominal_nostop``) and the plain (``nominal_paper``) inverse of
@@ -261,6 +262,11 @@ def run_fig12() -> dict[str, SimulationResult]:
             make_controller(kind), section5_plant(joint_limit=False), scenario="fig12",
             controller=key,
         )  # fmt: skip
+    # the cause: the task IPL without stiction either (viscous friction only, no stop)
+    runs["ipl_no_stiction"] = run_virtual_force(
+        make_controller("ipl"), section5_plant(joint_limit=False, dry_friction=False),
+        scenario="fig12", controller="ipl_no_stiction",
+    )  # fmt: skip
     return runs
 
 
@@ -285,6 +291,9 @@ def stop_floor_mm(target_world) -> float:
     return 1e3 * max(0.0, float(np.linalg.norm(np.asarray(target_world)[:2])) - R)
 
 
+_FIG12_CASE = {"stop": "virtual_force_no_stop", "stiction": "virtual_force_no_stiction"}
+
+
 def metrics_fig12(runs: dict[str, SimulationResult]) -> list[dict[str, Any]]:
     out = []
     tip0 = finger_model().tip_position_world(Q_INITIAL)
@@ -298,8 +307,7 @@ def metrics_fig12(runs: dict[str, SimulationResult]) -> list[dict[str, Any]]:
         ]
         out.append(
             _rec(
-                "fig12", "virtual_force_no_stop" if kind.endswith("_no_stop") else "virtual_force",
-                kind,
+                "fig12", _FIG12_CASE.get(kind.rsplit("_no_", 1)[-1], "virtual_force"), kind,
                 travel_fraction=moved / desired, max_dev_mm=dev.max(),
                 max_dev_before_limit_mm=max_dev_before_limit_mm(r),
                 limit_contact_s=limit_contact_time(r),

@@ -38,6 +38,18 @@ def test_fig12_ipl_path_deviates_because_the_joints_break_away_at_different_time
     assert ipl["max_dev_mm"] > 2.0 and ipl["path_dev_mm"] > 2.0
 
 
+def test_fig12_stiction_delays_joint_2_and_adds_most_of_the_task_ipls_deviation():
+    r = records("fig12")
+    with_, without = r["ipl_no_stop"], r["ipl_no_stiction"]  # neither has the stop
+    assert without["case"] == "virtual_force_no_stiction"
+    s1, s2 = without["joint_start_s"]
+    assert abs(s2 - s1) < 0.01  # without stiction both joints start at once
+    assert with_["joint_start_s"][1] - with_["joint_start_s"][0] > 0.1
+    assert with_["max_dev_mm"] > 1.5 * without["max_dev_mm"]
+    # what is left without stiction is the controller's viscous model error (0.02 vs 0.05)
+    assert without["max_dev_mm"] > 1.0
+
+
 def test_fig12_joint_space_alone_at_the_papers_gains_reduces_the_deviation_a_little():
     r = records("fig12")
     same = r["joint_paper_gains"]  # joint space, (4000, 520) on both joints
@@ -164,6 +176,17 @@ def test_joint_limit_wall_avoids_the_stop_impact_and_the_windup():
         assert walls[case]["ref_robot_gap_release_mm"] < 0.25 * no_wall["ref_robot_gap_release_mm"]
     assert walls["ipl_wall_viscous"]["ref_robot_gap_release_mm"] < 1.0
     assert walls["ipl_wall_viscous"]["ref_robot_gap_end_mm"] < 1.0
+
+
+def test_joint_limit_wall_narrows_the_range_only_by_its_margin():
+    from maxwell_control.reference_limits import DEFAULT_MARGIN
+
+    w = records("joint_limit")
+    lost = {k: w[k]["min_q2_deg"] - w[k]["q2_limit_deg"] for k in w}
+    margin = np.degrees(DEFAULT_MARGIN)
+    assert margin - 0.5 < lost["ipl_wall_viscous"] < margin + 0.5  # the robot reaches the wall
+    # with stiction the robot stops short of the wall by its deadband, less at higher gains
+    assert margin < lost["ipl_wall_stiff"] < lost["ipl_wall"]
 
 
 def test_joint_limit_wall_with_the_deadband_gains_agrees_within_1mm_with_stiction():

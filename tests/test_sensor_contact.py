@@ -175,6 +175,24 @@ def test_reference_wall_pushes_only_inside_its_margin():
         ReferenceWall([1.0, 1.0], [0.0, 2.0])
 
 
+def test_the_walled_controller_is_the_plain_ipl_away_from_its_walls():
+    from maxwell_control import PlasticDeformationController
+    from maxwell_control.reference_limits import LimitedPlasticController
+
+    far = ReferenceWall([-10.0, -10.0], [10.0, 10.0])  # never reached
+    walled = LimitedPlasticController(finger_model(), MaxwellModel(**PAPER), far, G_p=4000, G_v=520)
+    plain = PlasticDeformationController(finger_model(), MaxwellModel(**PAPER), G_p=4000, G_v=520)
+    rng = np.random.default_rng(3)
+    q = Q_INITIAL.copy()
+    walled.reset(q)
+    plain.reset(q)
+    for _ in range(200):
+        dq, F = rng.normal(0.0, 0.5, 2), rng.normal(0.0, 0.3, 2)
+        q = q + 1e-3 * dq
+        assert np.allclose(walled.step(q, dq, F), plain.step(q, dq, F), rtol=1e-12, atol=1e-12)
+    assert np.allclose(walled.r_c_world, plain.r_c_world, rtol=0, atol=1e-15)
+
+
 def test_workspace_wall_pushes_the_reference_back_inside_the_reach():
     ws = WorkspaceWall([0.0, 0.0], 0.125, margin=0.002, stiffness=2000.0, damping=0.0)
     assert np.allclose(ws.force(np.array([0.1, 0.0]), np.zeros(2)), 0.0)
