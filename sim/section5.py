@@ -468,9 +468,14 @@ def run_singularity() -> dict[str, SimulationResult]:
     return runs
 
 
+TORQUE_JUMP = 0.1  # N m: a step of the applied torque larger than this between periods
+
+
 def metrics_singularity(runs):
     out = []
     for case, r in runs.items():
+        v = tip_velocity_world(r)
+        jumps = np.abs(np.diff(r.tau_applied, axis=0)).max(axis=1) > TORQUE_JUMP
         after = r.t >= SINGULAR_PUSH.end_time + 0.75
         dq_after = np.abs(r.dq[r.t >= SINGULAR_PUSH.end_time]).max()
         out.append(
@@ -480,6 +485,10 @@ def metrics_singularity(runs):
                 min_q2_deg=np.degrees(np.abs(r.q[:, 1]).min()),
                 max_abs_tau_cmd_nm=np.abs(r.tau).max(axis=0), finite=bool(np.isfinite(r.tau).all()),
                 saturated_fraction=r.saturated_fraction,
+                max_abs_tau_applied_nm=np.abs(r.tau_applied).max(axis=0),
+                velocity_reversals=velocity_reversals(v[:, 0]) + velocity_reversals(v[:, 1]),
+                max_tip_speed_mps=np.linalg.norm(v, axis=1).max(),
+                torque_jumps=int(np.count_nonzero(jumps)),
                 max_dev_after_mm=deviation_mm(r)[after].max(),
                 max_joint_speed_recovery_rad_s=dq_after,
                 final_true_m=r.r_e_true_world[-1], desired_final_m=r.r_c_world[-1],

@@ -112,6 +112,37 @@ def test_torque_stays_finite_at_the_stretched_singularity():
     assert c_far.sigma_min > c_far.singular_threshold  # no damping on the paper's paths
 
 
+def test_damping_acts_only_below_the_singular_threshold_and_grows_towards_the_singularity():
+    thr, lam_max = 0.01, 0.005
+    damped = PlasticDeformationController(
+        finger_model(), MaxwellModel(**PAPER), singular_threshold=thr, damping_max=lam_max
+    )
+    plain = PlasticDeformationController(
+        finger_model(), MaxwellModel(**PAPER), singular_threshold=0.0
+    )
+    F, dq = np.array([0.3, -0.1]), np.array([0.4, -0.7])
+    # away from the singularity (sigma_min 0.039 m/rad at the paper's start): the plain inverse
+    q = np.array([-np.pi / 2, np.pi / 2])
+    for c in (damped, plain):
+        c.reset(q)
+    assert np.allclose(damped.step(q, dq, F), plain.step(q, dq, F), rtol=1e-13, atol=1e-15)
+    assert damped.sigma_min > thr
+    # inside the zone: J^T (J J^T + lam^2 I)^-1 with lam^2 = (1 - (sigma/thr)^2) lam_max^2
+    lam2 = []
+    for q2 in (0.4, 0.15, 0.08, 0.0):  # sigma_min about 0.044 sin(q2) m/rad
+        q = np.array([0.0, q2])
+        damped.reset(q)
+        damped.step(q, dq, F)
+        J = damped.robot.J_task_world
+        sigma = np.linalg.svd(J, compute_uv=False).min()
+        assert damped.sigma_min == pytest.approx(sigma, abs=1e-12)
+        expect = (1.0 - (sigma / thr) ** 2) * lam_max**2 if sigma < thr else 0.0
+        ref = J.T @ np.linalg.inv(J @ J.T + expect * np.eye(2))
+        assert np.allclose(damped.pseudo_inverse(J), ref, rtol=1e-10, atol=1e-12)
+        lam2.append(expect)
+    assert lam2[0] == 0.0 < lam2[1] < lam2[2] < lam2[3] == pytest.approx(lam_max**2)
+
+
 def test_controller_model_errors_change_the_torque(q_initial):
     a = PlasticDeformationController(finger_model(), MaxwellModel(**PAPER))
     p = FingerParameters()
