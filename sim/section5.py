@@ -652,8 +652,27 @@ def metrics_impact(runs):
 
 
 # -- registry ---------------------------------------------------------------------------------
+def metrics_fig16(r: SimulationResult) -> dict[str, Any]:
+    """Fig. 16 (the IPL run of fig14): joint 2 reaches its stop; y leaves the desired path."""
+    env = human_push()
+    t_lim = limit_contact_time(r)
+    i_rel = np.searchsorted(r.t, env.t_release)
+    y_dev = 1e3 * np.abs(r.r_e_true_world[:, 1] - r.r_c_world[:, 1])
+    before = r.t < t_lim if t_lim is not None else np.ones(len(r.t), bool)
+    i_lim = int(np.argmax(r.t == t_lim)) if t_lim is not None else None
+    return _rec(
+        "fig16", "human_push", "ipl",
+        limit_contact_s=t_lim, q2_limit_deg=np.degrees(joint2_limit_angle()),
+        q2_at_limit_deg=np.degrees(r.q[i_lim, 1]) if i_lim is not None else None,
+        x_travel_at_limit_m=r.r_e_true_world[i_lim, 0] if i_lim is not None else None,
+        y_dev_before_limit_mm=y_dev[before].max(), y_dev_release_mm=y_dev[i_rel],
+        ref_robot_gap_release_mm=deviation_mm(r)[i_rel],
+        min_q2_deg=np.degrees(r.q[:, 1].min()),
+    )  # fmt: skip
+
+
 def _fig14_records(runs):
-    return metrics_fig14(runs)
+    return metrics_fig14(runs) + [metrics_fig16(runs["ipl"])]
 
 
 def _joint_limit_records(runs):

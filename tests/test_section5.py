@@ -18,10 +18,12 @@ from sim.section5 import PUSH, run_scenario
 _cache = {}
 
 
-def records(name):
+def records(name, scenario=None):
+    """The records of run_scenario(name) whose scenario is ``scenario`` (default: name)."""
     if name not in _cache:
-        _cache[name] = {r["controller"]: r for r in run_scenario(name)[1]}
-    return _cache[name]
+        _cache[name] = run_scenario(name)[1]
+    want = name if scenario is None else scenario
+    return {r["controller"]: r for r in _cache[name] if r["scenario"] == want}
 
 
 # -- experiment 1 (Figs. 11, 12) ----------------------------------------------------------
@@ -100,6 +102,14 @@ def test_fig14_ipl_reaches_joint_2s_stop_after_about_25_mm_of_x_travel():
     assert ipl["limit_contact_s"] is not None
     assert 0.02 <= ipl["x_travel_at_limit_m"] <= 0.035
     assert ipl["ref_robot_gap_release_mm"] > 5.0  # the reference runs on: windup (Fig. 16)
+
+
+def test_fig16_joint_2_reaches_its_stop_then_y_leaves_the_desired_path():
+    f16 = records("fig14", "fig16")["ipl"]
+    assert f16["q2_at_limit_deg"] == pytest.approx(f16["q2_limit_deg"], abs=0.5)
+    assert f16["min_q2_deg"] > f16["q2_limit_deg"] - 0.5  # the stop holds
+    assert f16["y_dev_release_mm"] > 3.0 * f16["y_dev_before_limit_mm"]
+    assert f16["ref_robot_gap_release_mm"] > 5.0  # windup
 
 
 def test_fig14_nominal_without_the_stop_passes_the_stretched_singularity():
@@ -346,3 +356,24 @@ def test_contact_losses_counts_drops_to_zero():
 
     assert contact_losses([0.0, 1.0, 2.0, 0.0, 0.0, 0.5, 0.0, 1.0]) == 2
     assert contact_losses([1.0, 1.0]) == 0
+
+
+def test_every_scenario_the_issue_names_writes_records_with_its_numbers():
+    from sim.section5 import SCENARIOS
+
+    need = {
+        "fig12": {"travel_fraction", "max_dev_mm", "path_dev_mm", "joint_start_s"},
+        "fig14": {"velocity_reversals", "peak_force_n", "stretched_s", "contact_losses_push"},
+        "fig16": {"limit_contact_s", "y_dev_release_mm", "ref_robot_gap_release_mm"},
+        "singularity": {"max_abs_tau_cmd_nm", "finite", "torque_jumps"},
+        "joint_limit": {"peak_limit_torque_nm", "ref_robot_gap_release_mm"},
+        "voigt_vs_maxwell": {"reaction_force_end_n", "reaction_force_hold_n", "K_d_x_hold_n"},
+        "impact": {"peak_force_n", "rebound_speed_mps", "tip_final_displacement_m"},
+    }
+    seen = {}
+    for name in SCENARIOS:
+        for rec in _cache.get(name) or run_scenario(name)[1]:
+            seen.setdefault(rec["scenario"], set()).update(rec)
+    for scenario, fields in need.items():
+        assert scenario in seen, scenario
+        assert fields <= seen[scenario], (scenario, fields - seen[scenario])
