@@ -82,6 +82,8 @@ class JointFriction:
             raise ParameterError("stribeck_velocity", stribeck_velocity, "must be > 0")
         self.nv = n
         self.has_dry = bool(np.any(self.static > 0.0))
+        #: sub-steps whose stick/slip solve hit ``max_iter`` (reset with the plant)
+        self.unconverged_solves = 0
 
     @classmethod
     def viscous_only(cls, viscous: Sequence[float]) -> JointFriction:
@@ -150,6 +152,8 @@ class JointFriction:
                     change = max(change, abs(d))
             if change <= tol:
                 break
+        else:
+            self.unconverged_solves += 1  # counted, and reported in the run's meta
         return np.array(f)
 
     def __repr__(self) -> str:

@@ -153,6 +153,8 @@ class Plant:
         self.tau_dry[:] = 0.0
         self.tau_limit_peak[:] = 0.0
         self.t = 0.0
+        if self.friction is not None:
+            self.friction.unconverged_solves = 0
 
     def tip_position_world(self) -> np.ndarray:
         """The true fingertip position, m, world frame."""

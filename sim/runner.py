@@ -180,6 +180,7 @@ def simulate(
             controller, plant, env, isinstance(force, Environment), sensor, log, n, dt, observer
         )
         info["env_state_names"] = list(env.state_names)
+        info.update(log.pop("_meta"))
         info["sensor"] = (
             None
             if sensor is None
@@ -190,6 +191,9 @@ def simulate(
                 "virtual": sensor.virtual is not None,
             }
         )
+    friction = getattr(plant, "friction", None)
+    if friction is not None:
+        info["friction_unconverged_solves"] = friction.unconverged_solves
     info.update(meta or {})
     return SimulationResult(meta=info, **log)
 
@@ -315,6 +319,7 @@ def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt, obser
     log["env_state"] = np.empty((n, len(env.state_names)))
     log["sigma_min"] = np.empty(n)
     log["tau_limit_peak"] = np.zeros((n, nv))
+    clipped = np.zeros(n, dtype=bool)  # the sensor's reading clipped at its range
     has_q_ref = hasattr(controller, "q_ref")
     if has_q_ref:
         log["q_ref"] = np.empty((n, nq))
@@ -328,6 +333,7 @@ def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt, obser
             f_task = f_true[rows]
         else:
             f_local = sensor.measure(f_true, R_tip)
+            clipped[k] = sensor.clipped
             if sensor.virtual is not None:
                 f_task = sensor.virtual(t)[rows]
             else:
@@ -361,3 +367,4 @@ def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt, obser
         log["tau_limit_peak"][k] = plant.tau_limit_peak
         if observer is not None:
             observer(k, log)
+    log["_meta"] = {"sensor_clipped_steps": int(np.count_nonzero(clipped))}

@@ -50,6 +50,34 @@ def test_a_sliding_joint_stops_without_chattering():
     assert np.all(np.abs(dq[-200:]) < 1e-12)  # and then it is at rest, exactly
 
 
+def test_a_slipping_joint_held_between_coulomb_and_static_friction_sticks_and_stays():
+    f = finger_friction()
+    p = plant()
+    p.reset(Q_INITIAL, [0.0, 0.5])  # joint 2 slides
+    tau = [0.0, 0.5 * (f.coulomb[1] + f.static[1])]  # pushes on, below breakaway
+    dq = run(p, tau, 0.5)
+    assert np.all(np.abs(dq[-100:, 1]) < 1e-12)  # it decelerated and stuck
+    q_stuck = p.q.copy()
+    run(p, tau, 1.0)
+    assert np.all(np.abs(p.q - q_stuck) < 1e-6)  # and stays stuck for 1 s (creep < 1e-6 rad/s)
+    assert abs(p.tau_dry[1] + tau[1]) < 1e-9  # static friction holds it exactly
+
+
+def test_a_slow_torque_ramp_breaks_the_joint_away_at_its_static_friction():
+    p = plant()
+    rate, dt = 0.05, 1e-3  # N m/s on joint 2, so F_s is reached after 0.42 s
+    tau_at_start = None
+    for k in range(1000):
+        tau = rate * k * dt
+        p.step(np.array([0.0, tau]), np.zeros(3), dt)
+        if abs(p.dq[1]) > 1e-9:
+            tau_at_start = tau
+            break
+    assert tau_at_start is not None
+    assert tau_at_start == pytest.approx(FINGER_STATIC[1], abs=2 * rate * dt)
+    assert p.friction.unconverged_solves == 0
+
+
 def test_slip_phase_converges_at_first_order_in_the_substep():
     ends = []
     for h in (5e-4, 2.5e-4, 1.25e-4, 6.25e-5):

@@ -104,6 +104,12 @@ def test_fig14_ipl_reaches_joint_2s_stop_after_about_25_mm_of_x_travel():
     assert ipl["ref_robot_gap_release_mm"] > 5.0  # the reference runs on: windup (Fig. 16)
 
 
+def test_fig14_runs_stay_within_the_sensor_range_and_the_friction_solver_converges():
+    for kind, rec in {**records("fig14"), **records("joint_limit")}.items():
+        assert rec["sensor_clipped_steps"] == 0, kind
+        assert rec["friction_unconverged_solves"] == (None if "viscous" in kind else 0), kind
+
+
 def test_fig16_joint_2_reaches_its_stop_then_y_leaves_the_desired_path():
     f16 = records("fig14", "fig16")["ipl"]
     assert f16["q2_at_limit_deg"] == pytest.approx(f16["q2_limit_deg"], abs=0.5)

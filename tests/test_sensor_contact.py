@@ -56,6 +56,19 @@ def test_sensor_noise_is_seeded_bias_adds_and_range_clips():
         ForceSensor(axial_range=0.0)
 
 
+def test_the_run_reports_how_often_the_sensor_clipped():
+    ctrl = PlasticDeformationController(finger_model(), MaxwellModel(**PAPER), G_p=4000, G_v=520)
+    tip0 = finger_model().tip_position_world(Q_INITIAL)
+    narrow = ForceSensor(axial_range=0.5, radial_range=0.5)  # a push of a few N clips it
+    env = HumanGrip(tip0, travel=0.01, t_start=0.0, t_move=0.1, t_hold=0.1, stiffness=2000.0)
+    r = simulate(ctrl, Plant(finger_model()), env, 0.2, Q_INITIAL, sensor=narrow)
+    clipped = int(np.count_nonzero(np.any(np.abs(r.force_sensor_local) >= 0.5 - 1e-12, axis=1)))
+    assert r.meta["sensor_clipped_steps"] > 0
+    assert r.meta["sensor_clipped_steps"] == clipped
+    wide = simulate(ctrl, Plant(finger_model()), env, 0.2, Q_INITIAL, sensor=ForceSensor())
+    assert wide.meta["sensor_clipped_steps"] == 0
+
+
 def test_virtual_force_overwrites_the_reading_and_nothing_pushes_the_plant():
     ctrl = PlasticDeformationController(finger_model(), MaxwellModel(**PAPER), G_p=4000, G_v=520)
     virtual = ConstantForce([0.2, 0.2], 0.0, 0.5)
