@@ -454,7 +454,12 @@ class PlasticDeformationController:
         lam2 = self._damping_lambda2(sigma_min)
         if lam2 > 0.0:
             JJt = JJt + lam2 * np.eye(JJt.shape[0])
-        return J.T @ np.linalg.inv(JJt)
+        try:
+            return J.T @ np.linalg.inv(JJt)
+        except np.linalg.LinAlgError:
+            raise NumericalError(
+                f"singular Jacobian {J.tolist()} and no damping (singular_threshold = 0)"
+            ) from None
 
     def _check_inputs(self, q, dq, force_world):
         """Full validation (slow path): converted arrays or a ParameterError naming one."""

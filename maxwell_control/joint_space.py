@@ -46,7 +46,10 @@ class JointReference:
         self.robot = controller.robot
         self.data = self.robot.model.createData()
         self.iterations = iterations
-        self.max_step = float(max_step)
+        self.max_step = as_positive_scalar("max_step", max_step)
+        #: |r_0 + r_c - p(q_ref)| after the last update, m (0 inside the workspace; the
+        #: distance the reference has left it by, outside)
+        self.residual_m = 0.0
         self.q_ref = self.robot.neutral()
         self.dq_ref = np.zeros(self.robot.nv)
         self.J_ref = np.zeros((self.robot.task_dim, self.robot.nv))
@@ -71,6 +74,7 @@ class JointReference:
                 step *= self.max_step / big
             q = pin.integrate(model, q, step)
         J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[rows]
+        self.residual_m = float(np.linalg.norm(target - data.oMf[fid].translation[rows]))
         self.J_ref[:] = J
         self.dq_ref = self.ctrl.pseudo_inverse(J) @ dr_c_world
         self.ctrl._sigma_last = sigma

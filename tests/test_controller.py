@@ -143,6 +143,37 @@ def test_damping_acts_only_below_the_singular_threshold_and_grows_towards_the_si
     assert lam2[0] == 0.0 < lam2[1] < lam2[2] < lam2[3] == pytest.approx(lam_max**2)
 
 
+def test_an_exactly_singular_jacobian_without_damping_is_a_numerical_error():
+    from maxwell_control.exceptions import NumericalError
+    from maxwell_control.joint_space import JointReference
+
+    plain = PlasticDeformationController(
+        finger_model(), MaxwellModel(**PAPER), singular_threshold=0.0
+    )
+    with pytest.raises(NumericalError, match="singular"):
+        plain.pseudo_inverse(np.array([[0.0, 0.0], [0.1, 0.05]]))
+    with pytest.raises(ParameterError, match="max_step"):
+        JointReference(plain, max_step=0.0)
+
+
+def test_the_joint_reference_reports_how_far_the_reference_left_the_workspace():
+    from maxwell_control.joint_space import JointReference
+
+    c = make()
+    q0 = np.array([-np.pi / 2, np.pi / 2])
+    c.reset(q0)
+    jr = JointReference(c, iterations=5)
+    jr.reset(q0)
+    jr.update(np.array([0.01, 0.01]), np.zeros(2))  # 14 mm away, inside the workspace
+    jr.update(np.array([0.01, 0.01]), np.zeros(2))
+    assert jr.residual_m < 1e-9
+    far = np.array([1.0, 0.0])  # a metre out; the finger reaches 0.125 m
+    for _ in range(50):
+        jr.update(far, np.zeros(2))
+    r0 = c.r_0_world[:2]
+    assert jr.residual_m == pytest.approx(np.linalg.norm(r0 + far) - 0.125, abs=2e-3)
+
+
 def test_controller_model_errors_change_the_torque(q_initial):
     a = PlasticDeformationController(finger_model(), MaxwellModel(**PAPER))
     p = FingerParameters()
