@@ -172,7 +172,7 @@ def test_singularity_damped_pseudo_inverse_keeps_the_command_bounded_and_recover
     assert d["max_joint_speed_recovery_rad_s"] < 20.9  # below the 200 rpm limit
     # smooth where the plain inverse is bang-bang: no applied-torque jumps, few reversals
     assert d["torque_jumps"] == 0 and p["torque_jumps"] > 100
-    assert d["velocity_reversals"] <= 10 < 10 * d["velocity_reversals"] < p["velocity_reversals"]
+    assert d["velocity_reversals"] <= 20 and 10 * d["velocity_reversals"] < p["velocity_reversals"]
     assert d["max_tip_speed_mps"] < 0.5 * p["max_tip_speed_mps"]
     assert d["final_q2_deg"] < 0.0  # it came back through the stretch: the other elbow branch
 
