@@ -321,14 +321,18 @@ def metrics_fig12(runs: dict[str, SimulationResult]) -> list[dict[str, Any]]:
 
 
 # -- experiment 2: a human finger pushes (Figs. 13-16) ---------------------------------------
-def run_push(ctrl, plant: Plant | None = None, env=None, **meta) -> SimulationResult:
+def run_push(
+    ctrl, plant: Plant | None = None, env=None, sensor: ForceSensor | None = None, **meta
+) -> SimulationResult:
     """Experiment 2's run: ``env`` (:func:`human_push` by default) until 0.2 s after its end.
 
-    ``plant``: the true finger, :func:`section5_plant` by default.
+    ``plant``: the true finger, :func:`section5_plant` by default; ``sensor``: an ideal
+    :class:`~sim.sensor.ForceSensor` (no noise, no bias) by default.
     """
     env = human_push() if env is None else env
     plant = section5_plant() if plant is None else plant
-    return _run(ctrl, plant, env, env.end_time + 0.2, ForceSensor(), **meta)
+    sensor = ForceSensor() if sensor is None else sensor
+    return _run(ctrl, plant, env, env.end_time + 0.2, sensor, **meta)
 
 
 def run_fig14() -> dict[str, SimulationResult]:

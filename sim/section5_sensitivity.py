@@ -7,7 +7,8 @@ nominal travel, the task IPL's and the joint-space IPL's maximum deviation until
 2's stop (the per-joint gains recomputed from that F_s by the deadband rule), the nominal
 human push's peak force and velocity reversals while pushed, and the walled IPL's
 reference-robot gap at release at the paper's gains. The documented values
-(``docs/section5.md``) use 0.10. ``--pads``, ``--identification`` and ``--follow`` add
+(``docs/section5.md``) use 0.10. ``--pads``, ``--identification``, ``--follow`` and
+``--sensor`` add
 other settings the paper does not give (see their help).
 """
 
@@ -32,6 +33,7 @@ from .section5 import (
     limit_contact_time,
     make_controller,
     max_dev_before_limit_mm,
+    metrics_fig14,
     run_push,
     run_virtual_force,
     section5_plant,
@@ -39,6 +41,7 @@ from .section5 import (
     velocity_reversals,
     walled_controller,
 )
+from .sensor import ForceSensor
 
 
 def _joint_ipl(static_friction) -> JointSpacePlasticController:
@@ -121,6 +124,21 @@ def follow_sensitivity(travel: float, t_push: float, stiffness: float) -> dict[s
     }  # fmt: skip
 
 
+def sensor_sensitivity(noise_std: float, bias_x: float, seed: int = 7) -> dict[str, Any]:
+    """fig14's nominal and IPL with a force sensor of ``noise_std`` N (seeded) and a bias
+    of ``bias_x`` N along the sensor's x axis."""
+    row: dict[str, Any] = {"noise_std_n": noise_std, "bias_x_n": bias_x, "seed": seed}
+    env = human_push()
+    for kind in ("nominal", "ipl"):
+        sensor = ForceSensor(noise_std, (bias_x, 0.0, 0.0), rng=np.random.default_rng(seed))
+        rec = metrics_fig14({kind: run_push(make_controller(kind), env=env, sensor=sensor)})[0]
+        row[f"{kind}_reversals"] = rec["velocity_reversals"]
+        row[f"{kind}_peak_force_n"] = rec["peak_force_n"]
+        row[f"{kind}_final_x_m"] = rec["final_true_m"][0]
+    return row
+
+
+SENSORS = ((0.0, 0.0), (0.01, 0.0), (0.03, 0.0), (0.0, 0.05), (0.0, -0.05), (0.03, 0.05))
 PADS = ((200.0, 1.0), (500.0, 2.0), (2000.0, 5.0), (5000.0, 10.0))
 FOLLOW = [(tr, tp, k) for tr in (0.06, 0.065, 0.07, 0.08) for tp in (1.6, 1.8, 2.2)
           for k in (300.0, 500.0, 1000.0)]  # fmt: skip
@@ -142,7 +160,21 @@ def main(argv: list[str] | None = None) -> int:
         help="also vary how far and how fast the person pushes the paper's nominal on to "
         "full stretch (travel 60-80 mm, 1.6-2.2 s, pads 300-1000 N/m)",
     )  # fmt: skip
+    ap.add_argument(
+        "--sensor", action="store_true",
+        help="also give fig14's force sensor noise (0.01, 0.03 N) and a bias (+-0.05 N)",
+    )  # fmt: skip
     args = ap.parse_args(argv)
+    if args.sensor:
+        for noise, bias in SENSORS:
+            row = sensor_sensitivity(noise, bias)
+            print(
+                f"sensor noise {noise:g} N, bias {bias:+g} N: nominal {row['nominal_reversals']}"
+                f" reversals, peak {row['nominal_peak_force_n']:.2f} N; IPL "
+                f"{row['ipl_reversals']} reversals, peak {row['ipl_peak_force_n']:.2f} N, ends "
+                f"at x = {1e3 * row['ipl_final_x_m']:.1f} mm",
+                flush=True,
+            )
     if args.follow:
         for tr, tp, k in FOLLOW:
             row = follow_sensitivity(tr, tp, k)

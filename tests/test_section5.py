@@ -383,3 +383,14 @@ def test_every_scenario_the_issue_names_writes_records_with_its_numbers():
     for scenario, fields in need.items():
         assert scenario in seen, scenario
         assert fields <= seen[scenario], (scenario, fields - seen[scenario])
+
+
+def test_fig14_claims_hold_with_a_noisy_sensor_and_a_bias_drifts_the_maxwell_tip():
+    from sim.section5_sensitivity import sensor_sensitivity
+
+    noisy = sensor_sensitivity(0.03, 0.0)  # seeded
+    assert noisy["ipl_reversals"] == 0
+    assert noisy["ipl_peak_force_n"] <= 0.5 * noisy["nominal_peak_force_n"]
+    clean = records("fig14")["ipl"]["final_true_m"][0]
+    biased = sensor_sensitivity(0.0, 0.05)  # a constant +0.05 N is integrated: it flows on
+    assert biased["ipl_final_x_m"] > clean + 0.005
