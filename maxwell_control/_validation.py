@@ -37,6 +37,17 @@ def as_positive_scalar(name: str, value: Any) -> float:
     return x
 
 
+def as_nonnegative_scalar(name: str, value: Any, unit: str = "") -> float:
+    """Return ``value`` as a finite float >= 0 (``unit`` only words the error)."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(name, value, "must be a number") from exc
+    if not np.isfinite(x) or x < 0.0:
+        raise ParameterError(name, value, f"must be finite and >= 0{', ' + unit if unit else ''}")
+    return x
+
+
 def as_matrix(name: str, value: Any, n: int, *, spd: bool, allow_zero: bool = False) -> np.ndarray:
     """Return an (n, n) matrix from a scalar, a length-n diagonal or an (n, n) matrix.
 

@@ -58,4 +58,5 @@ class FrameNotFoundError(ModelError, KeyError):
 
 
 class NumericalError(MaxwellControlError, ArithmeticError):
-    """A computation produced a non-finite value from finite inputs (never emitted)."""
+    """A computation produced a non-finite value from finite inputs, or cannot be done
+    (an exactly singular Jacobian without damping); its result is never emitted."""

@@ -47,8 +47,8 @@ class JointReference:
         self.data = self.robot.model.createData()
         self.iterations = iterations
         self.max_step = as_positive_scalar("max_step", max_step)
-        #: |r_0 + r_c - p(q_ref)| after the last update, m (0 inside the workspace; the
-        #: distance the reference has left it by, outside)
+        #: |r_0 + r_c - p(q_ref)| after the last update, m: the warm-started IK's lag
+        #: inside the workspace (small), the distance the reference has left it by outside
         self.residual_m = 0.0
         self.q_ref = self.robot.neutral()
         self.dq_ref = np.zeros(self.robot.nv)

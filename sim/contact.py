@@ -21,7 +21,11 @@ from __future__ import annotations
 import numpy as np
 
 from maxwell_control import ParameterError
-from maxwell_control._validation import as_finite_vector, as_positive_scalar
+from maxwell_control._validation import (
+    as_finite_vector,
+    as_nonnegative_scalar,
+    as_positive_scalar,
+)
 
 from .forces import ForceProfile
 
@@ -107,16 +111,12 @@ class HumanFinger(Environment):
             raise ParameterError("normal", normal, "must not be zero")
         self.normal = n / np.linalg.norm(n)
         self.travel = as_positive_scalar("travel", travel)
-        if not (np.isfinite(t_start) and t_start >= 0.0):
-            raise ParameterError("t_start", t_start, "must be finite and >= 0, s")
-        self.t_start = float(t_start)
+        self.t_start = as_nonnegative_scalar("t_start", t_start, "s")
         self.t_push = as_positive_scalar("t_push", t_push)
         self.t_hold = as_positive_scalar("t_hold", t_hold)
         self.t_withdraw = as_positive_scalar("t_withdraw", t_withdraw)
         self.stiffness = as_positive_scalar("stiffness", stiffness)
-        if not (np.isfinite(damping) and damping >= 0.0):
-            raise ParameterError("damping", damping, "must be finite and >= 0, N s/m")
-        self.damping = float(damping)
+        self.damping = as_nonnegative_scalar("damping", damping, "N s/m")
         self.t_release = self.t_start + self.t_push + self.t_hold
         self.end_time = self.t_release + self.t_withdraw
         self._t = 0.0
@@ -185,15 +185,11 @@ class HumanGrip(Environment):
             raise ParameterError("direction", direction, "must not be zero")
         self.direction = n / np.linalg.norm(n)
         self.travel = as_positive_scalar("travel", travel)
-        if not (np.isfinite(t_start) and t_start >= 0.0):
-            raise ParameterError("t_start", t_start, "must be finite and >= 0, s")
-        self.t_start = float(t_start)
+        self.t_start = as_nonnegative_scalar("t_start", t_start, "s")
         self.t_move = as_positive_scalar("t_move", t_move)
         self.t_hold = as_positive_scalar("t_hold", t_hold)
         self.stiffness = as_positive_scalar("stiffness", stiffness)
-        if not (np.isfinite(damping) and damping >= 0.0):
-            raise ParameterError("damping", damping, "must be finite and >= 0, N s/m")
-        self.damping = float(damping)
+        self.damping = as_nonnegative_scalar("damping", damping, "N s/m")
         self.t_hold_start = self.t_start + self.t_move
         self.t_release = self.t_hold_start + self.t_hold
         self.end_time = self.t_release
@@ -254,9 +250,7 @@ class FreeBody(Environment):
             raise ParameterError("normal", normal, "must not be zero")
         self.normal = n / np.linalg.norm(n)
         self.stiffness = as_positive_scalar("stiffness", stiffness)
-        if not (np.isfinite(damping) and damping >= 0.0):
-            raise ParameterError("damping", damping, "must be finite and >= 0, N s/m")
-        self.damping = float(damping)
+        self.damping = as_nonnegative_scalar("damping", damping, "N s/m")
         self.end_time = 0.0
         self.reset()
 

@@ -323,6 +323,8 @@ def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt, obser
     has_q_ref = hasattr(controller, "q_ref")
     if has_q_ref:
         log["q_ref"] = np.empty((n, nq))
+    joint_ref = getattr(controller, "joint_reference", None)  # its IK residual, m
+    ik_residual = 0.0 if joint_ref is not None else None
     terms = controller.terms
     for k in range(n):
         t = k * dt
@@ -350,6 +352,8 @@ def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt, obser
         tau = controller.step(plant.q, plant.dq, f_task)
         if has_q_ref:
             log["q_ref"][k] = controller.q_ref
+            if joint_ref is not None:
+                ik_residual = max(ik_residual, joint_ref.residual_m)
         log["sigma_min"][k] = controller.sigma_min
         log["r_e_model_world"][k] = controller.r_e_world
         log["force_world"][k] = f_task
@@ -368,3 +372,5 @@ def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt, obser
         if observer is not None:
             observer(k, log)
     log["_meta"] = {"sensor_clipped_steps": int(np.count_nonzero(clipped))}
+    if ik_residual is not None:
+        log["_meta"]["max_reference_ik_residual_m"] = ik_residual

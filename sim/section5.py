@@ -15,8 +15,9 @@ Scenarios (each returns its runs and its metric records):
 - ``fig12``: virtual F_x = F_y = 0.2 N for 0.5 s written over the sensor reading;
   nominal, task-space IPL (the paper's gains and ``ipl_stiff`` at the deadband rule's
   gain level), joint-space IPL (per-joint deadband gains, and the paper's gains); the
-  IPLs again without joint 2's stop (``*_no_stop``), and the task IPL without stiction
-  either (``ipl_no_stiction``).
+  IPLs again without joint 2's stop (``*_no_stop``), and the task IPL (no stop either)
+  without dry friction (``ipl_no_dry_friction``) and without the static peak
+  (``ipl_no_static_peak``: F_s = F_c).
 - ``fig14`` (with ``fig15``, ``fig16``, ``fig14_nominal`` drawn from the same runs): a
   human fingertip pushes the tip along +x; nominal and IPL, and nominal without joint 2's
   stop with the damped (``nominal_nostop``) and the plain (``nominal_paper``) inverse of
@@ -56,7 +57,16 @@ from .contact import FreeBody, HumanFinger, HumanGrip, ProfileEnvironment
 from .errors import InjectedError, apply_errors
 from .finger import Q_INITIAL, FingerParameters, finger_model
 from .forces import ConstantForce, ForceSequence
-from .friction import FINGER_STATIC, JointLimit, finger_friction
+from .friction import (
+    FINGER_COULOMB,
+    FINGER_MAX_TORQUE,
+    FINGER_STATIC,
+    FINGER_STRIBECK,
+    FINGER_VISCOUS,
+    JointFriction,
+    JointLimit,
+    finger_friction,
+)
 from .plant import Plant
 from .runner import SimulationResult, simulate
 from .sensor import ForceSensor
@@ -76,6 +86,7 @@ ZENER_K_E = (20.0, 20.0)  # N/m: the Zener baseline's equilibrium spring
 V_REVERSAL = 1e-3  # m/s: hysteresis of the velocity-reversal counter
 SIGMA_STRETCHED = 1e-3  # m/rad: sigma_min(J) below this counts as the stretched singularity
 TIP_DEADBAND = 1e-3  # m: the joint-space IPL's stiction deadband at the tip (deadband_gains)
+LIMITS_NM = np.array(FINGER_MAX_TORQUE)  # the joints' effort limits, N m (Table 2)
 
 
 # -- building blocks ----------------------------------------------------------------------
@@ -262,10 +273,16 @@ def run_fig12() -> dict[str, SimulationResult]:
             make_controller(kind), section5_plant(joint_limit=False), scenario="fig12",
             controller=key,
         )  # fmt: skip
-    # the cause: the task IPL without stiction either (viscous friction only, no stop)
-    runs["ipl_no_stiction"] = run_virtual_force(
+    # the cause, without the stop: no dry friction at all (viscous only), and Coulomb
+    # friction without its static peak (F_s = F_c)
+    runs["ipl_no_dry_friction"] = run_virtual_force(
         make_controller("ipl"), section5_plant(joint_limit=False, dry_friction=False),
-        scenario="fig12", controller="ipl_no_stiction",
+        scenario="fig12", controller="ipl_no_dry_friction",
+    )  # fmt: skip
+    coulomb = JointFriction(FINGER_VISCOUS, FINGER_COULOMB, FINGER_COULOMB, FINGER_STRIBECK)
+    runs["ipl_no_static_peak"] = run_virtual_force(
+        make_controller("ipl"), Plant(finger_model(), friction=coulomb), scenario="fig12",
+        controller="ipl_no_static_peak",
     )  # fmt: skip
     return runs
 
@@ -291,7 +308,11 @@ def stop_floor_mm(target_world) -> float:
     return 1e3 * max(0.0, float(np.linalg.norm(np.asarray(target_world)[:2])) - R)
 
 
-_FIG12_CASE = {"stop": "virtual_force_no_stop", "stiction": "virtual_force_no_stiction"}
+_FIG12_CASE = {
+    "stop": "virtual_force_no_stop",
+    "dry_friction": "virtual_force_no_dry_friction",
+    "static_peak": "virtual_force_no_static_peak",
+}
 
 
 def metrics_fig12(runs: dict[str, SimulationResult]) -> list[dict[str, Any]]:
@@ -353,10 +374,18 @@ def run_fig14() -> dict[str, SimulationResult]:
     )  # fmt: skip
     # the paper's nominal run passed the singular configuration while the person pushed:
     # the same controller and plant under a human who keeps pushing on to full stretch
+    follow = human_push(**PUSH_FOLLOW)
     runs["nominal_paper_follow"] = run_push(
         make_controller("nominal", singular_threshold=0.0), section5_plant(joint_limit=False),
-        human_push(**PUSH_FOLLOW), scenario="fig14", controller="nominal_paper_follow",
+        follow, scenario="fig14", controller="nominal_paper_follow",
     )  # fmt: skip
+    # the same push with the damped inverse, nominal and IPL (no stop either): what is the
+    # push's doing (reaching the stretch) and what the plain inverse's (the vibration)
+    for kind in ("nominal", "ipl"):
+        runs[f"{kind}_follow"] = run_push(
+            make_controller(kind), section5_plant(joint_limit=False), follow,
+            scenario="fig14", controller=f"{kind}_follow",
+        )  # fmt: skip
     return runs
 
 
@@ -375,6 +404,16 @@ def contact_losses(force: np.ndarray) -> int:
     """How often a contact force (N) drops from > 0 to 0: the contact is lost."""
     on = np.asarray(force) > 0.0
     return int(np.count_nonzero(on[:-1] & ~on[1:]))
+
+
+TORQUE_JUMP_FRACTION = 0.25  # a step of the applied torque above this x the joint's limit
+
+
+def torque_jumps(tau_applied: np.ndarray) -> int:
+    """Control periods whose applied torque (N m, (N, nv)) steps by more than
+    ``TORQUE_JUMP_FRACTION`` of a joint's effort limit (Table 2) on some joint."""
+    step = np.abs(np.diff(tau_applied, axis=0))
+    return int(np.count_nonzero(np.any(step > TORQUE_JUMP_FRACTION * LIMITS_NM, axis=1)))
 
 
 def stick_slip_cycles(dq: np.ndarray, min_stick_steps: int = 5, v_stuck: float = 1e-6) -> int:
@@ -418,8 +457,8 @@ def metrics_fig14(runs: dict[str, SimulationResult], scenario: str = "fig14"):
                 velocity_reversals_push=velocity_reversals(v[push, 0]),
                 velocity_reversals_run=velocity_reversals(v[:, 0]),
                 contact_losses_push=contact_losses(fx[push]),
-                sensor_clipped_steps=r.meta.get("sensor_clipped_steps"),
-                friction_unconverged_solves=r.meta.get("friction_unconverged_solves"),
+                torque_jumps_push=torque_jumps(r.tau_applied[push]),
+                saturated_fraction_push=float(np.mean(r.saturated[push])),
                 stick_slip_cycles_push=stick_slip_cycles(r.dq[push]),
                 breakaway_force_n=breakaway_force_n(r, env.t_start),
                 velocity_reversals_push_before_stretch=velocity_reversals(v[pre, 0]),
@@ -474,14 +513,10 @@ def run_singularity() -> dict[str, SimulationResult]:
     return runs
 
 
-TORQUE_JUMP = 0.1  # N m: a step of the applied torque larger than this between periods
-
-
 def metrics_singularity(runs):
     out = []
     for case, r in runs.items():
         v = tip_velocity_world(r)
-        jumps = np.abs(np.diff(r.tau_applied, axis=0)).max(axis=1) > TORQUE_JUMP
         after = r.t >= SINGULAR_PUSH.end_time + 0.75
         dq_after = np.abs(r.dq[r.t >= SINGULAR_PUSH.end_time]).max()
         out.append(
@@ -494,7 +529,7 @@ def metrics_singularity(runs):
                 max_abs_tau_applied_nm=np.abs(r.tau_applied).max(axis=0),
                 velocity_reversals=velocity_reversals(v[:, 0]) + velocity_reversals(v[:, 1]),
                 max_tip_speed_mps=np.linalg.norm(v, axis=1).max(),
-                torque_jumps=int(np.count_nonzero(jumps)),
+                torque_jumps=torque_jumps(r.tau_applied),
                 max_dev_after_mm=deviation_mm(r)[after].max(),
                 max_joint_speed_recovery_rad_s=dq_after,
                 final_true_m=r.r_e_true_world[-1], desired_final_m=r.r_c_world[-1],
@@ -571,11 +606,13 @@ def run_voigt_vs_maxwell() -> dict[str, SimulationResult]:
 
 
 def metrics_voigt_vs_maxwell(runs):
-    """Reaction force on the held grip (N, +x: the tip pushes back towards r_0).
+    """The grip's force on the tip, x (N): +x holds the tip out against a pull back
+    towards r_0, which is the tip's reaction on the held grip (equal and opposite).
 
     ``reaction_force_hold_n`` is the mean over the second half of the hold (stiction makes
     the IPL hunt, so one sample is not the force), with its min-max range;
-    ``reaction_force_end_n`` the sample just before the grip lets go.
+    ``reaction_force_end_n`` the sample just before the grip lets go;
+    ``ref_robot_gap_release_mm`` |r_c - r_e| then.
     """
     env = human_grip()
     out = []
@@ -596,6 +633,7 @@ def metrics_voigt_vs_maxwell(runs):
                 x_hold_m=x_hold, K_d_x_hold_n=K_D[0] * x_hold,
                 K_e_x_hold_n=ZENER_K_E[0] * x_hold,
                 grip_travel_m=env.travel,
+                ref_robot_gap_release_mm=deviation_mm(r)[i_end],
                 peak_force_n=np.abs(fx).max(),
                 limit_contact_s=limit_contact_time(r),
                 final_displacement_m=r.r_e_true_world[-1],
@@ -704,4 +742,10 @@ def run_scenario(name: str) -> tuple[dict[str, SimulationResult], list[dict[str,
         raise ParameterError("scenario", name, f"must be one of {list(SCENARIOS)}")
     run, metrics = SCENARIOS[name]
     runs = run()
-    return runs, metrics(runs)
+    records = metrics(runs)
+    for rec in records:  # what no run may hide: a clipped sensor, an unconverged solve
+        meta = runs[rec["controller"]].meta
+        rec["sensor_clipped_steps"] = meta.get("sensor_clipped_steps")
+        rec["friction_unconverged_solves"] = meta.get("friction_unconverged_solves")
+        rec["max_reference_ik_residual_m"] = meta.get("max_reference_ik_residual_m")
+    return runs, records

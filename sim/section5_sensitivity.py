@@ -38,6 +38,7 @@ from .section5 import (
     run_virtual_force,
     section5_plant,
     tip_velocity_world,
+    torque_jumps,
     velocity_reversals,
     walled_controller,
 )
@@ -116,6 +117,7 @@ def follow_sensitivity(travel: float, t_push: float, stiffness: float) -> dict[s
     return {
         "travel_m": travel, "t_push_s": t_push, "pad_stiffness_n_per_m": stiffness,
         "paper_reversals_push": velocity_reversals(tip_velocity_world(paper)[during, 0]),
+        "paper_torque_jumps_push": torque_jumps(paper.tau_applied[during]),
         "paper_contact_losses_push": contact_losses(paper.force_true_world[during, 0]),
         "paper_stretched_while_pushed": bool(np.any(paper.sigma_min[during] < SIGMA_STRETCHED)),
         "paper_peak_force_n": float(paper.force_true_world[during, 0].max()),
@@ -140,7 +142,7 @@ def sensor_sensitivity(noise_std: float, bias_x: float, seed: int = 7) -> dict[s
 
 SENSORS = ((0.0, 0.0), (0.01, 0.0), (0.03, 0.0), (0.0, 0.05), (0.0, -0.05), (0.03, 0.05))
 PADS = ((200.0, 1.0), (500.0, 2.0), (2000.0, 5.0), (5000.0, 10.0))
-FOLLOW = [(tr, tp, k) for tr in (0.06, 0.065, 0.07, 0.08) for tp in (1.6, 1.8, 2.2)
+FOLLOW = [(tr, tp, k) for tr in (0.06, 0.063, 0.064, 0.065, 0.07, 0.08) for tp in (1.6, 1.8, 2.2)
           for k in (300.0, 500.0, 1000.0)]  # fmt: skip
 
 
@@ -181,7 +183,8 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"push {1e3 * tr:g} mm in {tp:g} s, pad {k:g} N/m: nominal as the paper "
                 f"{row['paper_reversals_push']} reversals and {row['paper_contact_losses_push']}"
-                f" contact losses while pushed, stretched while pushed "
+                f" contact losses and {row['paper_torque_jumps_push']} torque jumps while "
+                f"pushed, stretched while pushed "
                 f"{row['paper_stretched_while_pushed']}, peak force "
                 f"{row['paper_peak_force_n']:.2f} N; IPL {row['ipl_reversals_until_limit']} "
                 f"reversals, peak force {row['ipl_peak_force_until_limit_n']:.2f} N until the stop",

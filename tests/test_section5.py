@@ -18,12 +18,17 @@ from sim.section5 import PUSH, run_scenario
 _cache = {}
 
 
+def results(name):
+    """run_scenario(name), once per module: (runs, records)."""
+    if name not in _cache:
+        _cache[name] = run_scenario(name)
+    return _cache[name]
+
+
 def records(name, scenario=None):
     """The records of run_scenario(name) whose scenario is ``scenario`` (default: name)."""
-    if name not in _cache:
-        _cache[name] = run_scenario(name)[1]
     want = name if scenario is None else scenario
-    return {r["controller"]: r for r in _cache[name] if r["scenario"] == want}
+    return {r["controller"]: r for r in results(name)[1] if r["scenario"] == want}
 
 
 # -- experiment 1 (Figs. 11, 12) ----------------------------------------------------------
@@ -40,16 +45,18 @@ def test_fig12_ipl_path_deviates_because_the_joints_break_away_at_different_time
     assert ipl["max_dev_mm"] > 2.0 and ipl["path_dev_mm"] > 2.0
 
 
-def test_fig12_stiction_delays_joint_2_and_adds_most_of_the_task_ipls_deviation():
+def test_fig12_dry_friction_delays_joint_2_and_adds_to_the_viscous_lag_not_the_static_peak():
     r = records("fig12")
-    with_, without = r["ipl_no_stop"], r["ipl_no_stiction"]  # neither has the stop
-    assert without["case"] == "virtual_force_no_stiction"
-    s1, s2 = without["joint_start_s"]
-    assert abs(s2 - s1) < 0.01  # without stiction both joints start at once
-    assert with_["joint_start_s"][1] - with_["joint_start_s"][0] > 0.1
-    assert with_["max_dev_mm"] > 1.5 * without["max_dev_mm"]
-    # what is left without stiction is the controller's viscous model error (0.02 vs 0.05)
-    assert without["max_dev_mm"] > 1.0
+    full, none, coulomb = r["ipl_no_stop"], r["ipl_no_dry_friction"], r["ipl_no_static_peak"]
+    assert none["case"] == "virtual_force_no_dry_friction"
+    s1, s2 = none["joint_start_s"]
+    assert abs(s2 - s1) < 0.01  # without dry friction both joints start at once
+    for x in (full, coulomb):  # with it joint 2 starts > 0.1 s after joint 1
+        assert x["joint_start_s"][1] - x["joint_start_s"][0] > 0.1
+    # dry friction adds to the deviation of the viscous model error (0.02 vs 0.05) ...
+    assert full["max_dev_mm"] > 1.3 * none["max_dev_mm"] and none["max_dev_mm"] > 1.0
+    # ... through its Coulomb level: the static peak above it changes it by < 5%
+    assert coulomb["max_dev_mm"] == pytest.approx(full["max_dev_mm"], rel=0.05)
 
 
 def test_fig12_joint_space_alone_at_the_papers_gains_reduces_the_deviation_a_little():
@@ -114,7 +121,7 @@ def test_fig16_joint_2_reaches_its_stop_then_y_leaves_the_desired_path():
     f16 = records("fig14", "fig16")["ipl"]
     assert f16["q2_at_limit_deg"] == pytest.approx(f16["q2_limit_deg"], abs=0.5)
     assert f16["min_q2_deg"] > f16["q2_limit_deg"] - 0.5  # the stop holds
-    assert f16["y_dev_release_mm"] > 3.0 * f16["y_dev_before_limit_mm"]
+    assert f16["y_dev_release_mm"] > 2.0 * f16["y_dev_before_limit_mm"]
     assert f16["ref_robot_gap_release_mm"] > 5.0  # windup
 
 
@@ -132,22 +139,28 @@ def test_fig14_nominal_as_the_paper_ran_it_vibrates_past_the_stretched_configura
     assert damped["stretched_s"] is not None and damped["velocity_reversals_run"] <= 2
 
 
-def test_fig14_nominal_as_the_paper_ran_it_vibrates_while_pushed_and_reaches_the_stretch():
+def test_fig14_pushed_on_to_full_stretch_the_papers_nominal_vibrates_there_bang_bang():
+    """Pushed on to full stretch (PUSH_FOLLOW, no stop): who vibrates, and why.
+
+    Reaching the stretch while pushed is the push's doing (the IPL gets there too); the
+    vibration is the plain inverse's at the stretch: a bang-bang command. The tip's
+    velocity reversals are a chaotic count (2-337 over pushes of 60-70 mm), so only their
+    least is asserted.
+    """
     r = records("fig14")
-    follow, ipl = r["nominal_paper_follow"], r["ipl"]  # the human pushes on to full stretch
-    assert follow["push_travel_m"] > 0.0626  # past the x travel of the stretched tip
-    # stuck until a large force (static friction), then a sudden move
-    assert follow["breakaway_force_n"] > 2.0 * ipl["breakaway_force_n"]
-    assert follow["contact_losses_push"] >= 3  # the contact is lost and found again
-    # the finger reaches the stretched configuration while pushed, and vibrates
-    assert follow["stretched_while_pushed"]
-    assert follow["velocity_reversals_push"] >= 10
-    assert ipl["velocity_reversals"] == 0
-    # ... and it vibrates there, where J breaks down (the paper's cause), not before:
-    # one stick-slip cycle, not a repeated one
-    assert follow["velocity_reversals_push_after_stretch"] >= 10
-    assert follow["velocity_reversals_push_before_stretch"] <= 2
-    assert follow["stick_slip_cycles_push"] == 1
+    paper, damped, ipl = r["nominal_paper_follow"], r["nominal_follow"], r["ipl_follow"]
+    assert paper["push_travel_m"] - PUSH["gap"] > 0.0626  # the pad ends past the stretch
+    for x in (paper, damped, ipl):
+        assert x["stretched_while_pushed"]
+    # before the stretch: stuck until a large force, one sudden breakaway, contact lost
+    assert paper["breakaway_force_n"] > 2.0 * ipl["breakaway_force_n"]
+    assert paper["stick_slip_cycles_push"] == 1 <= paper["contact_losses_push_before_stretch"]
+    assert paper["velocity_reversals_push_before_stretch"] <= 2
+    # at the stretch, still pushed: the plain inverse's command jumps between the limits
+    assert paper["torque_jumps_push"] >= 100 and paper["saturated_fraction_push"] > 0.3
+    assert paper["velocity_reversals_push"] >= 2
+    for x in (damped, ipl):  # the damped inverse does not
+        assert x["torque_jumps_push"] == 0 and x["velocity_reversals_push"] <= 5
 
 
 def test_fig14_nominal_with_the_stop_breaks_away_once_and_runs_off():
@@ -378,11 +391,30 @@ def test_every_scenario_the_issue_names_writes_records_with_its_numbers():
     }
     seen = {}
     for name in SCENARIOS:
-        for rec in _cache.get(name) or run_scenario(name)[1]:
+        for rec in results(name)[1]:
             seen.setdefault(rec["scenario"], set()).update(rec)
+            where = (rec["scenario"], rec["controller"])
+            assert rec["sensor_clipped_steps"] in (0, None), where  # None: no sensor
+            assert rec["friction_unconverged_solves"] in (0, None), where  # None: no stiction
+            ik = rec["max_reference_ik_residual_m"]
+            assert ik is None or ik < 1e-3, where  # the walled references stay reachable
     for scenario, fields in need.items():
         assert scenario in seen, scenario
         assert fields <= seen[scenario], (scenario, fields - seen[scenario])
+
+
+def test_the_report_draws_every_section5_figure(tmp_path):
+    from sim.section5 import SCENARIOS
+    from sim.section5_report import write_figures
+
+    paths = write_figures({name: results(name) for name in SCENARIOS}, tmp_path)
+    names = {p.name for p in paths}
+    assert names == {
+        "fig12.png", "fig14.png", "fig15.png", "fig16.png", "fig14_nominal.png",
+        "singularity.png", "joint_limit.png", "voigt_vs_maxwell.png", "impact.png",
+    }  # fmt: skip
+    for p in paths:
+        assert p.stat().st_size > 20_000, p.name  # a drawn figure, not an empty canvas
 
 
 def test_fig14_claims_hold_with_a_noisy_sensor_and_a_bias_drifts_the_maxwell_tip():

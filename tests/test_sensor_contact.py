@@ -108,6 +108,11 @@ def test_human_grip_is_two_sided_holds_still_and_lets_go():
         HumanGrip([0.0, 0.0], t_move=-1.0)
     with pytest.raises(ParameterError, match="direction"):
         HumanGrip([0.0, 0.0], direction=(0.0, 0.0))
+    for bad in ("soft", -1.0, np.nan):
+        with pytest.raises(ParameterError, match="damping"):
+            HumanGrip([0.0, 0.0], damping=bad)
+    with pytest.raises(ParameterError, match="t_start"):
+        HumanFinger([0.0, 0.0], t_start="now")
 
 
 def test_free_body_conserves_momentum_through_a_contact():
