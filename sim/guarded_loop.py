@@ -41,7 +41,8 @@ class GuardedRun:
     Attributes (N_rec recorded rows, every ``record_every``-th step, time t_k before it):
         t (N_rec,) s; tip_world (N_rec, 3) true tip position, m; r_c_world (N_rec, m)
         reference displacement, m; tau (N_rec, nv) emitted torque, N m;
-        force_task (N_rec, m) true force rows, N.
+        force_task (N_rec, m) true force rows, N; q (N_rec, nq) joint positions, rad;
+        sigma_min (N_rec,) the controller's smallest singular value of J, m/rad.
     Statistics over every step:
         max_abs_tau N m; max_dtau largest per-step change of any joint's torque, N m;
         all_finite every torque, q and dq finite; limited_steps steps changed by
@@ -58,6 +59,8 @@ class GuardedRun:
     all_finite: bool
     limited_steps: int
     rss_kib: list[tuple[float, int]] = field(default_factory=list)
+    q: np.ndarray | None = None
+    sigma_min: np.ndarray | None = None
 
 
 def run_guarded(
@@ -98,6 +101,8 @@ def run_guarded(
     r_c = np.empty((n_rec, m))
     tau_log = np.empty((n_rec, nv))
     f_log = np.empty((n_rec, m))
+    q_log = np.empty((n_rec, plant.model.nq))
+    sigma_log = np.empty(n_rec)
     rss_every = max(1, n // 10)
     rss: list[tuple[float, int]] = []
     prev = np.zeros(nv)
@@ -124,6 +129,8 @@ def run_guarded(
             r_c[i] = guard.controller.r_c_world
             tau_log[i] = tau
             f_log[i] = f_true[rows]
+            q_log[i] = plant.q
+            sigma_log[i] = guard.controller.sigma_min
         if k % rss_every == 0:
             rss.append((t, rss_kib()))
         plant.step(tau, f_ext, dt)
@@ -131,4 +138,6 @@ def run_guarded(
             finite = False
             break
     finite = finite and bool(np.isfinite(max_abs))
-    return GuardedRun(t_log, tip, r_c, tau_log, f_log, max_abs, max_d, finite, limited, rss)
+    return GuardedRun(
+        t_log, tip, r_c, tau_log, f_log, max_abs, max_d, finite, limited, rss, q_log, sigma_log
+    )

@@ -24,7 +24,8 @@ Scenarios (each returns its runs and its metric records):
   J, and the latter under a human who follows the finger on to full stretch
   (``nominal_paper_follow``, :data:`PUSH_FOLLOW`); the force is the pad contact force
   through the sensor model.
-- ``singularity``: a push to full stretch and back, damped vs plain pseudo-inverse.
+- ``singularity``: a push to full stretch and back, damped vs plain pseudo-inverse, the
+  damped one with a workspace wall, and behind the safety guard (``damped_guarded``).
 - ``joint_limit``: the push of fig14 with a virtual wall in the reference (the paper's
   gains, without stiction, and ``ipl_wall_stiff`` at the deadband rule's gain level).
 - ``voigt_vs_maxwell``: a person grips the tip, moves it, holds it (a held obstacle)
@@ -34,6 +35,7 @@ Scenarios (each returns its runs and its metric records):
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -52,6 +54,7 @@ from maxwell_control.reference_limits import (
     ReferenceWall,
     WorkspaceWall,
 )
+from maxwell_control.safety import GuardSettings, SafetyGuard
 
 from .contact import FreeBody, HumanFinger, HumanGrip, ProfileEnvironment
 from .errors import InjectedError, apply_errors
@@ -67,6 +70,7 @@ from .friction import (
     JointLimit,
     finger_friction,
 )
+from .guarded_loop import GuardedRun, run_guarded
 from .plant import Plant
 from .runner import SimulationResult, simulate
 from .sensor import ForceSensor
@@ -510,12 +514,54 @@ def run_singularity() -> dict[str, SimulationResult]:
         ctrl, section5_plant(joint_limit=False, dry_friction=False), SINGULAR_PUSH, 3.5,
         ForceSensor(), scenario="singularity", controller="damped_wall",
     )  # fmt: skip
+    # the damped inverse behind the library's safety guard, as a real finger would run it:
+    # the emitted torque is clipped, rate-limited, and the reference kept on a leash
+    guard = SafetyGuard(make_controller("ipl", singular_threshold=0.01), guarded_settings())
+    runs["damped_guarded"] = run_guarded(
+        guard, section5_plant(joint_limit=False, dry_friction=False),
+        lambda t: np.asarray(SINGULAR_PUSH(t), dtype=float), 3.5, Q_INITIAL.copy(),
+    )  # fmt: skip
     return runs
+
+
+#: The safety guard of the ``damped_guarded`` case: clipping at the effort limits, the
+#: anti-windup leash (0.5 mm) and a torque rate limit of 20 N m/s (0.02 N m per period,
+#: a tenth of joint 2's limit); every other protection off (no force here to tare).
+GUARD_RATE = 20.0  # N m/s
+
+
+def guarded_settings() -> GuardSettings:
+    return dataclasses.replace(
+        GuardSettings.off(), saturate=True, windup_leash=5e-4, max_torque_rate=GUARD_RATE
+    )
+
+
+def metrics_guarded_singularity(r: GuardedRun) -> dict[str, Any]:
+    """The singularity record of a :func:`sim.guarded_loop.run_guarded` run (emitted torque)."""
+    tip0 = finger_model().tip_position_world(Q_INITIAL)
+    v = np.gradient(r.tip_world, r.t, axis=0)
+    return _rec(
+        "singularity", "stretch", "damped_guarded",
+        min_sigma_m_per_rad=r.sigma_min.min(),
+        max_reach_m=np.linalg.norm(r.tip_world[:, :2], axis=1).max(),
+        min_q2_deg=np.degrees(np.abs(r.q[:, 1]).min()),
+        max_abs_tau_cmd_nm=np.abs(r.tau).max(axis=0), finite=r.all_finite,
+        limited_fraction=r.limited_steps / len(r.t),
+        max_torque_step_nm=np.abs(np.diff(r.tau, axis=0)).max(axis=0),
+        torque_jumps=torque_jumps(r.tau),
+        velocity_reversals=velocity_reversals(v[:, 0]) + velocity_reversals(v[:, 1]),
+        max_tip_speed_mps=np.linalg.norm(v, axis=1).max(),
+        final_true_m=(r.tip_world[-1] - tip0)[:2], desired_final_m=r.r_c_world[-1],
+        final_q2_deg=np.degrees(r.q[-1, 1]),
+    )  # fmt: skip
 
 
 def metrics_singularity(runs):
     out = []
     for case, r in runs.items():
+        if isinstance(r, GuardedRun):
+            out.append(metrics_guarded_singularity(r))
+            continue
         v = tip_velocity_world(r)
         after = r.t >= SINGULAR_PUSH.end_time + 0.75
         dq_after = np.abs(r.dq[r.t >= SINGULAR_PUSH.end_time]).max()
@@ -744,7 +790,7 @@ def run_scenario(name: str) -> tuple[dict[str, SimulationResult], list[dict[str,
     runs = run()
     records = metrics(runs)
     for rec in records:  # what no run may hide: a clipped sensor, an unconverged solve
-        meta = runs[rec["controller"]].meta
+        meta = getattr(runs[rec["controller"]], "meta", {})  # a GuardedRun has none
         rec["sensor_clipped_steps"] = meta.get("sensor_clipped_steps")
         rec["friction_unconverged_solves"] = meta.get("friction_unconverged_solves")
         rec["max_reference_ik_residual_m"] = meta.get("max_reference_ik_residual_m")

@@ -61,6 +61,10 @@ EXTRA = {
     "damped_wall": {
         "color": "#2ca02c", "linestyle": "-", "linewidth": 1.4, "label": "damped + workspace wall",
     },
+    "damped_guarded": {
+        "color": "#9467bd", "linestyle": "--", "linewidth": 1.4,
+        "label": "damped + safety guard (emitted)",
+    },
     "ipl_wall": {"color": "#2ca02c", "linestyle": "-", "linewidth": 1.6, "label": "IPL + wall"},
     "ipl_wall_viscous": {
         "color": "#17becf", "linestyle": "-", "linewidth": 1.2, "label": "IPL + wall, no stiction",
@@ -241,8 +245,10 @@ def fig14_nominal(runs):
 def singularity(runs):
     with plt.rc_context(RC):
         fig, (a, b, c) = _fig(3, "Singularity: push to full stretch and back", width=4.0)
-        for k in ("plain", "damped", "damped_wall"):
-            r = runs[k]
+        for k in ("plain", "damped", "damped_wall", "damped_guarded"):
+            r = runs.get(k)
+            if r is None:
+                continue
             a.plot(r.t, 1e3 * r.sigma_min, **_style(k))
             b.semilogy(r.t, np.abs(r.tau).max(axis=1) + 1e-6, **_style(k))
             c.plot(r.t, np.degrees(r.q[:, 1]), **_style(k))
@@ -421,5 +427,6 @@ def reproduce_section5(
     if save_results:
         for n, (runs, _) in results.items():
             for c, res in runs.items():
-                res.save(Path(out) / f"{n}_{c}.npz")
+                if isinstance(res, SimulationResult):  # a guarded run keeps no full log
+                    res.save(Path(out) / f"{n}_{c}.npz")
     return records, time.perf_counter() - t0

@@ -190,6 +190,21 @@ def test_singularity_damped_pseudo_inverse_keeps_the_command_bounded_and_recover
     assert d["final_q2_deg"] < 0.0  # it came back through the stretch: the other elbow branch
 
 
+def test_singularity_behind_the_safety_guard_full_stretch_within_the_limits_and_smooth():
+    from sim.section5 import GUARD_RATE, LIMITS_NM
+
+    g = records("singularity")["damped_guarded"]
+    assert g["min_sigma_m_per_rad"] < 1e-4 and g["max_reach_m"] > 0.1249  # fully stretched
+    assert g["finite"]
+    assert np.all(np.less_equal(g["max_abs_tau_cmd_nm"], LIMITS_NM + 1e-12))  # emitted
+    assert np.all(np.less_equal(g["max_torque_step_nm"], GUARD_RATE * 1e-3 + 1e-12))
+    assert g["limited_fraction"] < 0.05  # the leash keeps the command mostly unclipped
+    assert g["velocity_reversals"] <= 10
+    # the reference and the tip agree at the end (no windup) and the elbow keeps its branch
+    assert np.linalg.norm(np.subtract(g["final_true_m"], g["desired_final_m"])) < 1e-3
+    assert g["final_q2_deg"] > 0.0
+
+
 def test_singularity_workspace_wall_keeps_the_command_within_the_torque_limits():
     w = records("singularity")["damped_wall"]
     assert w["min_sigma_m_per_rad"] > 0.01  # never in the damped zone
