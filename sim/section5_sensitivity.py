@@ -81,16 +81,22 @@ def sensitivity(static_fraction: float) -> dict[str, Any]:
 
 
 def pad_sensitivity(stiffness: float, damping: float, t_push: float) -> dict[str, Any]:
-    """Nominal control under the human push with another pad (N/m, N s/m) or push time (s)."""
+    """Nominal control and the IPL under the human push with another pad (N/m, N s/m) or
+    push time (s): fig14's numbers while pushed."""
     env = human_push(t_push=t_push, stiffness=stiffness, damping=damping)
-    r = run_push(make_controller("nominal"), env=env)
-    during = (r.t >= env.t_start) & (r.t < env.t_release)
-    return {
+    row: dict[str, Any] = {
         "pad_stiffness_n_per_m": stiffness, "pad_damping_ns_per_m": damping, "t_push_s": t_push,
-        "velocity_reversals_push": velocity_reversals(tip_velocity_world(r)[during, 0]),
-        "contact_losses_push": contact_losses(r.force_true_world[during, 0]),
-        "peak_force_n": float(r.force_true_world[during, 0].max()),
     }  # fmt: skip
+    for kind in ("nominal", "ipl"):
+        rec = metrics_fig14({kind: run_push(make_controller(kind), env=env)})[0]
+        pre = "" if kind == "nominal" else "ipl_"
+        row[f"{pre}velocity_reversals_push"] = rec["velocity_reversals_push"]
+        row[f"{pre}contact_losses_push"] = rec["contact_losses_push"]
+        row[f"{pre}stick_slip_cycles_push"] = rec["stick_slip_cycles_push"]
+        row[f"{pre}breakaway_force_n"] = rec["breakaway_force_n"]
+        row[f"{pre}peak_force_n"] = rec["peak_force_push_n"]
+        row[f"{pre}max_x_travel_m"] = rec["max_x_travel_m"]
+    return row
 
 
 def identification_sensitivity(factor: float) -> dict[str, Any]:
@@ -141,7 +147,7 @@ def sensor_sensitivity(noise_std: float, bias_x: float, seed: int = 7) -> dict[s
 
 
 SENSORS = ((0.0, 0.0), (0.01, 0.0), (0.03, 0.0), (0.0, 0.05), (0.0, -0.05), (0.03, 0.05))
-PADS = ((200.0, 1.0), (500.0, 2.0), (2000.0, 5.0), (5000.0, 10.0))
+PADS = ((200.0, 1.0), (500.0, 2.0), (2000.0, 5.0), (5000.0, 10.0), (10000.0, 20.0))
 FOLLOW = [(tr, tp, k) for tr in (0.06, 0.063, 0.064, 0.065, 0.07, 0.08) for tp in (1.6, 1.8, 2.2)
           for k in (300.0, 500.0, 1000.0)]  # fmt: skip
 
@@ -201,12 +207,17 @@ def main(argv: list[str] | None = None) -> int:
             )
     if args.pads:
         for k, c in PADS:
-            for t_push in (1.0, 0.5):
+            for t_push in (0.5, 1.0, 2.0):
                 row = pad_sensitivity(k, c, t_push)
                 print(
-                    f"pad {k:g} N/m, {c:g} N s/m, push in {t_push:g} s: nominal reversals "
-                    f"while pushed {row['velocity_reversals_push']}, contact losses "
-                    f"{row['contact_losses_push']}, peak force {row['peak_force_n']:.2f} N",
+                    f"pad {k:g} N/m, {c:g} N s/m, push in {t_push:g} s: nominal "
+                    f"{row['stick_slip_cycles_push']} stick-slip cycle(s), breakaway "
+                    f"{row['breakaway_force_n']:.2f} N, {row['velocity_reversals_push']} "
+                    f"reversals, {row['contact_losses_push']} contact losses, peak "
+                    f"{row['peak_force_n']:.2f} N, to x = {1e3 * row['max_x_travel_m']:.1f} mm; "
+                    f"IPL {row['ipl_stick_slip_cycles_push']} cycle(s), breakaway "
+                    f"{row['ipl_breakaway_force_n']:.2f} N, {row['ipl_velocity_reversals_push']} "
+                    f"reversals, peak {row['ipl_peak_force_n']:.2f} N",
                     flush=True,
                 )
     for f in args.fractions:
