@@ -106,10 +106,7 @@ class HumanFinger(Environment):
         damping: float = 2.0,
     ) -> None:
         self.surface_start = _vec3("surface_start", surface_start)
-        n = _vec3("normal", normal)
-        if np.linalg.norm(n) == 0.0:
-            raise ParameterError("normal", normal, "must not be zero")
-        self.normal = n / np.linalg.norm(n)
+        self.normal = _unit3("normal", normal)
         self.travel = as_positive_scalar("travel", travel)
         self.t_start = as_nonnegative_scalar("t_start", t_start, "s")
         self.t_push = as_positive_scalar("t_push", t_push)
@@ -180,10 +177,7 @@ class HumanGrip(Environment):
         damping: float = 2.0,
     ) -> None:
         self.grip_start = _vec3("grip_start", grip_start)
-        n = _vec3("direction", direction)
-        if np.linalg.norm(n) == 0.0:
-            raise ParameterError("direction", direction, "must not be zero")
-        self.direction = n / np.linalg.norm(n)
+        self.direction = _unit3("direction", direction)
         self.travel = as_positive_scalar("travel", travel)
         self.t_start = as_nonnegative_scalar("t_start", t_start, "s")
         self.t_move = as_positive_scalar("t_move", t_move)
@@ -245,10 +239,7 @@ class FreeBody(Environment):
         self.mass = as_positive_scalar("mass", mass)
         self.position0 = _vec3("position", position)
         self.velocity0 = _vec3("velocity", velocity)
-        n = _vec3("normal", normal)
-        if np.linalg.norm(n) == 0.0:
-            raise ParameterError("normal", normal, "must not be zero")
-        self.normal = n / np.linalg.norm(n)
+        self.normal = _unit3("normal", normal)
         self.stiffness = as_positive_scalar("stiffness", stiffness)
         self.damping = as_nonnegative_scalar("damping", damping, "N s/m")
         self.end_time = 0.0
@@ -272,6 +263,15 @@ class FreeBody(Environment):
 
     def state(self) -> np.ndarray:
         return np.concatenate((self.p, self.v))
+
+
+def _unit3(name: str, value) -> np.ndarray:
+    """A direction (2,) or (3,), world, as a unit 3-vector; zero is an error naming it."""
+    n = _vec3(name, value)
+    length = float(np.linalg.norm(n))
+    if length == 0.0:
+        raise ParameterError(name, value, "must not be zero")
+    return n / length
 
 
 def _vec3(name: str, value) -> np.ndarray:
