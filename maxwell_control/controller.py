@@ -71,7 +71,6 @@ import math
 import struct
 from dataclasses import dataclass, field
 
-import eigenpy  # Pinocchio's own Eigen bindings (installed with pin): small Cholesky solves
 import numpy as np
 import pinocchio as pin
 
@@ -85,6 +84,10 @@ _F64 = np.dtype(float)
 _ND = np.ndarray
 _dot, _vdot = np.dot, np.vdot
 _LWA = pin.LOCAL_WORLD_ALIGNED
+_all_terms = pin.computeAllTerms
+_frame_jacobian = pin.getFrameJacobian
+_classical_acc = pin.getFrameClassicalAcceleration
+_constrained_fd = pin.forwardDynamics
 #: writes 8 floats into a float64 buffer at a byte offset (cheaper than a slice from a tuple)
 _PACK8 = struct.Struct("=8d").pack_into
 
@@ -195,13 +198,15 @@ class PlasticDeformationController:
         self.nullspace_damping = _as_joint_gain("nullspace_damping", nullspace_damping, nv)
         self.nullspace_stiffness = _as_joint_gain("nullspace_stiffness", nullspace_stiffness, nv)
         self._posture_on = bool(np.any(self.nullspace_stiffness > 0.0))
-        # per-step buffers: z = [r_c, dr_c, w, ∫F, F, r_e, dr_e, dJdq, q, dq, 1]
+        # per-step buffers: z = [r_c, dr_c, w, ∫F, F, r_e, dr_e, dJdq, q, dq, nle, 1]
         # (the q, dq slots for the null-space term need nq == nv; see _build_maps)
-        self._nz = 8 * m + 2 * nv + 1
+        self._nz = 8 * m + 3 * nv + 1
         self._z = np.zeros(self._nz)
         self._z[-1] = 1.0
         self._zq = self._z[8 * m : 8 * m + nv]
         self._zdq = self._z[8 * m + nv : 8 * m + 2 * nv]
+        self._znle = self._z[8 * m + 2 * nv : 8 * m + 3 * nv]
+        self._z16 = self._z[: 8 * m]  # what the 2x2 path's product reads (no q, dq, nle)
         self._s = self._z[: 3 * m]
         self._impulse = self._z[3 * m : 4 * m]
         self._zF = self._z[4 * m : 5 * m]
@@ -210,20 +215,22 @@ class PlasticDeformationController:
         self._zdre = self._z[6 * m : 7 * m]
         self._zdJ = self._z[7 * m : 8 * m]
         self._n4 = 4 * m
-        # y = [L; PG; T0; C] z: the terms' right-hand sides (5m), the next reference
-        # (4m), tau_0 (nv) and damping * dq + tau_0 (nv)
-        self._y = np.zeros(9 * m + 2 * nv)
+        # y = [L; PG; T0; T; C] z: the terms' right-hand sides and their negated sum (5m),
+        # the next reference (4m), tau_0 (nv), nle + tau_0 (nv) and
+        # nle + damping * dq + tau_0 (nv)
+        self._y = np.zeros(9 * m + 3 * nv)
         self._znext = self._y[5 * m : 9 * m]
         self._ytau0 = self._y[9 * m : 9 * m + nv]
-        self._yc = self._y[9 * m + nv :]
-        self._B = np.zeros((m + 1, nv))  # rows [J; tau_0], solved as (nv, m+1)
-        self._B_tau0 = self._B[m] if self.redundant else None
-        self._ysum = self._y[4 * m : 5 * m]  # the sum of the terms' right-hand sides
+        self._ytfd = self._y[9 * m + nv : 9 * m + 2 * nv]
+        self._yc = self._y[9 * m + 2 * nv :]
+        self._ysum = self._y[4 * m : 5 * m]  # minus the sum of the terms' right-hand sides
         self._y8 = self._y[: 4 * m]  # the four terms' right-hand sides (nc, ve, in, pl)
-        self._llt_M = eigenpy.LLT(np.eye(nv))
-        self._llt_L = eigenpy.LLT(np.eye(m))
+        self._y18 = self._y[: 9 * m]  # what the 2x2 path's product writes
+        self._mu = np.zeros(m)
+        self._dJ_buf = np.zeros((m, nv))
         self._J_ref: np.ndarray | None = None
         self._sigma_ref = 0.0
+        self._margin2 = -1.0  # (sigma_ref - threshold)^2 while sigma_ref > threshold
         self._sigma_last: float | None = None
         self._J_last = np.zeros((m, nv))
         self._A_last: np.ndarray | None = None
@@ -238,8 +245,8 @@ class PlasticDeformationController:
         self._R0T = np.eye(3)
         self._fast2 = m == 2 and nv == 2 and robot.nq == 2 and not robot.has_rotation
         self._shapes = ((robot.nq,), (nv,), (m,))  # of q, dq, force_world
-        self._rows2 = tuple(int(i) for i in robot.task_rows)
-        self._p00 = self._p01 = 0.0
+        #: the 2x2 path's constants: task rows i0, i1 and p_0 at those rows, m
+        self._c2 = (*(int(i) for i in robot.task_rows[:2]), 0.0, 0.0)
         if robot.nq != robot.nv and self.redundant and self._posture_on:
             raise ParameterError(
                 "nullspace_stiffness",
@@ -344,7 +351,8 @@ class PlasticDeformationController:
         L[b[1], re], L[b[1], dre] = Mi @ fx, Mi @ fdx
         L[b[2], F] = Mi
         L[b[3], w] = Mi @ fw
-        L[b[4]] = L[b[0]] + L[b[1]] + L[b[2]] + L[b[3]]
+        # minus the sum: the constraint drift gamma of Pinocchio's forwardDynamics
+        L[b[4]] = -(L[b[0]] + L[b[1]] + L[b[2]] + L[b[3]])
         self._L = L
         phi, gamma = model.transition(self.dt)
         PG = np.zeros((4 * m, 5 * m))
@@ -354,21 +362,28 @@ class PlasticDeformationController:
         PG[3 * m :, 4 * m :] = self.dt * eye
         self._PG = PG
         nv = self.robot.nv
-        LP = np.zeros((9 * m + 2 * nv, self._nz))
+        LP = np.zeros((9 * m + 3 * nv, self._nz))
         LP[: 5 * m, : 8 * m] = L
         LP[5 * m : 9 * m, : 5 * m] = PG
         zq = slice(8 * m, 8 * m + nv)
         zdq = slice(8 * m + nv, 8 * m + 2 * nv)
+        znle = slice(8 * m + 2 * nv, 8 * m + 3 * nv)
         t0 = slice(9 * m, 9 * m + nv)
+        tfd = slice(9 * m + nv, 9 * m + 2 * nv)
+        tc = slice(9 * m + 2 * nv, 9 * m + 3 * nv)
         self._posture_on = bool(np.any(self.nullspace_stiffness > 0.0))
         self._damp2 = self.robot.model.damping.tolist()
         if self.redundant:  # tau_0 = -D_ns dq - K_ns q + K_ns q_p
             LP[t0, zdq] = -np.diag(self.nullspace_damping)
             LP[t0, zq] = -np.diag(self.nullspace_stiffness)
             LP[t0, -1] = self.nullspace_stiffness * self._q_posture
-        LP[9 * m + nv :] = LP[t0]
-        LP[9 * m + nv :, zdq] += np.diag(self.robot.model.damping)
+        LP[tfd] = LP[t0]  # nle + tau_0
+        LP[tfd, znle] = np.eye(nv)
+        LP[tc] = LP[tfd]  # nle + damping * dq + tau_0
+        LP[tc, zdq] += np.diag(self.robot.model.damping)
         self._LPG = LP
+        # the 2x2 path reads rows :9m (terms, sum, next reference) from columns :8m only
+        self._LPG2 = np.ascontiguousarray(LP[: 9 * m, : 8 * m])
         self._phi, self._gamma = phi, gamma
 
     # -- state --------------------------------------------------------------------
@@ -385,7 +400,7 @@ class PlasticDeformationController:
         self._R0T = self.placement_0.rotation.T.copy()
         self._q_posture = q.copy()
         if len(robot.position_rows) >= 2:
-            self._p00, self._p01 = self._p0[:2].tolist()
+            self._c2 = (*self._c2[:2], *self._p0[:2].tolist())
         self._build_maps()  # the posture enters the constant column
         self._z[:] = 0.0
         self._z[-1] = 1.0
@@ -497,16 +512,17 @@ class PlasticDeformationController:
             return self._step_hooked(q, dq, F)
         if self._fast2:
             return self._step_2x2(q, dq, F)
-        if not math.isfinite(sum(q.tolist()) + sum(dq.tolist()) + sum(F.tolist())):
-            # a NaN or Inf (or a sum that overflows): the full check names the input
-            q, dq, F = self._check_inputs(q, dq, F)
         return self._step_plain(q, dq, F)
 
     def _step_plain(self, q: np.ndarray, dq: np.ndarray, F: np.ndarray) -> np.ndarray:
-        """The general step on checked inputs (any m <= nv; see the module docstring)."""
+        """The general step on float arrays of the right shapes (any m <= nv; see the
+        module docstring). A non-finite input is named by the full check."""
+        if not math.isfinite(sum(q.tolist()) + sum(dq.tolist()) + sum(F.tolist())):
+            # a NaN or Inf (or a sum that overflows): the full check names the input
+            q, dq, F = self._check_inputs(q, dq, F)
         robot = self.robot
         robot.update(q, dq)
-        J = robot.J_task_world
+        J = robot._J6[robot._rows]
         z = self._z
         self._zF[:] = F
         # r_e: position rows p - p_0; rotation rows log3(R R_0^T) (world rotation vector)
@@ -516,18 +532,19 @@ class PlasticDeformationController:
             np.subtract(robot.r_tip_world[robot._pos], self._p0, out=self._zre)
         elif self._pose6:
             np.subtract(robot.r_tip_world, self._p0, out=self._zre_p)
-            self._zre_r[:] = _log3(robot.R_tip_world @ self._R0T)
+            self._zre_r[:] = _log3(_dot(robot.R_tip_world, self._R0T))
         else:
             self._zre[:] = robot.task_displacement_world(
                 robot.r_tip_world, robot.R_tip_world, self.placement_0
             )
         np.dot(J, dq, out=self._zdre)
-        self._zdJ[:] = robot.dJdq_task_world
+        self._zdJ[:] = robot._acc6[robot._rows]
         if self._posture_on and self.redundant:
             self._zq[:] = q
         self._zdq[:] = dq
-        y = np.dot(self._LPG, z, out=self._y)
-        tau = self._solve_general(J, y, F)
+        self._znle[:] = robot.nle
+        np.dot(self._LPG, z, out=self._y)
+        tau = self._solve_general(J, F)
         if not math.isfinite(sum(tau.tolist())) and not np.all(np.isfinite(tau)):
             self._check_inputs(q, dq, F)  # names the non-finite input, if there is one
             raise NumericalError(f"non-finite torque {tau} at q={q}, dq={dq}, F={F}")
@@ -585,8 +602,8 @@ class PlasticDeformationController:
         """The step for a square 2x2 J (the finger), in scalars after Pinocchio's calls.
 
         The same law as the general path (a test compares them): closed-form J^-1 and
-        sigma_min, four Pinocchio calls, one matrix product for every right-hand side
-        and the next reference.
+        sigma_min, three Pinocchio calls (as :meth:`RobotModel.update`), one matrix product
+        for every right-hand side and the next reference.
         """
         q0, q1 = q.tolist()
         dq0, dq1 = dq.tolist()
@@ -595,35 +612,34 @@ class PlasticDeformationController:
             q, dq, F = self._check_inputs(q, dq, F)  # raises for NaN/Inf (names it)
         robot = self.robot
         model, data, fid = robot.model, robot.data, robot.frame_id
-        pin.computeAllTerms(model, data, q, dq)
-        oMf = pin.updateFramePlacement(model, data, fid)
-        J6 = pin.getFrameJacobian(model, data, fid, _LWA)
-        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).linear
-        i0, i1 = self._rows2
-        J = J6[i0 : i1 + 1 : i1 - i0] if i1 > i0 else J6[[i0, i1]]
-        p = oMf.translation
+        _all_terms(model, data, q, dq)
+        # as RobotModel.update (the Jacobian also places the frame: r_tip_world is current)
+        robot._J6 = J6 = _frame_jacobian(model, data, fid, _LWA)
+        robot._acc6 = acc = _classical_acc(model, data, fid, _LWA).vector
         robot._dq = dq
-        robot.J_task_world = J
-        robot.r_tip_world = p
-        pl, al = p.tolist(), acc.tolist()
-        robot.dJdq_task_world = acc[i0 : i1 + 1 : i1 - i0] if i1 > i0 else acc[[i0, i1]]
-        (a, b), (c, d) = J.tolist()
+        i0, i1, p00, p01 = self._c2
+        thr = self.singular_threshold
+        al = acc.tolist()
+        pl = robot.r_tip_world.tolist()
+        Jl = J6.tolist()
+        a, b = Jl[i0]
+        c, d = Jl[i1]
         z = self._z
         _PACK8(  # z[8:16] = (F, r_e, dr_e, dJ dq)
             z,
             64,
             f0,
             f1,
-            pl[i0] - self._p00,
-            pl[i1] - self._p01,
+            pl[i0] - p00,
+            pl[i1] - p01,
             a * dq0 + b * dq1,
             c * dq0 + d * dq1,
             al[i0],
             al[i1],
         )
-        y = np.dot(self._LPG, z, out=self._y)
-        yl = y[8:18].tolist()  # the sum's right-hand side, then the next reference
-        y0, y1 = yl[0], yl[1]
+        # the terms' right-hand sides, minus their sum, then the next reference
+        yl = _dot(self._LPG2, self._z16, out=self._y18).tolist()
+        y0, y1 = yl[8], yl[9]  # minus the sum
         # J J^T = [[pp, r], [r, s]]; its smallest eigenvalue is sigma_min^2
         pp, r, s = a * a + b * b, a * c + b * d, c * c + d * d
         half_tr = 0.5 * (pp + s)
@@ -632,37 +648,36 @@ class PlasticDeformationController:
         lam_min = half_tr - math.sqrt(disc if disc > 0.0 else 0.0)
         sigma = math.sqrt(lam_min) if lam_min > 0.0 else 0.0
         self._sigma_last = sigma
-        self._J_last = J
-        if sigma >= self.singular_threshold and det != 0.0:
+        if sigma >= thr and det != 0.0:
             # J^-1 = [[d, -b], [-c, a]] / det
             j00, j01, j10, j11 = d / det, -b / det, -c / det, a / det
         else:
             lam2 = self._damping_lambda2(sigma)
             if lam2 == 0.0 and det == 0.0:
-                raise NumericalError(f"singular Jacobian {J.tolist()} and no damping")
+                raise NumericalError(f"singular Jacobian {[[a, b], [c, d]]} and no damping")
             # J^T (J J^T + lam2 I)^-1
             p2, s2 = pp + lam2, s + lam2
             dA = p2 * s2 - r * r
             i00, i01, i11 = s2 / dA, -r / dA, p2 / dA
             j00, j01 = a * i00 + c * i01, a * i01 + c * i11
             j10, j11 = b * i00 + d * i01, b * i01 + d * i11
-        v0 = j00 * y0 + j01 * y1
+        v0 = j00 * y0 + j01 * y1  # minus J^+ (sum)
         v1 = j10 * y0 + j11 * y1
         (m00, m01), (m10, m11) = robot.M_q.tolist()
         n0, n1 = robot.nle.tolist()  # a view of data.nle
         b0, b1 = self._damp2
         h0, h1 = n0 + b0 * dq0, n1 + b1 * dq1  # h = nle + damping dq
         jf0, jf1 = a * f0 + c * f1, b * f0 + d * f1  # J^T F
-        t0 = h0 + m00 * v0 + m01 * v1 - a * f0 - c * f1
-        t1 = h1 + m10 * v0 + m11 * v1 - b * f0 - d * f1
+        t0 = h0 - m00 * v0 - m01 * v1 - a * f0 - c * f1
+        t1 = h1 - m10 * v0 - m11 * v1 - b * f0 - d * f1
         if not math.isfinite(t0 + t1):
             raise NumericalError(f"non-finite torque {(t0, t1)} at q={q}, dq={dq}, F={F}")
         tau = np.array((t0, t1))
         self.tau = tau
         # what the terms need (see terms_2x2), so that reading them fetches nothing again
-        self._last = ("2x2", (j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1), J)
+        self._last = ("2x2", (j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1), J6)
         self._terms_fresh = False
-        _PACK8(z, 0, *yl[2:])  # z[:8] = y[10:18]: the reference at t_{k+1}
+        _PACK8(z, 0, *yl[10:18])  # z[:8] = y[10:18]: the reference at t_{k+1}
         return tau
 
     def _exact_sigma(self, J: np.ndarray) -> float:
@@ -672,49 +687,42 @@ class PlasticDeformationController:
         sigma = float(np.sqrt(max(np.linalg.eigvalsh(A)[0], 0.0)))
         self._J_ref = J.copy()
         self._sigma_ref = sigma
+        margin = sigma - self.singular_threshold
+        self._margin2 = margin * margin if margin > 0.0 else -1.0
         return sigma
 
-    def _solve_general(self, J, y, F) -> np.ndarray:
-        """Any m <= nv: J^+ applied once to the stacked sum (see the module docstring)."""
-        robot, m = self.robot, self.robot.task_dim
-        self._J_last = J
+    def _solve_general(self, J: np.ndarray, F: np.ndarray) -> np.ndarray:
+        """Any m <= nv: ``tau = J^T (lambda - F) + nle + damping dq + tau_0``, where Pinocchio's
+        constrained forward dynamics (``forwardDynamics``: one Cholesky factorisation of M_q
+        exploiting the tree, one of ``J M_q^-1 J^T``) gives
+        ``lambda = Lambda (sum - J M_q^-1 tau_0)`` for the torque ``nle + tau_0`` and the drift
+        ``-sum`` (see the module docstring)."""
         self._sigma_last = None
+        self._J_last = J
         # singularity test (Weyl): sigma_min(J) >= sigma_ref - ||J - J_ref||_F
-        lam2 = 0.0
-        thr = self.singular_threshold
-        if thr > 0.0:
-            margin = self._sigma_ref - thr
+        damp = 0.0
+        if self.singular_threshold > 0.0:
+            J_ref = self._J_ref
             ok = False
-            if self._J_ref is not None and margin > 0.0:
-                dJ = J - self._J_ref
-                ok = _vdot(dJ, dJ) <= margin * margin  # ||J - J_ref||_F^2
+            if J_ref is not None:
+                dJ = self._dJ_buf
+                np.subtract(J, J_ref, out=dJ)
+                ok = _vdot(dJ, dJ) <= self._margin2  # ||J - J_ref||_F^2 <= margin^2
             if not ok:
                 sigma = self._exact_sigma(J)
                 self._sigma_last = sigma
                 lam2 = self._damping_lambda2(sigma)
-        B = self._B
-        B[:m] = J
-        if self.redundant:
-            B[m] = self._ytau0  # tau_0 = -D_ns dq + K_ns (q_p - q), from y
-        llt_M = self._llt_M
-        llt_M.compute(robot.M_q)
-        X = llt_M.solve(B.T if self.redundant else B[:m].T)  # M^-1 [J^T, tau_0]
-        JX = J @ X
-        Linv = JX[:, :m]
-        if lam2 > 0.0:
-            A = J @ J.T
-            Linv = Linv + lam2 * (np.trace(Linv) / np.trace(A)) * np.eye(m)
-        llt = self._llt_L
-        llt.compute(Linv)
-        if self.redundant:
-            mu = llt.solve(self._ysum - JX[:, m])  # Lambda (ysum - J M^-1 tau_0)
-        else:
-            mu = llt.solve(self._ysum)
-        mu -= F
-        tau = _dot(mu, J)  # J^T mu
-        tau += robot.nle
-        tau += self._yc  # damping * dq + tau_0
-        self._last = ("general", llt, J, X, self._B_tau0)
+                if lam2 > 0.0:  # lambda^2 s, s = tr(J M^-1 J^T) / tr(J J^T)
+                    Linv = J @ np.linalg.solve(self.robot.M_q, J.T)
+                    damp = lam2 * float(np.trace(Linv) / np.trace(J @ J.T))
+        robot = self.robot
+        data = robot.data
+        _constrained_fd(robot.model, data, self._ytfd, J, self._ysum, damp)
+        mu = self._mu
+        np.subtract(data.lambda_c, F, out=mu)
+        tau = _dot(mu, J)  # J^T (lambda - F)
+        tau += self._yc  # nle + damping * dq + tau_0
+        self._last = ("general", J, damp)
         return tau
 
     # -- the terms, formed when read ----------------------------------------------
@@ -737,15 +745,17 @@ class PlasticDeformationController:
         Y = self._y[: 4 * m].reshape(4, m)  # rows: nc, ve, in, pl right-hand sides
         robot = self.robot
         F = self._zF
-        _, llt, J, X, tau0 = self._last
-        Lam = llt.solve(np.eye(m))
+        _, J, damp = self._last
+        # Lambda = (J M^-1 J^T + damp I)^-1 as in the step (M_q: the step's, a view)
+        X = np.linalg.solve(robot.M_q, J.T)
+        Lam = np.linalg.inv(J @ X + damp * np.eye(m))
         K = J.T @ Lam  # M J^# = J^T Lambda
         T = Y @ K.T
-        if tau0 is None:
-            ns = np.zeros(robot.nv)
-            X = None
+        if self.redundant:
+            tau0 = self._ytau0
+            ns = tau0 - K @ (X.T @ tau0)  # N^T tau_0 = tau_0 - J^T Lambda J M^-1 tau_0
         else:
-            ns = tau0 - K @ (J @ X[:, m])
+            ns = np.zeros(robot.nv)
         t = self._terms._buf
         t.nc[:] = T[0] + robot.h
         t.ve[:] = T[1]

@@ -2,9 +2,9 @@
 
 All vectors are in the world frame; Jacobians are Pinocchio's ``LOCAL_WORLD_ALIGNED``
 ones (origin at the frame, axes of the world). Per control step :meth:`RobotModel.update`
-makes four Pinocchio calls (``computeAllTerms``, ``updateFramePlacement``,
-``getFrameJacobian`` and the frame's classical acceleration, which with zero joint
-acceleration is ``dJ dq``) and exposes:
+makes three Pinocchio calls (``computeAllTerms``; ``getFrameJacobian``, which also places
+the frame: it sets ``data.oMf[frame]`` from the joint placements; and the frame's classical
+acceleration, which with zero joint acceleration is ``dJ dq``) and exposes:
 
 - ``M_q`` (nv, nv): joint-space inertia (CRBA, with the reflected rotor inertia), kg m^2.
   A view of Pinocchio's ``data.M``, overwritten by the next update.
@@ -13,7 +13,8 @@ acceleration is ``dJ dq``) and exposes:
 - ``J_task_world`` (m, nv): rows ``task_rows`` of the frame Jacobian (m/rad for the
   position rows, rad/rad for the rotation rows).
 - ``dJdq_task_world`` (m,): the same rows of ``dJ dq`` (m/s^2, rad/s^2).
-- ``r_tip_world`` (3,): frame position, m; ``R_tip_world`` (3, 3): frame orientation.
+- ``r_tip_world`` (3,): frame position, m; ``R_tip_world`` (3, 3): frame orientation
+  (views of Pinocchio's ``data.oMf[frame]``, overwritten by the next update).
 - ``dr_task_world`` (m,): ``J dq`` (m/s, rad/s).
 
 Task spaces (``task_rows``): any distinct rows of the 6-D frame twist, by name
@@ -184,11 +185,12 @@ class RobotModel:
         # Pinocchio's data arrays are stable views, updated in place by each call.
         self.M_q = self.data.M
         self.nle = self.data.nle
+        oMf = self.data.oMf[self.frame_id]  # placed by getFrameJacobian at each update
+        self.r_tip_world = oMf.translation
+        self.R_tip_world = oMf.rotation
         self._dq = np.zeros(self.nv)
-        self.J_task_world = np.zeros((self.task_dim, self.nv))
-        self.dJdq_task_world = np.zeros(self.task_dim)
-        self.r_tip_world = np.zeros(3)
-        self.R_tip_world = np.eye(3)
+        self._J6 = np.zeros((6, self.nv))  # the last update's 6-row frame Jacobian
+        self._acc6 = np.zeros(6)  # and the frame's classical acceleration [linear; angular]
         # Does computeAllTerms fill both triangles of M (Pinocchio 4 does)? Checked once.
         q = pin.integrate(self.model, pin.neutral(self.model), 0.3 + 0.1 * np.arange(self.nv))
         pin.computeAllTerms(self.model, self.data, q, np.zeros(self.nv))
@@ -251,6 +253,16 @@ class RobotModel:
         return [f.name for f in self.model.frames]
 
     @property
+    def J_task_world(self) -> np.ndarray:
+        """Task rows of the frame Jacobian at the last update (m, nv), m/rad and rad/rad."""
+        return self._J6[self._rows]
+
+    @property
+    def dJdq_task_world(self) -> np.ndarray:
+        """Task rows of ``dJ dq`` at the last update (m,), m/s^2 and rad/s^2."""
+        return self._acc6[self._rows]
+
+    @property
     def h(self) -> np.ndarray:
         """Coriolis, centrifugal, gravity and viscous friction at the last update, N m."""
         return self.nle + self.model.damping * self._dq
@@ -272,20 +284,13 @@ class RobotModel:
         """
         model, data, fid = self.model, self.data, self.frame_id
         pin.computeAllTerms(model, data, q, dq)
-        oMf = pin.updateFramePlacement(model, data, fid)
         if self._symmetrize:
             M = self.M_q
             M[self._triu[1], self._triu[0]] = M[self._triu]
         self._dq = dq  # kept by reference for h and dr_task_world
-        J6 = pin.getFrameJacobian(model, data, fid, _LWA)
-        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA)
-        self.J_task_world = J6[self._rows]
-        if self._lin_only:
-            self.dJdq_task_world = acc.linear[self._pos]
-        else:
-            self.dJdq_task_world = acc.vector[self._rows]
-            self.R_tip_world = oMf.rotation
-        self.r_tip_world = oMf.translation
+        # the Jacobian also places the frame: r_tip_world, R_tip_world (views) are current
+        self._J6 = pin.getFrameJacobian(model, data, fid, _LWA)
+        self._acc6 = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
 
     @property
     def dr_task_world(self) -> np.ndarray:
