@@ -76,18 +76,19 @@ import pinocchio as pin
 
 from ._validation import as_finite_vector, as_matrix, as_positive_scalar
 from .deformation import DeformationModel, ReferenceState
-from .exceptions import NumericalError, ParameterError
+from .exceptions import MaxwellControlError, NumericalError, ParameterError
 from .model_checks import check_rk4_stability, check_velocity_loop
 from .robot_model import RobotModel
 
-_F64 = np.dtype(float)
-_ND = np.ndarray
-_dot, _vdot = np.dot, np.vdot
+_dot, _vdot, _empty = np.dot, np.vdot, np.empty
 _LWA = pin.LOCAL_WORLD_ALIGNED
 _all_terms = pin.computeAllTerms
 _frame_jacobian = pin.getFrameJacobian
-_classical_acc = pin.getFrameClassicalAcceleration
+_frame_jacobian_dot = pin.getFrameJacobianTimeVariation
 _constrained_fd = pin.forwardDynamics
+#: what reading an input the step cannot use raises (a list has no tolist, a wrong size
+#: fails Pinocchio's check or a struct pack, a wrong shape an unpacking or a sum)
+_UNREADABLE = (AttributeError, TypeError, ValueError, struct.error)
 #: writes 8 floats into a float64 buffer at a byte offset (cheaper than a slice from a tuple)
 _PACK8 = struct.Struct("=8d").pack_into
 
@@ -198,22 +199,20 @@ class PlasticDeformationController:
         self.nullspace_damping = _as_joint_gain("nullspace_damping", nullspace_damping, nv)
         self.nullspace_stiffness = _as_joint_gain("nullspace_stiffness", nullspace_stiffness, nv)
         self._posture_on = bool(np.any(self.nullspace_stiffness > 0.0))
-        # per-step buffers: z = [r_c, dr_c, w, ∫F, F, r_e, dr_e, dJdq, q, dq, nle, 1]
-        # (the q, dq slots for the null-space term need nq == nv; see _build_maps)
+        # per-step buffers: z = [r_c, dr_c, w, ∫F, dr_e, F, r_e, dJdq, dq, nle, q, 1]
+        # (the q slot for the null-space term needs nq == nv; see _build_maps). Every
+        # slot from F to q is written by one struct pack per step (a view costs more).
         self._nz = 8 * m + 3 * nv + 1
         self._z = np.zeros(self._nz)
         self._z[-1] = 1.0
-        self._zq = self._z[8 * m : 8 * m + nv]
-        self._zdq = self._z[8 * m + nv : 8 * m + 2 * nv]
-        self._znle = self._z[8 * m + 2 * nv : 8 * m + 3 * nv]
-        self._z16 = self._z[: 8 * m]  # what the 2x2 path's product reads (no q, dq, nle)
         self._s = self._z[: 3 * m]
         self._impulse = self._z[3 * m : 4 * m]
-        self._zF = self._z[4 * m : 5 * m]
-        self._zre = self._z[5 * m : 6 * m]
-        self._zre_p, self._zre_r = self._zre[:3], self._zre[3:]  # a pose task's halves
-        self._zdre = self._z[6 * m : 7 * m]
+        self._zdre = self._z[4 * m : 5 * m]
+        self._zF = self._z[5 * m : 6 * m]
+        self._zre = self._z[6 * m : 7 * m]
         self._zdJ = self._z[7 * m : 8 * m]
+        self._z16 = self._z[: 8 * m]  # what the 2x2 path's product reads (no dq, nle, q)
+        self._off_F = 8 * 5 * m  # byte offset of the F slot
         self._n4 = 4 * m
         # y = [L; PG; T0; T; C] z: the terms' right-hand sides and their negated sum (5m),
         # the next reference (4m), tau_0 (nv), nle + tau_0 (nv) and
@@ -225,7 +224,6 @@ class PlasticDeformationController:
         self._yc = self._y[9 * m + 2 * nv :]
         self._ysum = self._y[4 * m : 5 * m]  # minus the sum of the terms' right-hand sides
         self._y8 = self._y[: 4 * m]  # the four terms' right-hand sides (nc, ve, in, pl)
-        self._y18 = self._y[: 9 * m]  # what the 2x2 path's product writes
         self._mu = np.zeros(m)
         self._dJ_buf = np.zeros((m, nv))
         self._J_ref: np.ndarray | None = None
@@ -244,9 +242,9 @@ class PlasticDeformationController:
         self._p0 = np.zeros(len(robot.position_rows))
         self._R0T = np.eye(3)
         self._fast2 = m == 2 and nv == 2 and robot.nq == 2 and not robot.has_rotation
-        self._shapes = ((robot.nq,), (nv,), (m,))  # of q, dq, force_world
-        #: the 2x2 path's constants: task rows i0, i1 and p_0 at those rows, m
-        self._c2 = (*(int(i) for i in robot.task_rows[:2]), 0.0, 0.0)
+        #: the 2x2 path's constants: task rows i0, i1, p_0 at those rows (m), the model's
+        #: viscous friction (N m s/rad) and the rows as an index (set in reset, _build_maps)
+        self._c2: tuple = ()
         if robot.nq != robot.nv and self.redundant and self._posture_on:
             raise ParameterError(
                 "nullspace_stiffness",
@@ -256,7 +254,9 @@ class PlasticDeformationController:
         #: viscous friction of the model, read once here, N m s/rad
         self._damp2 = robot.model.damping.tolist()
         self._pose6 = robot.task_dim == 6 and robot.rows_sorted
-        self._xyz = robot.task_rows.tolist() == [0, 1, 2]  # r_e = p - p_0 whole
+        self._lin_only = not robot.has_rotation
+        self._rows_list = robot.task_rows.tolist()
+        self._p0_pairs: tuple = ()
         self._is_reset = False
         cls = type(self)
         #: a subclass overrides an extension point: step through _step_hooked
@@ -343,7 +343,7 @@ class PlasticDeformationController:
         Mi = model.M_d_inv
         L = np.zeros((5 * m, 8 * m))
         b = {k: slice(k * m, (k + 1) * m) for k in range(8)}  # z blocks
-        rc, drc, w, _, F, re, dre, dJ = (b[k] for k in range(8))
+        rc, drc, w, _, dre, F, re, dJ = (b[k] for k in range(8))
         if self._ipl:
             L[b[0], rc], L[b[0], re] = self._G_p, -self._G_p
             L[b[0], drc], L[b[0], dre] = self._G_v, -self._G_v
@@ -364,15 +364,24 @@ class PlasticDeformationController:
         nv = self.robot.nv
         LP = np.zeros((9 * m + 3 * nv, self._nz))
         LP[: 5 * m, : 8 * m] = L
-        LP[5 * m : 9 * m, : 5 * m] = PG
-        zq = slice(8 * m, 8 * m + nv)
-        zdq = slice(8 * m + nv, 8 * m + 2 * nv)
-        znle = slice(8 * m + 2 * nv, 8 * m + 3 * nv)
+        LP[5 * m : 9 * m, : 4 * m] = PG[:, : 4 * m]  # PG acts on [s, ∫F dt, F]
+        LP[5 * m : 9 * m, F] = PG[:, 4 * m :]
+        zdq = slice(8 * m, 8 * m + nv)
+        znle = slice(8 * m + nv, 8 * m + 2 * nv)
+        zq = slice(8 * m + 2 * nv, 8 * m + 3 * nv)
         t0 = slice(9 * m, 9 * m + nv)
         tfd = slice(9 * m + nv, 9 * m + 2 * nv)
         tc = slice(9 * m + 2 * nv, 9 * m + 3 * nv)
         self._posture_on = bool(np.any(self.nullspace_stiffness > 0.0))
+        self._pack_q = self.redundant and self._posture_on and self.robot.nq == nv
+        #: writes (F, r_e, dJdq, dq, nle[, q]) into z from the F slot on
+        self._pack_general = struct.Struct(f"={3 * m + (3 if self._pack_q else 2) * nv}d").pack_into
         self._damp2 = self.robot.model.damping.tolist()
+        if self._fast2:
+            i0, i1 = self.robot.task_rows.tolist()
+            p0 = self._p0.tolist() if len(self._p0) == 2 else [0.0, 0.0]
+            rows2 = slice(i0, i1 + 1, i1 - i0) if i1 > i0 else [i0, i1]
+            self._c2 = (i0, i1, *p0, *self._damp2, rows2)
         if self.redundant:  # tau_0 = -D_ns dq - K_ns q + K_ns q_p
             LP[t0, zdq] = -np.diag(self.nullspace_damping)
             LP[t0, zq] = -np.diag(self.nullspace_stiffness)
@@ -383,7 +392,15 @@ class PlasticDeformationController:
         LP[tc, zdq] += np.diag(self.robot.model.damping)
         self._LPG = LP
         # the 2x2 path reads rows :9m (terms, sum, next reference) from columns :8m only
-        self._LPG2 = np.ascontiguousarray(LP[: 9 * m, : 8 * m])
+        y = self._y
+        self._views2 = (  # what the 2x2 path's product reads and writes
+            np.ascontiguousarray(LP[: 9 * m, : 8 * m]),
+            self._z16,
+            y[: 9 * m],
+            self._ysum,
+            self._z[: 4 * m],
+            self._znext,
+        )
         self._phi, self._gamma = phi, gamma
 
     # -- state --------------------------------------------------------------------
@@ -397,10 +414,10 @@ class PlasticDeformationController:
         self.placement_0 = robot.frame_placement_world(q)
         self.r_0_world = self.placement_0.translation.copy()
         self._p0 = self.r_0_world[robot._pos].copy()
+        #: (index into r_tip_world, p_0 there) for each position row, in task order
+        self._p0_pairs = tuple(zip(robot.position_rows.tolist(), self._p0.tolist(), strict=True))
         self._R0T = self.placement_0.rotation.T.copy()
         self._q_posture = q.copy()
-        if len(robot.position_rows) >= 2:
-            self._c2 = (*self._c2[:2], *self._p0[:2].tolist())
         self._build_maps()  # the posture enters the constant column
         self._z[:] = 0.0
         self._z[-1] = 1.0
@@ -473,8 +490,10 @@ class PlasticDeformationController:
 
     def _check_inputs(self, q, dq, force_world):
         """Full validation (slow path): converted arrays or a ParameterError naming one."""
-        q, dq = self.robot.check_configuration("q", q, dq)
-        F = as_finite_vector("force_world", force_world, self.robot.task_dim)
+        robot = self.robot
+        q = as_finite_vector("q", q, robot.nq)
+        dq = as_finite_vector("dq", dq, robot.nv)
+        F = as_finite_vector("force_world", force_world, robot.task_dim)
         return q, dq, F
 
     def step(self, q, dq, force_world) -> np.ndarray:
@@ -493,23 +512,26 @@ class PlasticDeformationController:
         Raises:
             ParameterError: an input has the wrong size or a non-finite entry, or
                 :meth:`reset` was not called. The controller's state is then unchanged.
+
+        Inputs are used as given first: numpy arrays of the right sizes (any real dtype;
+        Pinocchio and the step read them as float64); a NaN or Inf is caught by a sum over
+        them before any state changes. Anything the step cannot read as such (a list, a
+        wrong size or shape) raises inside it before any state changes (a size, type or
+        unpacking error); then the full check either names the bad input or converts the
+        inputs, and the step runs on the converted arrays.
         """
         if not self._is_reset:
             raise ParameterError("reset", None, "call reset(q) before the first step")
-        F = force_world
-        shapes = self._shapes  # ((nq,), (nv,), (m,))
-        if not (
-            type(q) is _ND
-            and type(dq) is _ND
-            and type(F) is _ND
-            and q.dtype is _F64
-            and dq.dtype is _F64
-            and F.dtype is _F64
-            and (q.shape, dq.shape, F.shape) == shapes
-        ):
-            q, dq, F = self._check_inputs(q, dq, F)
-        if self._hooked:
-            return self._step_hooked(q, dq, F)
+        if self._hooked:  # checks its inputs in full first
+            return self._step_hooked(q, dq, force_world)
+        try:
+            if self._fast2:
+                return self._step_2x2(q, dq, force_world)
+            return self._step_plain(q, dq, force_world)
+        except _UNREADABLE as exc:
+            if isinstance(exc, MaxwellControlError):  # e.g. a ParameterError naming a NaN
+                raise
+            q, dq, F = self._check_inputs(q, dq, force_world)  # names a bad input
         if self._fast2:
             return self._step_2x2(q, dq, F)
         return self._step_plain(q, dq, F)
@@ -517,32 +539,33 @@ class PlasticDeformationController:
     def _step_plain(self, q: np.ndarray, dq: np.ndarray, F: np.ndarray) -> np.ndarray:
         """The general step on float arrays of the right shapes (any m <= nv; see the
         module docstring). A non-finite input is named by the full check."""
-        if not math.isfinite(sum(q.tolist()) + sum(dq.tolist()) + sum(F.tolist())):
+        ql, dql, fl = q.tolist(), dq.tolist(), F.tolist()
+        if not math.isfinite(sum(ql) + sum(dql) + sum(fl)):
             # a NaN or Inf (or a sum that overflows): the full check names the input
             q, dq, F = self._check_inputs(q, dq, F)
         robot = self.robot
         robot.update(q, dq)
         J = robot._J6[robot._rows]
         z = self._z
-        self._zF[:] = F
         # r_e: position rows p - p_0; rotation rows log3(R R_0^T) (world rotation vector)
-        if self._xyz:
-            np.subtract(robot.r_tip_world, self._p0, out=self._zre)
-        elif robot._lin_only:
-            np.subtract(robot.r_tip_world[robot._pos], self._p0, out=self._zre)
+        if self._lin_only:
+            pl = robot.r_tip_world.tolist()
+            re = [pl[i] - p for i, p in self._p0_pairs]
         elif self._pose6:
-            np.subtract(robot.r_tip_world, self._p0, out=self._zre_p)
-            self._zre_r[:] = _log3(_dot(robot.R_tip_world, self._R0T))
+            pl = robot.r_tip_world.tolist()
+            re = [pl[i] - p for i, p in self._p0_pairs]
+            re += _log3(_dot(robot.R_tip_world, self._R0T)).tolist()
         else:
-            self._zre[:] = robot.task_displacement_world(
+            re = robot.task_displacement_world(
                 robot.r_tip_world, robot.R_tip_world, self.placement_0
-            )
+            ).tolist()
+        al = robot._acc6.tolist()
+        dl = [al[i] for i in self._rows_list]
+        if self._pack_q:
+            self._pack_general(z, self._off_F, *fl, *re, *dl, *dql, *robot.nle.tolist(), *ql)
+        else:
+            self._pack_general(z, self._off_F, *fl, *re, *dl, *dql, *robot.nle.tolist())
         np.dot(J, dq, out=self._zdre)
-        self._zdJ[:] = robot._acc6[robot._rows]
-        if self._posture_on and self.redundant:
-            self._zq[:] = q
-        self._zdq[:] = dq
-        self._znle[:] = robot.nle
         np.dot(self._LPG, z, out=self._y)
         tau = self._solve_general(J, F)
         if not math.isfinite(sum(tau.tolist())) and not np.all(np.isfinite(tau)):
@@ -613,35 +636,35 @@ class PlasticDeformationController:
         robot = self.robot
         model, data, fid = robot.model, robot.data, robot.frame_id
         _all_terms(model, data, q, dq)
-        # as RobotModel.update (the Jacobian also places the frame: r_tip_world is current)
+        # as RobotModel.update, with dJ dq from the Jacobian's time variation (computeAllTerms
+        # fills it); the Jacobian also places the frame: r_tip_world is current
         robot._J6 = J6 = _frame_jacobian(model, data, fid, _LWA)
-        robot._acc6 = acc = _classical_acc(model, data, fid, _LWA).vector
+        robot._dJ6 = dJ6 = _frame_jacobian_dot(model, data, fid, _LWA)
+        robot._acc6 = None
         robot._dq = dq
-        i0, i1, p00, p01 = self._c2
-        thr = self.singular_threshold
-        al = acc.tolist()
+        i0, i1, p00, p01, b0, b1, rows2 = self._c2
+        (a, b), (c, d) = J6[rows2].tolist()
+        (e, f), (g, h) = dJ6[rows2].tolist()
         pl = robot.r_tip_world.tolist()
-        Jl = J6.tolist()
-        a, b = Jl[i0]
-        c, d = Jl[i1]
-        z = self._z
-        _PACK8(  # z[8:16] = (F, r_e, dr_e, dJ dq)
-            z,
+        _PACK8(  # z[8:16] = (dr_e, F, r_e, dJ dq)
+            self._z,
             64,
+            a * dq0 + b * dq1,
+            c * dq0 + d * dq1,
             f0,
             f1,
             pl[i0] - p00,
             pl[i1] - p01,
-            a * dq0 + b * dq1,
-            c * dq0 + d * dq1,
-            al[i0],
-            al[i1],
+            e * dq0 + f * dq1,
+            g * dq0 + h * dq1,
         )
-        # the terms' right-hand sides, minus their sum, then the next reference
-        yl = _dot(self._LPG2, self._z16, out=self._y18).tolist()
-        y0, y1 = yl[8], yl[9]  # minus the sum
-        # J J^T = [[pp, r], [r, s]]; its smallest eigenvalue is sigma_min^2
-        pp, r, s = a * a + b * b, a * c + b * d, c * c + d * d
+        # the terms' right-hand sides, minus their sum, and the next reference
+        LPG2, z16, y18, ysum, ref, ref_next = self._views2
+        _dot(LPG2, z16, out=y18)
+        y0, y1 = ysum.tolist()  # minus the sum
+        thr = self.singular_threshold
+        # J J^T = [[pp, r], [r, s]] (r = a c + b d); its smallest eigenvalue is sigma_min^2
+        pp, s = a * a + b * b, c * c + d * d
         half_tr = 0.5 * (pp + s)
         det = a * d - b * c
         disc = half_tr * half_tr - det * det
@@ -656,6 +679,7 @@ class PlasticDeformationController:
             if lam2 == 0.0 and det == 0.0:
                 raise NumericalError(f"singular Jacobian {[[a, b], [c, d]]} and no damping")
             # J^T (J J^T + lam2 I)^-1
+            r = a * c + b * d
             p2, s2 = pp + lam2, s + lam2
             dA = p2 * s2 - r * r
             i00, i01, i11 = s2 / dA, -r / dA, p2 / dA
@@ -665,19 +689,19 @@ class PlasticDeformationController:
         v1 = j10 * y0 + j11 * y1
         (m00, m01), (m10, m11) = robot.M_q.tolist()
         n0, n1 = robot.nle.tolist()  # a view of data.nle
-        b0, b1 = self._damp2
         h0, h1 = n0 + b0 * dq0, n1 + b1 * dq1  # h = nle + damping dq
         jf0, jf1 = a * f0 + c * f1, b * f0 + d * f1  # J^T F
-        t0 = h0 - m00 * v0 - m01 * v1 - a * f0 - c * f1
-        t1 = h1 - m10 * v0 - m11 * v1 - b * f0 - d * f1
+        t0 = h0 - m00 * v0 - m01 * v1 - jf0
+        t1 = h1 - m10 * v0 - m11 * v1 - jf1
         if not math.isfinite(t0 + t1):
             raise NumericalError(f"non-finite torque {(t0, t1)} at q={q}, dq={dq}, F={F}")
-        tau = np.array((t0, t1))
-        self.tau = tau
+        self.tau = tau = _empty(2)
+        tau[0] = t0
+        tau[1] = t1
         # what the terms need (see terms_2x2), so that reading them fetches nothing again
         self._last = ("2x2", (j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1), J6)
         self._terms_fresh = False
-        _PACK8(z, 0, *yl[10:18])  # z[:8] = y[10:18]: the reference at t_{k+1}
+        ref[:] = ref_next  # the reference at t_{k+1}
         return tau
 
     def _exact_sigma(self, J: np.ndarray) -> float:

@@ -190,7 +190,8 @@ class RobotModel:
         self.R_tip_world = oMf.rotation
         self._dq = np.zeros(self.nv)
         self._J6 = np.zeros((6, self.nv))  # the last update's 6-row frame Jacobian
-        self._acc6 = np.zeros(6)  # and the frame's classical acceleration [linear; angular]
+        self._acc6: np.ndarray | None = np.zeros(6)  # and the frame's classical acceleration
+        self._dJ6 = np.zeros((6, self.nv))  # (or, where _acc6 is None, dJ: dJ dq = acc)
         # Does computeAllTerms fill both triangles of M (Pinocchio 4 does)? Checked once.
         q = pin.integrate(self.model, pin.neutral(self.model), 0.3 + 0.1 * np.arange(self.nv))
         pin.computeAllTerms(self.model, self.data, q, np.zeros(self.nv))
@@ -260,6 +261,8 @@ class RobotModel:
     @property
     def dJdq_task_world(self) -> np.ndarray:
         """Task rows of ``dJ dq`` at the last update (m,), m/s^2 and rad/s^2."""
+        if self._acc6 is None:  # the controller's 2x2 path keeps dJ itself (see there)
+            return self._dJ6[self._rows] @ self._dq
         return self._acc6[self._rows]
 
     @property

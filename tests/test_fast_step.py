@@ -1,0 +1,135 @@
+"""The fast control step (issue 7): inputs it reads as given, inputs it rejects, and what
+it leaves in the robot model (frame placement and dJ dq without extra Pinocchio calls)."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationController
+from maxwell_control.robots import load_robot, robot_spec
+
+LIN = (2.0, 2000.0, 50.0)
+
+
+def finger_controller():
+    return PlasticDeformationController(
+        load_robot("finger"), MaxwellModel([0.5, 0.5], [100, 100], [2, 2])
+    )
+
+
+def ur5_controller(singular_threshold=0.01):
+    model = MaxwellModel(*[[v] * 3 for v in LIN], dim=3)
+    return PlasticDeformationController(
+        load_robot("ur5"), model, singular_threshold=singular_threshold
+    )
+
+
+def state(c, rng):
+    q0 = np.array(robot_spec(c.robot.model.name if c.robot.nv > 2 else "finger").q0)
+    q = q0 + rng.normal(scale=0.05, size=c.robot.nv)
+    return q, rng.normal(size=c.robot.nv), rng.normal(scale=0.2, size=c.robot.task_dim)
+
+
+@pytest.mark.parametrize("make", [finger_controller, ur5_controller], ids=["2x2", "general"])
+def test_unreadable_inputs_are_named_and_leave_the_state(make, rng):
+    c = make()
+    q, dq, F = state(c, rng)
+    c.reset(q)
+    c.step(q, dq, F)
+    before = c.reference
+    nq, nv, m = c.robot.nq, c.robot.nv, c.robot.task_dim
+    bad = [
+        ("q", (np.zeros(nq + 1), dq, F)),
+        ("dq", (q, np.zeros(nv - 1), F)),
+        ("force_world", (q, dq, np.zeros(m + 1))),
+        ("q", (q.reshape(nq, 1), dq, F)),  # Pinocchio alone would read it as a column
+        ("dq", (q, dq.reshape(nv, 1), F)),
+        ("force_world", (q, dq, F.reshape(1, m))),
+        ("force_world", (q, dq, "1 2")),
+        ("dq", (q, None, F)),
+        ("q", (np.float64(0.1), dq, F)),
+        ("dq", (q, np.where(np.arange(nv) == 1, np.nan, dq), F)),
+    ]
+    for name, args in bad:
+        with pytest.raises(ParameterError) as info:
+            c.step(*args)
+        assert info.value.name == name, (name, args)
+        after = c.reference
+        for k in ("x", "dx", "internal", "impulse"):
+            assert np.array_equal(getattr(after, k), getattr(before, k)), (name, k)
+    assert np.all(np.isfinite(c.step(q, dq, F)))
+
+
+@pytest.mark.parametrize("make", [finger_controller, ur5_controller], ids=["2x2", "general"])
+def test_lists_and_other_dtypes_give_the_float64_torque(make, rng):
+    q, dq, F = state(make(), rng)
+    cases = [
+        (q.tolist(), dq.tolist(), F.tolist()),
+        (q.astype(np.float32), dq.astype(np.float32), F.astype(np.float32)),
+        (q, np.round(dq).astype(int), np.round(10 * F).astype(np.int32)),
+    ]
+    for args in cases:
+        a, b = make(), make()
+        a.reset(q)
+        b.reset(q)
+        as_float = [np.asarray(x, dtype=float) for x in args]
+        for _ in range(3):
+            ta, tb = a.step(*args), b.step(*as_float)
+            assert ta.dtype == np.float64 and np.array_equal(ta, tb)
+        assert np.array_equal(a.reference.x, b.reference.x)
+
+
+@pytest.mark.parametrize("name", ["finger", "panda"])
+def test_update_places_the_frame_and_keeps_views(name, rng):
+    """getFrameJacobian places data.oMf[frame]: r_tip_world and R_tip_world are views of
+    it, current after every update without a separate frame-placement call."""
+    r = load_robot(name)
+    tip, rot = r.r_tip_world, r.R_tip_world
+    q0 = np.array(robot_spec(name).q0)
+    for _ in range(3):
+        q = q0 + rng.normal(scale=0.3, size=r.nv)
+        r.update(q, rng.normal(size=r.nv))
+        placement = r.frame_placement_world(q)  # forward kinematics on separate data
+        assert r.r_tip_world is tip and r.R_tip_world is rot
+        assert np.allclose(tip, placement.translation, atol=1e-15)
+        assert np.allclose(rot, placement.rotation, atol=1e-15)
+
+
+def test_2x2_step_leaves_the_robot_as_update_does(rng):
+    """The finger's step takes dJ dq from the Jacobian's time variation, update from the
+    classical acceleration: the robot's quantities after either agree."""
+    c = finger_controller()
+    r = c.robot
+    q, dq, F = state(c, rng)
+    c.reset(q)
+    for _ in range(3):
+        q, dq = q + rng.normal(scale=0.1, size=2), rng.normal(size=2) * 3
+        c.step(q, dq, F)
+        after_step = [r.J_task_world.copy(), r.dJdq_task_world.copy(), r.r_tip_world.copy()]
+        r.update(q, dq)
+        after_update = [r.J_task_world, r.dJdq_task_world, r.r_tip_world]
+        for x, y in zip(after_step, after_update, strict=True):
+            assert np.allclose(x, y, rtol=1e-12, atol=1e-15)
+        J = pin.computeFrameJacobian(
+            r.model, r.model.createData(), q, r.frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        assert np.allclose(after_step[0], J[:2], atol=1e-15)
+
+
+def test_damped_general_step_matches_its_terms():
+    """Near a singularity the general step adds the damping to Pinocchio's J M^-1 J^T;
+    the terms, formed with numpy from M_q and J, sum to the same torque."""
+    c = ur5_controller(singular_threshold=0.05)
+    q = np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0]) + 0.01  # near straight up
+    c.reset(q)
+    dq, F = np.full(6, 0.1), np.array([1.0, -0.5, 0.2])
+    for _ in range(3):
+        tau = c.step(q, dq, F)
+    assert c.sigma_min < 0.05  # damped
+    t = c.terms
+    assert np.allclose(tau, t.nc + t.ve + t.in_ + t.pl + t.ns, rtol=1e-10, atol=1e-12)
+    undamped = ur5_controller(singular_threshold=0.0)
+    undamped.reset(q)
+    for _ in range(3):
+        tau_0 = undamped.step(q, dq, F)
+    assert not np.allclose(tau, tau_0, rtol=1e-3)  # the damping changes the torque
