@@ -80,7 +80,7 @@ from .exceptions import MaxwellControlError, NumericalError, ParameterError
 from .model_checks import check_rk4_stability, check_velocity_loop
 from .robot_model import RobotModel
 
-_dot, _vdot, _empty = np.dot, np.vdot, np.empty
+_dot, _empty, _dist = np.dot, np.empty, math.dist
 _LWA = pin.LOCAL_WORLD_ALIGNED
 _all_terms = pin.computeAllTerms
 _frame_jacobian = pin.getFrameJacobian
@@ -225,10 +225,9 @@ class PlasticDeformationController:
         self._ysum = self._y[4 * m : 5 * m]  # minus the sum of the terms' right-hand sides
         self._y8 = self._y[: 4 * m]  # the four terms' right-hand sides (nc, ve, in, pl)
         self._mu = np.zeros(m)
-        self._dJ_buf = np.zeros((m, nv))
-        self._J_ref: np.ndarray | None = None
+        self._J_ref: list[float] | None = None
         self._sigma_ref = 0.0
-        self._margin2 = -1.0  # (sigma_ref - threshold)^2 while sigma_ref > threshold
+        self._margin = -1.0  # sigma_ref - threshold
         self._sigma_last: float | None = None
         self._J_last = np.zeros((m, nv))
         self._A_last: np.ndarray | None = None
@@ -255,6 +254,7 @@ class PlasticDeformationController:
         self._damp2 = robot.model.damping.tolist()
         self._pose6 = robot.task_dim == 6 and robot.rows_sorted
         self._lin_only = not robot.has_rotation
+        self._all6 = robot.task_rows.tolist() == [0, 1, 2, 3, 4, 5]  # J is the whole J6
         self._rows_list = robot.task_rows.tolist()
         self._p0_pairs: tuple = ()
         self._is_reset = False
@@ -537,16 +537,19 @@ class PlasticDeformationController:
         return self._step_plain(q, dq, F)
 
     def _step_plain(self, q: np.ndarray, dq: np.ndarray, F: np.ndarray) -> np.ndarray:
-        """The general step on float arrays of the right shapes (any m <= nv; see the
-        module docstring). A non-finite input is named by the full check."""
+        """The general step (any m <= nv; see the module docstring).
+
+        ``tau = J^T (lambda - F) + nle + damping dq + tau_0``, where Pinocchio's constrained
+        forward dynamics (``forwardDynamics``: one Cholesky factorisation of M_q exploiting
+        the tree, one of ``J M_q^-1 J^T`` with the singularity damping on its diagonal) gives
+        ``lambda = Lambda (sum - J M_q^-1 tau_0)`` for the torque ``nle + tau_0`` and the
+        drift ``-sum``. A non-finite input is named by the full check before any state
+        changes (Pinocchio's calls run on it, numpy's arithmetic does not).
+        """
         ql, dql, fl = q.tolist(), dq.tolist(), F.tolist()
-        if not math.isfinite(sum(ql) + sum(dql) + sum(fl)):
-            # a NaN or Inf (or a sum that overflows): the full check names the input
-            q, dq, F = self._check_inputs(q, dq, F)
         robot = self.robot
-        robot.update(q, dq)
-        J = robot._J6[robot._rows]
-        z = self._z
+        robot.update(q, dq)  # a wrong size raises here
+        J = robot._J6 if self._all6 else robot._J6[robot._rows]
         # r_e: position rows p - p_0; rotation rows log3(R R_0^T) (world rotation vector)
         if self._lin_only:
             pl = robot.r_tip_world.tolist()
@@ -560,18 +563,43 @@ class PlasticDeformationController:
                 robot.r_tip_world, robot.R_tip_world, self.placement_0
             ).tolist()
         al = robot._acc6.tolist()
-        dl = [al[i] for i in self._rows_list]
+        dl = al if self._all6 else [al[i] for i in self._rows_list]
         if self._pack_q:
-            self._pack_general(z, self._off_F, *fl, *re, *dl, *dql, *robot.nle.tolist(), *ql)
+            zs = (*fl, *re, *dl, *dql, *robot.nle.tolist(), *ql)
         else:
-            self._pack_general(z, self._off_F, *fl, *re, *dl, *dql, *robot.nle.tolist())
+            zs = (*fl, *re, *dl, *dql, *robot.nle.tolist())
+        # a NaN or Inf (or a sum that overflows) among the inputs or what Pinocchio made
+        # of them: the full check names the input; finite inputs, a numerical failure
+        if not math.isfinite(sum(zs) + sum(ql)):
+            self._check_inputs(q, dq, F)
+            raise NumericalError(f"non-finite kinematics or dynamics at q={q}, dq={dq}")
+        z = self._z
+        self._pack_general(z, self._off_F, *zs)
         np.dot(J, dq, out=self._zdre)
         np.dot(self._LPG, z, out=self._y)
-        tau = self._solve_general(J, F)
+        self._sigma_last = None
+        self._J_last = J
+        # singularity test (Weyl): sigma_min(J) >= sigma_ref - ||J - J_ref||_F
+        damp = 0.0
+        if self.singular_threshold > 0.0:
+            J_ref = self._J_ref
+            if J_ref is None or not _dist(J.ravel("K").tolist(), J_ref) <= self._margin:
+                sigma = self._exact_sigma(J)
+                self._sigma_last = sigma
+                lam2 = self._damping_lambda2(sigma)
+                if lam2 > 0.0:  # lambda^2 s, s = tr(J M^-1 J^T) / tr(J J^T)
+                    Linv = J @ np.linalg.solve(robot.M_q, J.T)
+                    damp = lam2 * float(np.trace(Linv) / np.trace(J @ J.T))
+        data = robot.data
+        _constrained_fd(robot.model, data, self._ytfd, J, self._ysum, damp)
+        mu = self._mu
+        np.subtract(data.lambda_c, F, out=mu)
+        tau = _dot(mu, J)  # J^T (lambda - F)
+        tau += self._yc  # nle + damping * dq + tau_0
         if not math.isfinite(sum(tau.tolist())) and not np.all(np.isfinite(tau)):
-            self._check_inputs(q, dq, F)  # names the non-finite input, if there is one
             raise NumericalError(f"non-finite torque {tau} at q={q}, dq={dq}, F={F}")
         self.tau = tau
+        self._last = ("general", J, damp)
         self._terms_fresh = False
         # advance the reference to t_{k+1} under the held force sample (RK4, see
         # deformation): computed above as rows 5m..9m of y
@@ -709,45 +737,10 @@ class PlasticDeformationController:
         if not np.all(np.isfinite(A)):
             return math.nan
         sigma = float(np.sqrt(max(np.linalg.eigvalsh(A)[0], 0.0)))
-        self._J_ref = J.copy()
+        self._J_ref = J.ravel("K").tolist()  # the Weyl test's reference, flat
         self._sigma_ref = sigma
-        margin = sigma - self.singular_threshold
-        self._margin2 = margin * margin if margin > 0.0 else -1.0
+        self._margin = sigma - self.singular_threshold  # negative: no test passes
         return sigma
-
-    def _solve_general(self, J: np.ndarray, F: np.ndarray) -> np.ndarray:
-        """Any m <= nv: ``tau = J^T (lambda - F) + nle + damping dq + tau_0``, where Pinocchio's
-        constrained forward dynamics (``forwardDynamics``: one Cholesky factorisation of M_q
-        exploiting the tree, one of ``J M_q^-1 J^T``) gives
-        ``lambda = Lambda (sum - J M_q^-1 tau_0)`` for the torque ``nle + tau_0`` and the drift
-        ``-sum`` (see the module docstring)."""
-        self._sigma_last = None
-        self._J_last = J
-        # singularity test (Weyl): sigma_min(J) >= sigma_ref - ||J - J_ref||_F
-        damp = 0.0
-        if self.singular_threshold > 0.0:
-            J_ref = self._J_ref
-            ok = False
-            if J_ref is not None:
-                dJ = self._dJ_buf
-                np.subtract(J, J_ref, out=dJ)
-                ok = _vdot(dJ, dJ) <= self._margin2  # ||J - J_ref||_F^2 <= margin^2
-            if not ok:
-                sigma = self._exact_sigma(J)
-                self._sigma_last = sigma
-                lam2 = self._damping_lambda2(sigma)
-                if lam2 > 0.0:  # lambda^2 s, s = tr(J M^-1 J^T) / tr(J J^T)
-                    Linv = J @ np.linalg.solve(self.robot.M_q, J.T)
-                    damp = lam2 * float(np.trace(Linv) / np.trace(J @ J.T))
-        robot = self.robot
-        data = robot.data
-        _constrained_fd(robot.model, data, self._ytfd, J, self._ysum, damp)
-        mu = self._mu
-        np.subtract(data.lambda_c, F, out=mu)
-        tau = _dot(mu, J)  # J^T (lambda - F)
-        tau += self._yc  # nle + damping * dq + tau_0
-        self._last = ("general", J, damp)
-        return tau
 
     # -- the terms, formed when read ----------------------------------------------
     @property
