@@ -26,9 +26,10 @@ impulse leaves the plastic rotation ``C_d,rot^-1 ∫tau dt`` (rad). The force is
 6-D wrench ``[F; tau]`` at the frame origin, world axes, and ``J^T`` maps it to joints.
 
 Generalised inverse. For a square Jacobian (as many task rows as joints, e.g. the
-finger) ``J^+ = J^-1``. Every case but the 2x2 one (solved in closed form) computes
-``M_q J^+`` as ``J^T Lambda``, ``Lambda = (J M_q^-1 J^T)^-1``, with one Cholesky
-factorisation of M_q and one of ``Lambda^-1``: for a square J that is ``M_q J^-1``, and
+finger) ``J^+ = J^-1``. Every case but the 2x2 one (solved in closed form) applies
+``M_q J^+ = J^T Lambda``, ``Lambda = (J M_q^-1 J^T)^-1``, through Pinocchio's constrained
+forward dynamics (``forwardDynamics``: one Cholesky factorisation of M_q exploiting the
+kinematic tree, one of ``Lambda^-1``): for a square J that is ``M_q J^-1``, and
 for a redundant robot (nv > m) ``J^+`` is then the dynamically consistent inverse
 ``J^# = M_q^-1 J^T Lambda`` (Khatib): the task torques make no null-space acceleration, and
 
@@ -55,14 +56,18 @@ Timing: at step k the torque uses the reference state at t_k; then the reference
 advanced to t_{k+1} under the force sample held over the step.
 
 Implementation: every per-step vector lives in one buffer
-``z = [r_c, dr_c, w, ∫F dt, F, r_e, dr_e, dJ dq, q, dq, 1]``; one matrix product
-``y = [L; Phi Gamma; T_0; C] z`` gives the right-hand sides of the four terms (the
-deformation model's linear maps read from ``elastic_force``/``plastic_force``, the IPL
-gains), their sum, the next reference (RK4 under a held force is linear), ``tau_0`` and
-``damping dq + tau_0``; ``J^+`` is applied once, to the sum; :attr:`terms` are formed
-from the stored ``y`` only when read. Inputs that are float arrays of the right shapes
-skip the full validation; a NaN or Inf is caught by a sum over them before any
-arithmetic and then named by the full check.
+``z = [r_c, dr_c, w, ∫F dt, dr_e, F, r_e, dJ dq, dq, nle, q, 1]`` (written by one struct
+pack per step); one matrix product ``y = [L; Phi Gamma; T_0; T; C] z`` gives the
+right-hand sides of the four terms (the deformation model's linear maps read from
+``elastic_force``/``plastic_force``, the IPL gains), minus their sum, the next reference
+(RK4 under a held force is linear), ``tau_0``, ``nle + tau_0`` and
+``nle + damping dq + tau_0``; ``J^+`` is applied once, to the sum (in the general case
+``lambda = Lambda (sum - J M_q^-1 tau_0)`` is Pinocchio's contact force for the torque
+``nle + tau_0`` and the drift ``-sum``, and ``tau = J^T (lambda - F) + nle + damping dq +
+tau_0``); :attr:`terms` are formed from the stored ``y`` only when read. Inputs are used
+as given when the step can read them (numpy arrays of the right sizes); a NaN or Inf is
+caught by a sum before any state changes and then named by the full check, as is
+anything the step cannot read (see :meth:`PlasticDeformationController.step`).
 """
 
 from __future__ import annotations
