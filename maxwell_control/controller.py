@@ -794,7 +794,7 @@ class PlasticDeformationController:
 
     def _refresh_terms_2x2(self) -> None:
         """The terms of the 2x2 path in scalars: ``T = Y (M J^+)^T``, as the general one."""
-        _, (j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1), J = self._last
+        _, (j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1), J6 = self._last
         robot = self.robot
         y0, y1, y2, y3, y4, y5, y6, y7 = self._y8.tolist()  # nc, ve, in, pl rows
         k00, k01 = m00 * j00 + m01 * j10, m00 * j01 + m01 * j11  # K = M J^+
@@ -813,7 +813,7 @@ class PlasticDeformationController:
         if self._hooked and self._hook_corrections is not None:
             F_extra, a_j = self._hook_corrections
             if F_extra is not None:
-                t.in_ += J.T @ F_extra
+                t.in_ += J6[self._c2[6]].T @ F_extra  # the task rows of the step's J
             if a_j is not None:
                 t.nc += robot.M_q @ a_j
         self._terms_fresh = True
