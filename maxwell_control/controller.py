@@ -26,9 +26,10 @@ impulse leaves the plastic rotation ``C_d,rot^-1 ∫tau dt`` (rad). The force is
 6-D wrench ``[F; tau]`` at the frame origin, world axes, and ``J^T`` maps it to joints.
 
 Generalised inverse. For a square Jacobian (as many task rows as joints, e.g. the
-finger) ``J^+ = J^-1``. Every case but the 2x2 one (solved in closed form) computes
-``M_q J^+`` as ``J^T Lambda``, ``Lambda = (J M_q^-1 J^T)^-1``, with one Cholesky
-factorisation of M_q and one of ``Lambda^-1``: for a square J that is ``M_q J^-1``, and
+finger) ``J^+ = J^-1``. Every case but the 2x2 one (solved in closed form) applies
+``M_q J^+ = J^T Lambda``, ``Lambda = (J M_q^-1 J^T)^-1``, through Pinocchio's constrained
+forward dynamics (``forwardDynamics``: one Cholesky factorisation of M_q exploiting the
+kinematic tree, one of ``Lambda^-1``): for a square J that is ``M_q J^-1``, and
 for a redundant robot (nv > m) ``J^+`` is then the dynamically consistent inverse
 ``J^# = M_q^-1 J^T Lambda`` (Khatib): the task torques make no null-space acceleration, and
 
@@ -55,14 +56,18 @@ Timing: at step k the torque uses the reference state at t_k; then the reference
 advanced to t_{k+1} under the force sample held over the step.
 
 Implementation: every per-step vector lives in one buffer
-``z = [r_c, dr_c, w, ∫F dt, F, r_e, dr_e, dJ dq, q, dq, 1]``; one matrix product
-``y = [L; Phi Gamma; T_0; C] z`` gives the right-hand sides of the four terms (the
-deformation model's linear maps read from ``elastic_force``/``plastic_force``, the IPL
-gains), their sum, the next reference (RK4 under a held force is linear), ``tau_0`` and
-``damping dq + tau_0``; ``J^+`` is applied once, to the sum; :attr:`terms` are formed
-from the stored ``y`` only when read. Inputs that are float arrays of the right shapes
-skip the full validation; a NaN or Inf is caught by a sum over them before any
-arithmetic and then named by the full check.
+``z = [r_c, dr_c, w, ∫F dt, dr_e, F, r_e, dJ dq, dq, nle, q, 1]`` (written by one struct
+pack per step); one matrix product ``y = [L; Phi Gamma; T_0; T; C] z`` gives the
+right-hand sides of the four terms (the deformation model's linear maps read from
+``elastic_force``/``plastic_force``, the IPL gains), minus their sum, the next reference
+(RK4 under a held force is linear), ``tau_0``, ``nle + tau_0`` and
+``nle + damping dq + tau_0``; ``J^+`` is applied once, to the sum (in the general case
+``lambda = Lambda (sum - J M_q^-1 tau_0)`` is Pinocchio's contact force for the torque
+``nle + tau_0`` and the drift ``-sum``, and ``tau = J^T (lambda - F) + nle + damping dq +
+tau_0``); :attr:`terms` are formed from the stored ``y`` only when read. Inputs are used
+as given when the step can read them (numpy arrays of the right sizes); a NaN or Inf is
+caught by a sum before any state changes and then named by the full check, as is
+anything the step cannot read (see :meth:`PlasticDeformationController.step`).
 """
 
 from __future__ import annotations
@@ -71,20 +76,24 @@ import math
 import struct
 from dataclasses import dataclass, field
 
-import eigenpy  # Pinocchio's own Eigen bindings (installed with pin): small Cholesky solves
 import numpy as np
 import pinocchio as pin
 
 from ._validation import as_finite_vector, as_matrix, as_positive_scalar
 from .deformation import DeformationModel, ReferenceState
-from .exceptions import NumericalError, ParameterError
+from .exceptions import MaxwellControlError, NumericalError, ParameterError
 from .model_checks import check_rk4_stability, check_velocity_loop
 from .robot_model import RobotModel
 
-_F64 = np.dtype(float)
-_ND = np.ndarray
-_dot, _vdot = np.dot, np.vdot
+_dot, _empty, _dist = np.dot, np.empty, math.dist
 _LWA = pin.LOCAL_WORLD_ALIGNED
+_all_terms = pin.computeAllTerms
+_frame_jacobian = pin.getFrameJacobian
+_frame_jacobian_dot = pin.getFrameJacobianTimeVariation
+_constrained_fd = pin.forwardDynamics
+#: what reading an input the step cannot use raises (a list has no tolist, a wrong size
+#: fails Pinocchio's check or a struct pack, a wrong shape an unpacking or a sum)
+_UNREADABLE = (AttributeError, TypeError, ValueError, struct.error)
 #: writes 8 floats into a float64 buffer at a byte offset (cheaper than a slice from a tuple)
 _PACK8 = struct.Struct("=8d").pack_into
 
@@ -195,35 +204,35 @@ class PlasticDeformationController:
         self.nullspace_damping = _as_joint_gain("nullspace_damping", nullspace_damping, nv)
         self.nullspace_stiffness = _as_joint_gain("nullspace_stiffness", nullspace_stiffness, nv)
         self._posture_on = bool(np.any(self.nullspace_stiffness > 0.0))
-        # per-step buffers: z = [r_c, dr_c, w, ∫F, F, r_e, dr_e, dJdq, q, dq, 1]
-        # (the q, dq slots for the null-space term need nq == nv; see _build_maps)
-        self._nz = 8 * m + 2 * nv + 1
+        # per-step buffers: z = [r_c, dr_c, w, ∫F, dr_e, F, r_e, dJdq, dq, nle, q, 1]
+        # (the q slot for the null-space term needs nq == nv; see _build_maps). Every
+        # slot from F to q is written by one struct pack per step (a view costs more).
+        self._nz = 8 * m + 3 * nv + 1
         self._z = np.zeros(self._nz)
         self._z[-1] = 1.0
-        self._zq = self._z[8 * m : 8 * m + nv]
-        self._zdq = self._z[8 * m + nv : 8 * m + 2 * nv]
         self._s = self._z[: 3 * m]
         self._impulse = self._z[3 * m : 4 * m]
-        self._zF = self._z[4 * m : 5 * m]
-        self._zre = self._z[5 * m : 6 * m]
-        self._zre_p, self._zre_r = self._zre[:3], self._zre[3:]  # a pose task's halves
-        self._zdre = self._z[6 * m : 7 * m]
+        self._zdre = self._z[4 * m : 5 * m]
+        self._zF = self._z[5 * m : 6 * m]
+        self._zre = self._z[6 * m : 7 * m]
         self._zdJ = self._z[7 * m : 8 * m]
+        self._z16 = self._z[: 8 * m]  # what the 2x2 path's product reads (no dq, nle, q)
+        self._off_F = 8 * 5 * m  # byte offset of the F slot
         self._n4 = 4 * m
-        # y = [L; PG; T0; C] z: the terms' right-hand sides (5m), the next reference
-        # (4m), tau_0 (nv) and damping * dq + tau_0 (nv)
-        self._y = np.zeros(9 * m + 2 * nv)
+        # y = [L; PG; T0; T; C] z: the terms' right-hand sides and their negated sum (5m),
+        # the next reference (4m), tau_0 (nv), nle + tau_0 (nv) and
+        # nle + damping * dq + tau_0 (nv)
+        self._y = np.zeros(9 * m + 3 * nv)
         self._znext = self._y[5 * m : 9 * m]
         self._ytau0 = self._y[9 * m : 9 * m + nv]
-        self._yc = self._y[9 * m + nv :]
-        self._B = np.zeros((m + 1, nv))  # rows [J; tau_0], solved as (nv, m+1)
-        self._B_tau0 = self._B[m] if self.redundant else None
-        self._ysum = self._y[4 * m : 5 * m]  # the sum of the terms' right-hand sides
+        self._ytfd = self._y[9 * m + nv : 9 * m + 2 * nv]
+        self._yc = self._y[9 * m + 2 * nv :]
+        self._ysum = self._y[4 * m : 5 * m]  # minus the sum of the terms' right-hand sides
         self._y8 = self._y[: 4 * m]  # the four terms' right-hand sides (nc, ve, in, pl)
-        self._llt_M = eigenpy.LLT(np.eye(nv))
-        self._llt_L = eigenpy.LLT(np.eye(m))
-        self._J_ref: np.ndarray | None = None
+        self._mu = np.zeros(m)
+        self._J_ref: list[float] | None = None
         self._sigma_ref = 0.0
+        self._margin = -1.0  # sigma_ref - threshold
         self._sigma_last: float | None = None
         self._J_last = np.zeros((m, nv))
         self._A_last: np.ndarray | None = None
@@ -237,9 +246,9 @@ class PlasticDeformationController:
         self._p0 = np.zeros(len(robot.position_rows))
         self._R0T = np.eye(3)
         self._fast2 = m == 2 and nv == 2 and robot.nq == 2 and not robot.has_rotation
-        self._shapes = ((robot.nq,), (nv,), (m,))  # of q, dq, force_world
-        self._rows2 = tuple(int(i) for i in robot.task_rows)
-        self._p00 = self._p01 = 0.0
+        #: the 2x2 path's constants: task rows i0, i1, p_0 at those rows (m), the model's
+        #: viscous friction (N m s/rad) and the rows as an index (set in reset, _build_maps)
+        self._c2: tuple = ()
         if robot.nq != robot.nv and self.redundant and self._posture_on:
             raise ParameterError(
                 "nullspace_stiffness",
@@ -249,7 +258,10 @@ class PlasticDeformationController:
         #: viscous friction of the model, read once here, N m s/rad
         self._damp2 = robot.model.damping.tolist()
         self._pose6 = robot.task_dim == 6 and robot.rows_sorted
-        self._xyz = robot.task_rows.tolist() == [0, 1, 2]  # r_e = p - p_0 whole
+        self._lin_only = not robot.has_rotation
+        self._all6 = robot.task_rows.tolist() == [0, 1, 2, 3, 4, 5]  # J is the whole J6
+        self._rows_list = robot.task_rows.tolist()
+        self._p0_pairs: tuple = ()
         self._is_reset = False
         cls = type(self)
         #: a subclass overrides an extension point: step through _step_hooked
@@ -336,7 +348,7 @@ class PlasticDeformationController:
         Mi = model.M_d_inv
         L = np.zeros((5 * m, 8 * m))
         b = {k: slice(k * m, (k + 1) * m) for k in range(8)}  # z blocks
-        rc, drc, w, _, F, re, dre, dJ = (b[k] for k in range(8))
+        rc, drc, w, _, dre, F, re, dJ = (b[k] for k in range(8))
         if self._ipl:
             L[b[0], rc], L[b[0], re] = self._G_p, -self._G_p
             L[b[0], drc], L[b[0], dre] = self._G_v, -self._G_v
@@ -344,7 +356,8 @@ class PlasticDeformationController:
         L[b[1], re], L[b[1], dre] = Mi @ fx, Mi @ fdx
         L[b[2], F] = Mi
         L[b[3], w] = Mi @ fw
-        L[b[4]] = L[b[0]] + L[b[1]] + L[b[2]] + L[b[3]]
+        # minus the sum: the constraint drift gamma of Pinocchio's forwardDynamics
+        L[b[4]] = -(L[b[0]] + L[b[1]] + L[b[2]] + L[b[3]])
         self._L = L
         phi, gamma = model.transition(self.dt)
         PG = np.zeros((4 * m, 5 * m))
@@ -354,21 +367,45 @@ class PlasticDeformationController:
         PG[3 * m :, 4 * m :] = self.dt * eye
         self._PG = PG
         nv = self.robot.nv
-        LP = np.zeros((9 * m + 2 * nv, self._nz))
+        LP = np.zeros((9 * m + 3 * nv, self._nz))
         LP[: 5 * m, : 8 * m] = L
-        LP[5 * m : 9 * m, : 5 * m] = PG
-        zq = slice(8 * m, 8 * m + nv)
-        zdq = slice(8 * m + nv, 8 * m + 2 * nv)
+        LP[5 * m : 9 * m, : 4 * m] = PG[:, : 4 * m]  # PG acts on [s, ∫F dt, F]
+        LP[5 * m : 9 * m, F] = PG[:, 4 * m :]
+        zdq = slice(8 * m, 8 * m + nv)
+        znle = slice(8 * m + nv, 8 * m + 2 * nv)
+        zq = slice(8 * m + 2 * nv, 8 * m + 3 * nv)
         t0 = slice(9 * m, 9 * m + nv)
+        tfd = slice(9 * m + nv, 9 * m + 2 * nv)
+        tc = slice(9 * m + 2 * nv, 9 * m + 3 * nv)
         self._posture_on = bool(np.any(self.nullspace_stiffness > 0.0))
+        self._pack_q = self.redundant and self._posture_on and self.robot.nq == nv
+        #: writes (F, r_e, dJdq, dq, nle[, q]) into z from the F slot on
+        self._pack_general = struct.Struct(f"={3 * m + (3 if self._pack_q else 2) * nv}d").pack_into
         self._damp2 = self.robot.model.damping.tolist()
+        if self._fast2:
+            i0, i1 = self.robot.task_rows.tolist()
+            p0 = self._p0.tolist() if len(self._p0) == 2 else [0.0, 0.0]
+            rows2 = slice(i0, i1 + 1, i1 - i0) if i1 > i0 else [i0, i1]
+            self._c2 = (i0, i1, *p0, *self._damp2, rows2)
         if self.redundant:  # tau_0 = -D_ns dq - K_ns q + K_ns q_p
             LP[t0, zdq] = -np.diag(self.nullspace_damping)
             LP[t0, zq] = -np.diag(self.nullspace_stiffness)
             LP[t0, -1] = self.nullspace_stiffness * self._q_posture
-        LP[9 * m + nv :] = LP[t0]
-        LP[9 * m + nv :, zdq] += np.diag(self.robot.model.damping)
+        LP[tfd] = LP[t0]  # nle + tau_0
+        LP[tfd, znle] = np.eye(nv)
+        LP[tc] = LP[tfd]  # nle + damping * dq + tau_0
+        LP[tc, zdq] += np.diag(self.robot.model.damping)
         self._LPG = LP
+        # the 2x2 path reads rows :9m (terms, sum, next reference) from columns :8m only
+        y = self._y
+        self._views2 = (  # what the 2x2 path's product reads and writes
+            np.ascontiguousarray(LP[: 9 * m, : 8 * m]),
+            self._z16,
+            y[: 9 * m],
+            self._ysum,
+            self._z[: 4 * m],
+            self._znext,
+        )
         self._phi, self._gamma = phi, gamma
 
     # -- state --------------------------------------------------------------------
@@ -382,10 +419,10 @@ class PlasticDeformationController:
         self.placement_0 = robot.frame_placement_world(q)
         self.r_0_world = self.placement_0.translation.copy()
         self._p0 = self.r_0_world[robot._pos].copy()
+        #: (index into r_tip_world, p_0 there) for each position row, in task order
+        self._p0_pairs = tuple(zip(robot.position_rows.tolist(), self._p0.tolist(), strict=True))
         self._R0T = self.placement_0.rotation.T.copy()
         self._q_posture = q.copy()
-        if len(robot.position_rows) >= 2:
-            self._p00, self._p01 = self._p0[:2].tolist()
         self._build_maps()  # the posture enters the constant column
         self._z[:] = 0.0
         self._z[-1] = 1.0
@@ -463,8 +500,10 @@ class PlasticDeformationController:
 
     def _check_inputs(self, q, dq, force_world):
         """Full validation (slow path): converted arrays or a ParameterError naming one."""
-        q, dq = self.robot.check_configuration("q", q, dq)
-        F = as_finite_vector("force_world", force_world, self.robot.task_dim)
+        robot = self.robot
+        q = as_finite_vector("q", q, robot.nq)
+        dq = as_finite_vector("dq", dq, robot.nv)
+        F = as_finite_vector("force_world", force_world, robot.task_dim)
         return q, dq, F
 
     def step(self, q, dq, force_world) -> np.ndarray:
@@ -483,60 +522,94 @@ class PlasticDeformationController:
         Raises:
             ParameterError: an input has the wrong size or a non-finite entry, or
                 :meth:`reset` was not called. The controller's state is then unchanged.
+
+        Inputs are used as given first: numpy arrays of the right sizes (any real dtype;
+        Pinocchio and the step read them as float64); a NaN or Inf is caught by a sum over
+        them before any state changes. Anything the step cannot read as such (a list, a
+        wrong size or shape) raises inside it before any state changes (a size, type or
+        unpacking error); then the full check either names the bad input or converts the
+        inputs, and the step runs on the converted arrays.
         """
         if not self._is_reset:
             raise ParameterError("reset", None, "call reset(q) before the first step")
-        F = force_world
-        shapes = self._shapes  # ((nq,), (nv,), (m,))
-        if not (
-            type(q) is _ND
-            and type(dq) is _ND
-            and type(F) is _ND
-            and q.dtype is _F64
-            and dq.dtype is _F64
-            and F.dtype is _F64
-            and (q.shape, dq.shape, F.shape) == shapes
-        ):
-            q, dq, F = self._check_inputs(q, dq, F)
-        if self._hooked:
-            return self._step_hooked(q, dq, F)
+        if self._hooked:  # checks its inputs in full first
+            return self._step_hooked(q, dq, force_world)
+        try:
+            if self._fast2:
+                return self._step_2x2(q, dq, force_world)
+            return self._step_plain(q, dq, force_world)
+        except _UNREADABLE as exc:
+            if isinstance(exc, MaxwellControlError):  # e.g. a ParameterError naming a NaN
+                raise
+            q, dq, F = self._check_inputs(q, dq, force_world)  # names a bad input
         if self._fast2:
             return self._step_2x2(q, dq, F)
-        if not math.isfinite(sum(q.tolist()) + sum(dq.tolist()) + sum(F.tolist())):
-            # a NaN or Inf (or a sum that overflows): the full check names the input
-            q, dq, F = self._check_inputs(q, dq, F)
         return self._step_plain(q, dq, F)
 
     def _step_plain(self, q: np.ndarray, dq: np.ndarray, F: np.ndarray) -> np.ndarray:
-        """The general step on checked inputs (any m <= nv; see the module docstring)."""
+        """The general step (any m <= nv; see the module docstring).
+
+        ``tau = J^T (lambda - F) + nle + damping dq + tau_0``, where Pinocchio's constrained
+        forward dynamics (``forwardDynamics``: one Cholesky factorisation of M_q exploiting
+        the tree, one of ``J M_q^-1 J^T`` with the singularity damping on its diagonal) gives
+        ``lambda = Lambda (sum - J M_q^-1 tau_0)`` for the torque ``nle + tau_0`` and the
+        drift ``-sum``. A non-finite input is named by the full check before any state
+        changes (Pinocchio's calls run on it, numpy's arithmetic does not).
+        """
+        ql, dql, fl = q.tolist(), dq.tolist(), F.tolist()
         robot = self.robot
-        robot.update(q, dq)
-        J = robot.J_task_world
-        z = self._z
-        self._zF[:] = F
+        robot.update(q, dq)  # a wrong size raises here
+        J = robot._J6 if self._all6 else robot._J6[robot._rows]
         # r_e: position rows p - p_0; rotation rows log3(R R_0^T) (world rotation vector)
-        if self._xyz:
-            np.subtract(robot.r_tip_world, self._p0, out=self._zre)
-        elif robot._lin_only:
-            np.subtract(robot.r_tip_world[robot._pos], self._p0, out=self._zre)
+        if self._lin_only:
+            pl = robot.r_tip_world.tolist()
+            re = [pl[i] - p for i, p in self._p0_pairs]
         elif self._pose6:
-            np.subtract(robot.r_tip_world, self._p0, out=self._zre_p)
-            self._zre_r[:] = _log3(robot.R_tip_world @ self._R0T)
+            pl = robot.r_tip_world.tolist()
+            re = [pl[i] - p for i, p in self._p0_pairs]
+            re += _log3(_dot(robot.R_tip_world, self._R0T)).tolist()
         else:
-            self._zre[:] = robot.task_displacement_world(
+            re = robot.task_displacement_world(
                 robot.r_tip_world, robot.R_tip_world, self.placement_0
-            )
+            ).tolist()
+        al = robot._acc6.tolist()
+        dl = al if self._all6 else [al[i] for i in self._rows_list]
+        if self._pack_q:
+            zs = (*fl, *re, *dl, *dql, *robot.nle.tolist(), *ql)
+        else:
+            zs = (*fl, *re, *dl, *dql, *robot.nle.tolist())
+        # a NaN or Inf (or a sum that overflows) among the inputs or what Pinocchio made
+        # of them: the full check names the input; finite inputs, a numerical failure
+        if not math.isfinite(sum(zs) + sum(ql)):
+            self._check_inputs(q, dq, F)
+            raise NumericalError(f"non-finite kinematics or dynamics at q={q}, dq={dq}")
+        z = self._z
+        self._pack_general(z, self._off_F, *zs)
         np.dot(J, dq, out=self._zdre)
-        self._zdJ[:] = robot.dJdq_task_world
-        if self._posture_on and self.redundant:
-            self._zq[:] = q
-        self._zdq[:] = dq
-        y = np.dot(self._LPG, z, out=self._y)
-        tau = self._solve_general(J, y, F)
+        np.dot(self._LPG, z, out=self._y)
+        self._sigma_last = None
+        self._J_last = J
+        # singularity test (Weyl): sigma_min(J) >= sigma_ref - ||J - J_ref||_F
+        damp = 0.0
+        if self.singular_threshold > 0.0:
+            J_ref = self._J_ref
+            if J_ref is None or not _dist(J.ravel("K").tolist(), J_ref) <= self._margin:
+                sigma = self._exact_sigma(J)
+                self._sigma_last = sigma
+                lam2 = self._damping_lambda2(sigma)
+                if lam2 > 0.0:  # lambda^2 s, s = tr(J M^-1 J^T) / tr(J J^T)
+                    Linv = J @ np.linalg.solve(robot.M_q, J.T)
+                    damp = lam2 * float(np.trace(Linv) / np.trace(J @ J.T))
+        data = robot.data
+        _constrained_fd(robot.model, data, self._ytfd, J, self._ysum, damp)
+        mu = self._mu
+        np.subtract(data.lambda_c, F, out=mu)
+        tau = _dot(mu, J)  # J^T (lambda - F)
+        tau += self._yc  # nle + damping * dq + tau_0
         if not math.isfinite(sum(tau.tolist())) and not np.all(np.isfinite(tau)):
-            self._check_inputs(q, dq, F)  # names the non-finite input, if there is one
             raise NumericalError(f"non-finite torque {tau} at q={q}, dq={dq}, F={F}")
         self.tau = tau
+        self._last = ("general", J, damp)
         self._terms_fresh = False
         # advance the reference to t_{k+1} under the held force sample (RK4, see
         # deformation): computed above as rows 5m..9m of y
@@ -590,8 +663,8 @@ class PlasticDeformationController:
         """The step for a square 2x2 J (the finger), in scalars after Pinocchio's calls.
 
         The same law as the general path (a test compares them): closed-form J^-1 and
-        sigma_min, four Pinocchio calls, one matrix product for every right-hand side
-        and the next reference.
+        sigma_min, three Pinocchio calls (as :meth:`RobotModel.update`), one matrix product
+        for every right-hand side and the next reference.
         """
         q0, q1 = q.tolist()
         dq0, dq1 = dq.tolist()
@@ -600,74 +673,73 @@ class PlasticDeformationController:
             q, dq, F = self._check_inputs(q, dq, F)  # raises for NaN/Inf (names it)
         robot = self.robot
         model, data, fid = robot.model, robot.data, robot.frame_id
-        pin.computeAllTerms(model, data, q, dq)
-        oMf = pin.updateFramePlacement(model, data, fid)
-        J6 = pin.getFrameJacobian(model, data, fid, _LWA)
-        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).linear
-        i0, i1 = self._rows2
-        J = J6[i0 : i1 + 1 : i1 - i0] if i1 > i0 else J6[[i0, i1]]
-        p = oMf.translation
+        _all_terms(model, data, q, dq)
+        # as RobotModel.update, with dJ dq from the Jacobian's time variation (computeAllTerms
+        # fills it); the Jacobian also places the frame: r_tip_world is current
+        robot._J6 = J6 = _frame_jacobian(model, data, fid, _LWA)
+        robot._dJ6 = dJ6 = _frame_jacobian_dot(model, data, fid, _LWA)
+        robot._acc6 = None
         robot._dq = dq
-        robot.J_task_world = J
-        robot.r_tip_world = p
-        pl, al = p.tolist(), acc.tolist()
-        robot.dJdq_task_world = acc[i0 : i1 + 1 : i1 - i0] if i1 > i0 else acc[[i0, i1]]
-        (a, b), (c, d) = J.tolist()
-        z = self._z
-        _PACK8(  # z[8:16] = (F, r_e, dr_e, dJ dq)
-            z,
+        i0, i1, p00, p01, b0, b1, rows2 = self._c2
+        (a, b), (c, d) = J6[rows2].tolist()
+        (e, f), (g, h) = dJ6[rows2].tolist()
+        pl = robot.r_tip_world.tolist()
+        _PACK8(  # z[8:16] = (dr_e, F, r_e, dJ dq)
+            self._z,
             64,
-            f0,
-            f1,
-            pl[i0] - self._p00,
-            pl[i1] - self._p01,
             a * dq0 + b * dq1,
             c * dq0 + d * dq1,
-            al[i0],
-            al[i1],
+            f0,
+            f1,
+            pl[i0] - p00,
+            pl[i1] - p01,
+            e * dq0 + f * dq1,
+            g * dq0 + h * dq1,
         )
-        y = np.dot(self._LPG, z, out=self._y)
-        yl = y[8:18].tolist()  # the sum's right-hand side, then the next reference
-        y0, y1 = yl[0], yl[1]
-        # J J^T = [[pp, r], [r, s]]; its smallest eigenvalue is sigma_min^2
-        pp, r, s = a * a + b * b, a * c + b * d, c * c + d * d
+        # the terms' right-hand sides, minus their sum, and the next reference
+        LPG2, z16, y18, ysum, ref, ref_next = self._views2
+        _dot(LPG2, z16, out=y18)
+        y0, y1 = ysum.tolist()  # minus the sum
+        thr = self.singular_threshold
+        # J J^T = [[pp, r], [r, s]] (r = a c + b d); its smallest eigenvalue is sigma_min^2
+        pp, s = a * a + b * b, c * c + d * d
         half_tr = 0.5 * (pp + s)
         det = a * d - b * c
         disc = half_tr * half_tr - det * det
         lam_min = half_tr - math.sqrt(disc if disc > 0.0 else 0.0)
         sigma = math.sqrt(lam_min) if lam_min > 0.0 else 0.0
         self._sigma_last = sigma
-        self._J_last = J
-        if sigma >= self.singular_threshold and det != 0.0:
+        if sigma >= thr and det != 0.0:
             # J^-1 = [[d, -b], [-c, a]] / det
             j00, j01, j10, j11 = d / det, -b / det, -c / det, a / det
         else:
             lam2 = self._damping_lambda2(sigma)
             if lam2 == 0.0 and det == 0.0:
-                raise NumericalError(f"singular Jacobian {J.tolist()} and no damping")
+                raise NumericalError(f"singular Jacobian {[[a, b], [c, d]]} and no damping")
             # J^T (J J^T + lam2 I)^-1
+            r = a * c + b * d
             p2, s2 = pp + lam2, s + lam2
             dA = p2 * s2 - r * r
             i00, i01, i11 = s2 / dA, -r / dA, p2 / dA
             j00, j01 = a * i00 + c * i01, a * i01 + c * i11
             j10, j11 = b * i00 + d * i01, b * i01 + d * i11
-        v0 = j00 * y0 + j01 * y1
+        v0 = j00 * y0 + j01 * y1  # minus J^+ (sum)
         v1 = j10 * y0 + j11 * y1
         (m00, m01), (m10, m11) = robot.M_q.tolist()
         n0, n1 = robot.nle.tolist()  # a view of data.nle
-        b0, b1 = self._damp2
         h0, h1 = n0 + b0 * dq0, n1 + b1 * dq1  # h = nle + damping dq
         jf0, jf1 = a * f0 + c * f1, b * f0 + d * f1  # J^T F
-        t0 = h0 + m00 * v0 + m01 * v1 - a * f0 - c * f1
-        t1 = h1 + m10 * v0 + m11 * v1 - b * f0 - d * f1
+        t0 = h0 - m00 * v0 - m01 * v1 - jf0
+        t1 = h1 - m10 * v0 - m11 * v1 - jf1
         if not math.isfinite(t0 + t1):
             raise NumericalError(f"non-finite torque {(t0, t1)} at q={q}, dq={dq}, F={F}")
-        tau = np.array((t0, t1))
-        self.tau = tau
+        self.tau = tau = _empty(2)
+        tau[0] = t0
+        tau[1] = t1
         # what the terms need (see terms_2x2), so that reading them fetches nothing again
-        self._last = ("2x2", (j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1), J)
+        self._last = ("2x2", (j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1), J6)
         self._terms_fresh = False
-        _PACK8(z, 0, *yl[2:])  # z[:8] = y[10:18]: the reference at t_{k+1}
+        ref[:] = ref_next  # the reference at t_{k+1}
         return tau
 
     def _exact_sigma(self, J: np.ndarray) -> float:
@@ -675,52 +747,10 @@ class PlasticDeformationController:
         if not np.all(np.isfinite(A)):
             return math.nan
         sigma = float(np.sqrt(max(np.linalg.eigvalsh(A)[0], 0.0)))
-        self._J_ref = J.copy()
+        self._J_ref = J.ravel("K").tolist()  # the Weyl test's reference, flat
         self._sigma_ref = sigma
+        self._margin = sigma - self.singular_threshold  # negative: no test passes
         return sigma
-
-    def _solve_general(self, J, y, F) -> np.ndarray:
-        """Any m <= nv: J^+ applied once to the stacked sum (see the module docstring)."""
-        robot, m = self.robot, self.robot.task_dim
-        self._J_last = J
-        self._sigma_last = None
-        # singularity test (Weyl): sigma_min(J) >= sigma_ref - ||J - J_ref||_F
-        lam2 = 0.0
-        thr = self.singular_threshold
-        if thr > 0.0:
-            margin = self._sigma_ref - thr
-            ok = False
-            if self._J_ref is not None and margin > 0.0:
-                dJ = J - self._J_ref
-                ok = _vdot(dJ, dJ) <= margin * margin  # ||J - J_ref||_F^2
-            if not ok:
-                sigma = self._exact_sigma(J)
-                self._sigma_last = sigma
-                lam2 = self._damping_lambda2(sigma)
-        B = self._B
-        B[:m] = J
-        if self.redundant:
-            B[m] = self._ytau0  # tau_0 = -D_ns dq + K_ns (q_p - q), from y
-        llt_M = self._llt_M
-        llt_M.compute(robot.M_q)
-        X = llt_M.solve(B.T if self.redundant else B[:m].T)  # M^-1 [J^T, tau_0]
-        JX = J @ X
-        Linv = JX[:, :m]
-        if lam2 > 0.0:
-            A = J @ J.T
-            Linv = Linv + lam2 * (np.trace(Linv) / np.trace(A)) * np.eye(m)
-        llt = self._llt_L
-        llt.compute(Linv)
-        if self.redundant:
-            mu = llt.solve(self._ysum - JX[:, m])  # Lambda (ysum - J M^-1 tau_0)
-        else:
-            mu = llt.solve(self._ysum)
-        mu -= F
-        tau = _dot(mu, J)  # J^T mu
-        tau += robot.nle
-        tau += self._yc  # damping * dq + tau_0
-        self._last = ("general", llt, J, X, self._B_tau0)
-        return tau
 
     # -- the terms, formed when read ----------------------------------------------
     @property
@@ -742,15 +772,17 @@ class PlasticDeformationController:
         Y = self._y[: 4 * m].reshape(4, m)  # rows: nc, ve, in, pl right-hand sides
         robot = self.robot
         F = self._zF
-        _, llt, J, X, tau0 = self._last
-        Lam = llt.solve(np.eye(m))
+        _, J, damp = self._last
+        # Lambda = (J M^-1 J^T + damp I)^-1 as in the step (M_q: the step's, a view)
+        X = np.linalg.solve(robot.M_q, J.T)
+        Lam = np.linalg.inv(J @ X + damp * np.eye(m))
         K = J.T @ Lam  # M J^# = J^T Lambda
         T = Y @ K.T
-        if tau0 is None:
-            ns = np.zeros(robot.nv)
-            X = None
+        if self.redundant:
+            tau0 = self._ytau0
+            ns = tau0 - K @ (X.T @ tau0)  # N^T tau_0 = tau_0 - J^T Lambda J M^-1 tau_0
         else:
-            ns = tau0 - K @ (J @ X[:, m])
+            ns = np.zeros(robot.nv)
         t = self._terms._buf
         t.nc[:] = T[0] + robot.h
         t.ve[:] = T[1]
@@ -767,7 +799,7 @@ class PlasticDeformationController:
 
     def _refresh_terms_2x2(self) -> None:
         """The terms of the 2x2 path in scalars: ``T = Y (M J^+)^T``, as the general one."""
-        _, (j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1), J = self._last
+        _, (j00, j01, j10, j11, m00, m01, m10, m11, h0, h1, jf0, jf1), J6 = self._last
         robot = self.robot
         y0, y1, y2, y3, y4, y5, y6, y7 = self._y8.tolist()  # nc, ve, in, pl rows
         k00, k01 = m00 * j00 + m01 * j10, m00 * j01 + m01 * j11  # K = M J^+
@@ -786,7 +818,7 @@ class PlasticDeformationController:
         if self._hooked and self._hook_corrections is not None:
             F_extra, a_j = self._hook_corrections
             if F_extra is not None:
-                t.in_ += J.T @ F_extra
+                t.in_ += J6[self._c2[6]].T @ F_extra  # the task rows of the step's J
             if a_j is not None:
                 t.nc += robot.M_q @ a_j
         self._terms_fresh = True
