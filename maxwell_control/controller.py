@@ -521,7 +521,9 @@ class PlasticDeformationController:
 
         Raises:
             ParameterError: an input has the wrong size or a non-finite entry, or
-                :meth:`reset` was not called. The controller's state is then unchanged.
+                :meth:`reset` was not called. The reference state (r_c, dr_c, ∫F dt) is
+                then unchanged; the robot model's cached kinematics, ``r_e_world`` and
+                ``sigma_min`` may already reflect the rejected sample.
 
         Inputs are used as given first: numpy arrays of the right sizes (any real dtype;
         Pinocchio and the step read them as float64); a NaN or Inf is caught by a sum over
