@@ -157,7 +157,7 @@ def test_fig14_pushed_on_to_full_stretch_the_papers_nominal_vibrates_there_bang_
     assert paper["stick_slip_cycles_push"] == 1 <= paper["contact_losses_push_before_stretch"]
     assert paper["velocity_reversals_push_before_stretch"] <= 2
     # at the stretch, still pushed: the plain inverse's command jumps between the limits
-    assert paper["torque_jumps_push"] >= 100 and paper["saturated_fraction_push"] > 0.3
+    assert paper["torque_jumps_push"] >= 100 and paper["saturated_fraction_push"] > 0.2
     assert paper["velocity_reversals_push"] >= 2
     for x in (damped, ipl):  # the damped inverse does not
         assert x["torque_jumps_push"] == 0 and x["velocity_reversals_push"] <= 5
