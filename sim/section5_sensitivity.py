@@ -8,7 +8,7 @@ nominal travel, the task IPL's and the joint-space IPL's maximum deviation until
 human push's peak force and velocity reversals while pushed, and the walled IPL's
 reference-robot gap at release at the paper's gains. The documented values
 (``docs/section5.md``) use 0.10. ``--pads``, ``--identification``, ``--follow`` and
-``--sensor`` add
+``--sensor``, ``--encoder`` add
 other settings the paper does not give (see their help).
 """
 
@@ -19,10 +19,13 @@ from typing import Any
 
 import numpy as np
 
+from maxwell_control import PlasticDeformationController
 from maxwell_control.joint_space import JointSpacePlasticController
 
 from .friction import FINGER_MAX_TORQUE, FINGER_STATIC
 from .section5 import (
+    G_P,
+    G_V,
     SIGMA_STRETCHED,
     contact_losses,
     controller_model,
@@ -146,6 +149,52 @@ def sensor_sensitivity(noise_std: float, bias_x: float, seed: int = 7) -> dict[s
     return row
 
 
+GEAR_RATIO = 50.0  # Table 2: the encoders sit on the motors, before the harmonic drive
+
+
+def _encoder_controller(base: type, counts_per_rev: int | None, **kw):
+    """``base`` (a controller class) reading q quantised by a motor encoder of
+    ``counts_per_rev`` counts (joint resolution 2 pi / (counts N)), and dq as the backward
+    difference of that reading over one period, as a real finger's drive would give them;
+    None: the true q and dq."""
+
+    class EncoderController(base):
+        resolution = 2.0 * np.pi / ((counts_per_rev or 1) * GEAR_RATIO)  # rad at the joint
+
+        def reset(self, q):
+            super().reset(q)
+            self._q_prev = None
+
+        def step(self, q, dq, force_world):
+            if counts_per_rev is None:  # ideal: the plant's own state
+                return super().step(q, dq, force_world)
+            q_meas = np.round(np.asarray(q) / self.resolution) * self.resolution
+            prev = q_meas if self._q_prev is None else self._q_prev
+            self._q_prev = q_meas
+            return super().step(q_meas, (q_meas - prev) / self.dt, force_world)
+
+    return EncoderController(controller_model(), deformation(), **kw)
+
+
+def encoder_sensitivity(counts_per_rev: int | None) -> dict[str, Any]:
+    """fig12 with quantised joint readings: the task IPL (paper's gains) and the
+    joint-space IPL (per-joint deadband gains, G_v dt = 1) until joint 2's stop."""
+    G_p, G_v = deadband_gains()
+    runs = {
+        "ipl": _encoder_controller(PlasticDeformationController, counts_per_rev, ipl=True,
+                                   G_p=G_P, G_v=G_V),
+        "joint": _encoder_controller(JointSpacePlasticController, counts_per_rev,
+                                     G_p_joint=G_p, G_v_joint=G_v),
+    }  # fmt: skip
+    row: dict[str, Any] = {"counts_per_rev": counts_per_rev}
+    for kind, ctrl in runs.items():
+        r = run_virtual_force(ctrl)
+        row[f"{kind}_max_dev_before_limit_mm"] = max_dev_before_limit_mm(r)
+        row[f"{kind}_max_torque_step_nm"] = np.abs(np.diff(r.tau, axis=0)).max(axis=0).tolist()
+    return row
+
+
+ENCODERS = (None, 1 << 16, 1 << 14, 1 << 12, 1 << 10)
 SENSORS = ((0.0, 0.0), (0.01, 0.0), (0.03, 0.0), (0.0, 0.05), (0.0, -0.05), (0.03, 0.05))
 PADS = ((200.0, 1.0), (500.0, 2.0), (2000.0, 5.0), (5000.0, 10.0), (10000.0, 20.0))
 FOLLOW = [(tr, tp, k) for tr in (0.06, 0.063, 0.064, 0.065, 0.07, 0.08) for tp in (1.6, 1.8, 2.2)
@@ -172,7 +221,23 @@ def main(argv: list[str] | None = None) -> int:
         "--sensor", action="store_true",
         help="also give fig14's force sensor noise (0.01, 0.03 N) and a bias (+-0.05 N)",
     )  # fmt: skip
+    ap.add_argument(
+        "--encoder", action="store_true",
+        help="also read q from motor encoders of 2^16 ... 2^10 counts per turn and dq as its "
+        "backward difference (fig12's task and joint-space IPL)",
+    )  # fmt: skip
     args = ap.parse_args(argv)
+    if args.encoder:
+        for counts in ENCODERS:
+            row = encoder_sensitivity(counts)
+            print(
+                f"encoder {counts or 'ideal'} counts per motor turn: fig12 max dev until the "
+                f"stop, task IPL {row['ipl_max_dev_before_limit_mm']:.2f} mm, joint IPL "
+                f"(per-joint gains) "
+                f"{row['joint_max_dev_before_limit_mm']:.2f} mm; largest torque step per "
+                f"period, joint IPL {np.round(row['joint_max_torque_step_nm'], 4).tolist()} N m",
+                flush=True,
+            )
     if args.sensor:
         for noise, bias in SENSORS:
             row = sensor_sensitivity(noise, bias)

@@ -441,3 +441,18 @@ def test_fig14_claims_hold_with_a_noisy_sensor_and_a_bias_drifts_the_maxwell_tip
     clean = records("fig14")["ipl"]["final_true_m"][0]
     biased = sensor_sensitivity(0.0, 0.05)  # a constant +0.05 N is integrated: it flows on
     assert biased["ipl_final_x_m"] > clean + 0.005
+
+
+def test_the_per_joint_gains_stand_quantised_encoder_readings():
+    """G_v dt = 1 on a velocity differenced from a 14-bit motor encoder (N = 50)."""
+    from sim.section5 import LIMITS_NM
+    from sim.section5_sensitivity import encoder_sensitivity
+
+    ideal, coarse = encoder_sensitivity(None), encoder_sensitivity(1 << 14)
+    assert ideal["joint_max_dev_before_limit_mm"] == pytest.approx(
+        records("fig12")["joint"]["max_dev_before_limit_mm"], rel=1e-9
+    )
+    assert coarse["joint_max_dev_before_limit_mm"] == pytest.approx(
+        ideal["joint_max_dev_before_limit_mm"], rel=0.05
+    )
+    assert np.all(np.less(coarse["joint_max_torque_step_nm"], 0.25 * LIMITS_NM))
