@@ -7,9 +7,9 @@ nominal travel, the task IPL's and the joint-space IPL's maximum deviation until
 2's stop (the per-joint gains recomputed from that F_s by the deadband rule), the nominal
 human push's peak force and velocity reversals while pushed, and the walled IPL's
 reference-robot gap at release at the paper's gains. The documented values
-(``docs/section5.md``) use 0.10. ``--pads``, ``--identification``, ``--follow`` and
-``--sensor``, ``--encoder`` add
-other settings the paper does not give (see their help).
+(``docs/section5.md``) use 0.10. ``--pads``, ``--identification``, ``--follow``,
+``--sensor`` and ``--encoder`` add other settings the paper does not give (see their
+help).
 """
 
 from __future__ import annotations
@@ -201,31 +201,26 @@ FOLLOW = [(tr, tp, k) for tr in (0.06, 0.063, 0.064, 0.065, 0.07, 0.08) for tp i
           for k in (300.0, 500.0, 1000.0)]  # fmt: skip
 
 
+#: the optional studies, each a flag of ``main``
+OPTIONS = {
+    "pads": "also vary the finger pad (200-10000 N/m) and the push time (0.5-2 s)",
+    "identification": "also give the per-joint gain rule breakaway torques 0.5-1.5x the true ones",
+    "follow": "also vary how far and how fast the person pushes the paper's nominal on to "
+    "full stretch (travel 60-80 mm, 1.6-2.2 s, pads 300-1000 N/m)",
+    "sensor": "also give fig14's force sensor noise (0.01, 0.03 N) and a bias (+-0.05 N)",
+    "encoder": "also read q from motor encoders of 2^16 ... 2^10 counts per turn and dq as "
+    "its backward difference (fig12's task and joint-space IPL)",
+}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sim.section5_sensitivity", description=__doc__)
     ap.add_argument(
         "--fractions", type=float, nargs="*", default=[0.05, 0.10, 0.15],
         help="static friction fractions to run (none: skip)",
     )  # fmt: skip
-    ap.add_argument("--pads", action="store_true", help="also vary the finger pad and push time")
-    ap.add_argument(
-        "--identification", action="store_true",
-        help="also give the per-joint gain rule breakaway torques 0.5-1.5x the true ones",
-    )  # fmt: skip
-    ap.add_argument(
-        "--follow", action="store_true",
-        help="also vary how far and how fast the person pushes the paper's nominal on to "
-        "full stretch (travel 60-80 mm, 1.6-2.2 s, pads 300-1000 N/m)",
-    )  # fmt: skip
-    ap.add_argument(
-        "--sensor", action="store_true",
-        help="also give fig14's force sensor noise (0.01, 0.03 N) and a bias (+-0.05 N)",
-    )  # fmt: skip
-    ap.add_argument(
-        "--encoder", action="store_true",
-        help="also read q from motor encoders of 2^16 ... 2^10 counts per turn and dq as its "
-        "backward difference (fig12's task and joint-space IPL)",
-    )  # fmt: skip
+    for flag, text in OPTIONS.items():
+        ap.add_argument(f"--{flag}", action="store_true", help=text)
     args = ap.parse_args(argv)
     if args.encoder:
         for counts in ENCODERS:
