@@ -215,7 +215,6 @@ class PlasticDeformationController:
         self._zdre = self._z[4 * m : 5 * m]
         self._zF = self._z[5 * m : 6 * m]
         self._zre = self._z[6 * m : 7 * m]
-        self._zdJ = self._z[7 * m : 8 * m]
         self._z16 = self._z[: 8 * m]  # what the 2x2 path's product reads (no dq, nle, q)
         self._off_F = 8 * 5 * m  # byte offset of the F slot
         self._n4 = 4 * m
@@ -235,7 +234,6 @@ class PlasticDeformationController:
         self._margin = -1.0  # sigma_ref - threshold
         self._sigma_last: float | None = None
         self._J_last = np.zeros((m, nv))
-        self._A_last: np.ndarray | None = None
         self._q_posture = robot.neutral()[:nv] if robot.nq == nv else np.zeros(nv)
         self.tau = np.zeros(nv)
         self._terms = _LiveTorqueTerms(self, nv)
@@ -358,14 +356,12 @@ class PlasticDeformationController:
         L[b[3], w] = Mi @ fw
         # minus the sum: the constraint drift gamma of Pinocchio's forwardDynamics
         L[b[4]] = -(L[b[0]] + L[b[1]] + L[b[2]] + L[b[3]])
-        self._L = L
         phi, gamma = model.transition(self.dt)
         PG = np.zeros((4 * m, 5 * m))
         PG[: 3 * m, : 3 * m] = phi
         PG[: 3 * m, 4 * m :] = gamma
         PG[3 * m :, 3 * m : 4 * m] = eye
         PG[3 * m :, 4 * m :] = self.dt * eye
-        self._PG = PG
         nv = self.robot.nv
         LP = np.zeros((9 * m + 3 * nv, self._nz))
         LP[: 5 * m, : 8 * m] = L
@@ -406,7 +402,6 @@ class PlasticDeformationController:
             self._z[: 4 * m],
             self._znext,
         )
-        self._phi, self._gamma = phi, gamma
 
     # -- state --------------------------------------------------------------------
     def reset(self, q) -> None:

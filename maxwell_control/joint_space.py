@@ -17,6 +17,8 @@ task-space gain shared by joints with different friction.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -74,7 +76,7 @@ class JointReference:
                 step *= self.max_step / big
             q = pin.integrate(model, q, step)
         J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[rows]
-        self.residual_m = float(np.linalg.norm(target - data.oMf[fid].translation[rows]))
+        self.residual_m = math.dist(target.tolist(), data.oMf[fid].translation[rows].tolist())
         self.J_ref[:] = J
         self.dq_ref = self.ctrl.pseudo_inverse(J) @ dr_c_world
         self.ctrl._sigma_last = sigma

@@ -231,11 +231,8 @@ def _loop_profile(controller, plant, force, log, n, dt, observer=None) -> None:
         _loop_profile_2x2(
             controller, plant, force, log, n, dt, rows, ref4, r_e, L_ref, own_step, tip_start
         )
-        _split_rows(log, L_ref, None, m, nv, slice(None))
-        L_y = log.pop("_y_rows")
-        log_terms = terms_2x2(L_y, np.array(log.pop("_records")))
-        for i, name in enumerate(("tau_nc", "tau_ve", "tau_in", "tau_pl")):
-            log[name][:] = log_terms[:, i * nv : (i + 1) * nv]
+        log_terms = terms_2x2(log.pop("_y_rows"), np.array(log.pop("_records")))
+        _split_rows(log, L_ref, log_terms, m, nv, slice(None))
         return
     for k in range(n):
         f_world = force(k * dt)
