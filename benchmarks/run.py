@@ -10,7 +10,7 @@ Groups (all by default):
   cannot build yet is printed as ``not available yet: <reason>``.
 - ``rk4``: one reference step: the textbook :func:`maxwell_control.deformation.rk4_step`
   and the cached linear map ``Phi s + Gamma F`` the controller uses (µs).
-- ``plant``: one plant sub-step (:meth:`sim.plant.Plant.step` over one sub-step, with
+- ``plant``: one plant sub-step (:meth:`sim.physics.plant.Plant.step` over one sub-step, with
   and without the external force), µs: 0.5 ms semi-implicit Euler (the default, Section
   5's plant) and 1 ms trapezoidal (Section 4's plant, one sub-step per control period).
 - ``closed_loop``: the Fig. 5 case (8 s simulated, nominal and IPL, as ``maxwell-sim run``
@@ -18,7 +18,7 @@ Groups (all by default):
 - ``reproduce``: wall time of ``maxwell-sim reproduce``, s, in a subprocess: the Section 4
   set (``--only fig5 fig7 fig8 fig9 fig10``: its 22 runs and figures) and the default
   command (Section 4 and Section 5 together).
-- ``sweep``: throughput of :func:`sim.sweep.sweep` on a local process pool with 1 and 2
+- ``sweep``: throughput of :func:`sim.studies.sweep.sweep` on a local process pool with 1 and 2
   workers (runs/s, from the best of the repeats) and their ratio, repeated and interleaved
   (1, 2, 1, 2, ...), each repeat with the CPU share other processes took meanwhile.
 
@@ -192,7 +192,7 @@ def panda_case():
 
 
 def finger_case(controller: str):
-    from sim.scenarios import get_scenario
+    from sim.paper.section4 import get_scenario
 
     ctrl, _ = get_scenario("fig5/friction").build(controller)
     q = np.array(get_scenario("fig5/friction").q0) + np.array([0.05, -0.08])
@@ -230,7 +230,7 @@ def bench_control(rep: Report, n: int, warmup: int) -> None:
 
 def bench_rk4(rep: Report, n: int, warmup: int) -> None:
     from maxwell_control.deformation import rk4_step
-    from sim.scenarios import get_scenario
+    from sim.paper.section4 import get_scenario
 
     model = get_scenario("fig5/friction").deformation()
     s = np.array([0.01, 0.02, 0.1, 0.05, 0.02, 0.03])
@@ -253,8 +253,8 @@ def bench_rk4(rep: Report, n: int, warmup: int) -> None:
 
 
 def bench_plant(rep: Report, n: int, warmup: int) -> None:
-    from sim.finger import Q_INITIAL, finger_model
-    from sim.plant import Plant
+    from sim.physics.finger import Q_INITIAL, finger_model
+    from sim.physics.plant import Plant
 
     tau = np.array([0.001, -0.001])
     force, zero = np.array([0.2, 0.2, 0.0]), np.zeros(3)
@@ -279,7 +279,7 @@ def bench_plant(rep: Report, n: int, warmup: int) -> None:
 def bench_closed_loop(rep: Report, repeats: int, duration: float | None) -> None:
     import dataclasses
 
-    from sim.scenarios import get_scenario
+    from sim.paper.section4 import get_scenario
 
     s = get_scenario("fig5/friction")
     if duration is not None:
@@ -375,7 +375,7 @@ def bench_sweep(rep: Report, repeats: int, runs: int, duration: float) -> None:
     given as the median over all repeats, as best-time ratio (min over min: the usual
     estimate of the uncontended time) and over the quiet pairs (others < 10% in both).
     """
-    from sim.sweep import grid, sweep
+    from sim.studies.sweep import grid, sweep
 
     sizes = np.linspace(-0.3, 0.3, runs)
     specs = grid(["fig10/friction"], ["friction"], sizes, ["ipl"], (0,), duration)

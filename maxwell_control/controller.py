@@ -79,11 +79,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_finite_vector, as_matrix, as_positive_scalar
 from .deformation import DeformationModel, ReferenceState
 from .exceptions import MaxwellControlError, NumericalError, ParameterError
 from .model_checks import check_rk4_stability, check_velocity_loop
 from .robot_model import RobotModel
+from .validation import as_finite_vector, as_matrix, as_positive_scalar
 
 _dot, _empty, _dist = np.dot, np.empty, math.dist
 _LWA = pin.LOCAL_WORLD_ALIGNED

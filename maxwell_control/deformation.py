@@ -36,8 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import as_matrix, as_positive_scalar
 from .exceptions import ParameterError
+from .validation import as_matrix, as_positive_scalar
 
 
 @dataclass

@@ -22,11 +22,11 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_finite_vector, as_matrix, as_positive_scalar
 from .controller import PlasticDeformationController
 from .deformation import DeformationModel
 from .exceptions import ParameterError
 from .robot_model import RobotModel
+from .validation import as_finite_vector, as_matrix, as_positive_scalar
 
 
 class JointReference:

@@ -26,7 +26,7 @@ base). To use such a file knowingly, build the ``pin.Model`` yourself and pass i
 control period does not blow up, :func:`check_velocity_loop` that the sampled endpoint
 velocity feedback is not too fast for the period (both run by the controller), and
 :func:`check_contact_stability` that the model damps a stiff contact enough (run by the
-safety guard). The stability map in ``sim/stability.py`` and ``docs/safety.md`` shows
+safety guard). The stability map in ``sim/studies/stability.py`` and ``docs/safety.md`` shows
 where each matters.
 """
 
@@ -260,7 +260,7 @@ def check_contact_stability(model: DeformationModel, dt: float, contact_stiffnes
 
     On the finger at 1 kHz against a 1e4 N/m wall this needs M_d K_d / C_d >= 5 N s/m per
     axis; the paper's sets give 25, 1000 and 500 N s/m. The stability map
-    (``sim/stability.py``, ``docs/safety.md``) shows the runs this rejects diverging or
+    (``sim/studies/stability.py``, ``docs/safety.md``) shows the runs this rejects diverging or
     bouncing and no accepted run diverging.
 
     Raises:

@@ -27,12 +27,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import as_finite_vector, as_positive_scalar
 from .controller import PlasticDeformationController
 from .deformation import DeformationModel
 from .exceptions import ParameterError
 from .joint_space import JointReference, JointReferenceMixin, JointSpacePlasticController
 from .robot_model import RobotModel
+from .validation import as_finite_vector, as_positive_scalar
 
 DEFAULT_MARGIN = float(np.radians(3.0))  # rad
 

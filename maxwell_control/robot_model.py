@@ -41,9 +41,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_finite_vector
 from .exceptions import FrameNotFoundError, ModelError, ParameterError
 from .model_checks import check_urdf_physics
+from .validation import as_finite_vector
 
 TASK_AXES = {"x": 0, "y": 1, "z": 2, "rx": 3, "ry": 4, "rz": 5}
 TASK_PRESETS: dict[str, tuple[str, ...]] = {

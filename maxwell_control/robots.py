@@ -10,7 +10,7 @@ sensible end-effector frame and task space:
 | ``ur5`` | example-robot-data ``ur5_robot.urdf`` | ``tool0`` | position (x, y, z) | 6 |
 | ``panda`` | example-robot-data ``panda.urdf`` (fingers locked) | ``panda_hand_tcp`` | pose | 7 |
 
-The finger's URDF is the committed output of ``sim.finger.finger_urdf()`` (a test keeps
+The finger's URDF is the committed output of ``sim.physics.finger.finger_urdf()`` (a test keeps
 them equal); the library reads the file and never imports ``sim``, so nothing is
 duplicated. It is found next to the package in a source checkout (the project's install
 is editable); :func:`register_robot` adds any other robot, including a finger with
@@ -144,7 +144,7 @@ def _finger_urdf() -> Path:
         raise ModelError(
             str(FINGER_URDF),
             "the finger URDF ships with the source checkout (urdf/finger.urdf); "
-            "regenerate it with sim.finger.write_finger_urdf()",
+            "regenerate it with sim.physics.finger.write_finger_urdf()",
         )
     return FINGER_URDF
 

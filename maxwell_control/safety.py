@@ -64,11 +64,11 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_finite_vector, as_matrix, as_positive_scalar
 from .controller import PlasticDeformationController
 from .deformation import DeformationModel, MaxwellModel
 from .exceptions import MaxwellControlError, NumericalError, ParameterError
 from .model_checks import check_contact_stability, check_rk4_stability, check_velocity_loop
+from .validation import as_finite_vector, as_matrix, as_positive_scalar
 
 MODES = ("waiting", "taring", "active", "fault")
 #: Largest magnitude of any sample element accepted (rad, rad/s, N): beyond it a sample is

@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_finite_vector
 from .robot_model import RobotModel
+from .validation import as_finite_vector
 
 
 def sensor_force_to_world(robot: RobotModel, q, force_sensor) -> np.ndarray:

@@ -8,9 +8,8 @@ import sys
 from pathlib import Path
 
 from maxwell_control import MaxwellControlError
-
-from .scenarios import CONTROLLERS, get_scenario, section4_scenarios
-from .sweep import add_parser as add_sweep_parser
+from sim.paper.section4 import CONTROLLERS, get_scenario, section4_scenarios
+from sim.studies.sweep import add_parser as add_sweep_parser
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -35,7 +34,7 @@ def _parser() -> argparse.ArgumentParser:
     u.add_argument(
         "--robot",
         help="a named robot (finger, double_pendulum, ur5, panda): runs the arm scenario "
-        "--scenario push|twist (see sim.arms)",
+        "--scenario push|twist (see sim.studies.arms)",
     )
     u.add_argument(
         "--error",
@@ -56,8 +55,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _run_robot(args: argparse.Namespace) -> int:
-    from .arm_errors import parse_error
-    from .arms import ArmScenario, format_arm_table, run_arm
+    from sim.physics.arm_errors import parse_error
+    from sim.studies.arms import ArmScenario, format_arm_table, run_arm
 
     scenario = ArmScenario(
         args.robot,
@@ -82,24 +81,24 @@ def main(argv: list[str] | None = None) -> int:
 
             for name in robot_names():
                 print(f"--robot {name:16s} --scenario push|twist  {robot_spec(name).description}")
-            from .section5 import SCENARIOS as SECTION5  # issue 3: reproduce --only NAME
+            from sim.paper.section5 import SCENARIOS as SECTION5  # issue 3: reproduce --only NAME
 
             for name in SECTION5:
                 print(f"{name:20s} Section 5 / future work (reproduce --only {name})")
             return 0
         if args.command == "reproduce":
-            from .reproduce import reproduce
+            from sim.paper.reproduce import reproduce
 
             reproduce(args.out, args.only, args.jobs, args.quiet, args.save_results, args.html)
             return 0
         if args.command == "sweep":
-            from .sweep import main as sweep_main
+            from sim.studies.sweep import main as sweep_main
 
             return sweep_main(args)
         if args.command == "run" and args.robot:
             return _run_robot(args)
         if args.command == "run":
-            from .reproduce import format_table, record, write_figures
+            from sim.paper.reproduce import format_table, record, write_figures
 
             scenario = get_scenario(args.scenario)
             controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
@@ -112,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
             if len(controllers) == 2:
                 write_figures(results, [scenario], args.out)
             if args.html:
-                from .reproduce import write_html
+                from sim.paper.reproduce import write_html
 
                 paths = write_html(results, [scenario], args.out / "html", quiet=args.quiet)
                 if not args.quiet:

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from sim.finger import Q_INITIAL, FingerParameters, finger_model
+from sim.physics.finger import Q_INITIAL, FingerParameters, finger_model
 
 
 @pytest.fixture

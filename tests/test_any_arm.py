@@ -25,7 +25,7 @@ from maxwell_control.robots import (
     robot_names,
     robot_spec,
 )
-from sim.arm_errors import ArmError, apply_model_errors, parse_error
+from sim.physics.arm_errors import ArmError, apply_model_errors, parse_error
 
 LIN, ROT = (2.0, 2000.0, 50.0), (0.05, 250.0, 2.5)
 
@@ -283,7 +283,7 @@ def test_arm_errors_change_what_they_name():
 
 def test_plant_applies_gravity():
     """The true arm falls under zero torque (ABA uses model.gravity)."""
-    from sim.plant import Plant
+    from sim.physics.plant import Plant
 
     robot = load_robot("ur5")
     plant = Plant(robot)

@@ -1,14 +1,14 @@
 """Other arms in the simulator: UR5 (3-D), Panda (6-D), the double pendulum (planar).
 
 Each run is a push (or twist) of 0.5 s under a 20% mass error and a viscous friction
-error of -50% of the true friction (sim.arms). The long IPL runs (10 s) are shared by
+error of -50% of the true friction (sim.studies.arms). The long IPL runs (10 s) are shared by
 several tests through module-scoped fixtures.
 """
 
 import numpy as np
 import pytest
 
-from sim.arms import ArmScenario, arm_metrics
+from sim.studies.arms import ArmScenario, arm_metrics
 
 MM = 1.0  # the bound of the issue: within 1 mm of C_d^-1 ∫F dt
 
@@ -103,7 +103,10 @@ def test_double_pendulum_behaves_like_the_finger():
 
 
 def test_the_arm_plant_stops_at_the_urdf_joint_limits():
-    """The simulator applies the URDF's position limits as stiff stops (sim.friction.JointLimit)."""
+    """The simulator applies the URDF's position limits as stiff stops.
+
+    See :class:`sim.physics.friction.JointLimit`.
+    """
     scenario = ArmScenario("ur5", "push")
     _, plant, _ = scenario.build("ipl")
     model = plant.model

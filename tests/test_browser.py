@@ -16,11 +16,11 @@ import pinocchio as pin
 import pytest
 from PIL import Image
 
-from sim.finger import finger_model
-from sim.forces import ConstantForce
-from sim.runner import SimulationResult
-from sim.scenarios import Scenario
-from sim.viewer import FINGER_CAMERA, FORCE_RGB, FORCE_SCALE, Camera, MeshcatScene
+from sim.loop.runner import SimulationResult
+from sim.paper.section4 import Scenario
+from sim.physics.finger import finger_model
+from sim.view.viewer import FINGER_CAMERA, FORCE_RGB, FORCE_SCALE, Camera, MeshcatScene
+from sim.world.forces import ConstantForce
 
 WIDTH, HEIGHT = 800, 600
 

@@ -13,7 +13,7 @@ import termios
 from pathlib import Path
 
 from sim.cli import main
-from sim.reproduce import progress_bar
+from sim.paper.reproduce import progress_bar
 
 
 class _Terminal(io.StringIO):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationController, VoigtModel
-from sim.finger import FingerParameters, finger_model
+from sim.physics.finger import FingerParameters, finger_model
 
 PAPER = dict(M_d=[0.5, 0.5], K_d=[100.0, 100.0], C_d=[2.0, 2.0])
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from maxwell_control import ParameterError
-from sim.errors import InjectedError, apply_errors, random_errors
-from sim.finger import Q_INITIAL, FingerParameters, finger_model
-from sim.forces import CallableForce, ConstantForce, ForceSequence, RotatingForce
+from sim.physics.errors import InjectedError, apply_errors, random_errors
+from sim.physics.finger import Q_INITIAL, FingerParameters, finger_model
+from sim.world.forces import CallableForce, ConstantForce, ForceSequence, RotatingForce
 
 
 def test_length_error_changes_the_model_kinematics_not_the_true_robot():

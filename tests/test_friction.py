@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from maxwell_control import ParameterError
-from sim.finger import Q_INITIAL, finger_model
-from sim.friction import FINGER_STATIC, JointFriction, JointLimit, finger_friction
-from sim.plant import Plant
+from sim.physics.finger import Q_INITIAL, finger_model
+from sim.physics.friction import FINGER_STATIC, JointFriction, JointLimit, finger_friction
+from sim.physics.plant import Plant
 
 
 def plant(**kw):

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from sim.safety_scenarios import noisy_rest
+from sim.studies.safety_scenarios import noisy_rest
 
 
 def fingerprint(guard) -> bytes:

@@ -16,9 +16,9 @@ from maxwell_control import (
     ZenerModel,
 )
 from maxwell_control.model_checks import check_rk4_stability, rk4_spectral_radius
-from sim.finger import TIP_FRAME, finger_urdf
-from sim.runner import SimulationResult
-from sim.scenarios import section4_scenarios
+from sim.loop.runner import SimulationResult
+from sim.paper.section4 import section4_scenarios
+from sim.physics.finger import TIP_FRAME, finger_urdf
 
 LINK2_MASS = '<mass value="0.03"/>'
 LINK2_INERTIA = (
@@ -168,11 +168,11 @@ def test_rk4_unstable_models_are_rejected_and_paper_sets_accepted(finger):
 
 
 def test_saved_results_load_without_pickle(tmp_path, finger):
-    from sim.scenarios import get_scenario
+    from sim.paper.section4 import get_scenario
 
     scenario = get_scenario("fig5")
     ctrl, plant = scenario.build("ipl")
-    from sim.runner import simulate
+    from sim.loop.runner import simulate
 
     res = simulate(ctrl, plant, scenario.force, 0.05, np.array(scenario.q0), meta={"k": 1})
     path = res.save(tmp_path / "run.npz")

@@ -30,7 +30,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from sim.scenarios import get_scenario
+from sim.paper.section4 import get_scenario
 
 STEPS = 100_000
 WARMUP = 2_000

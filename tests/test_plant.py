@@ -7,10 +7,10 @@ import pinocchio as pin
 import pytest
 
 from maxwell_control import ParameterError
-from sim.finger import FingerParameters, finger_model
-from sim.friction import JointFriction, JointLimit
-from sim.plant import Plant
-from sim.scenarios import get_scenario, section4_scenarios
+from sim.paper.section4 import get_scenario, section4_scenarios
+from sim.physics.finger import FingerParameters, finger_model
+from sim.physics.friction import JointFriction, JointLimit
+from sim.physics.plant import Plant
 
 
 def test_halving_the_substep_moves_the_fig5_path_by_less_than_0p05_mm():

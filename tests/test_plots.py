@@ -6,9 +6,9 @@ import matplotlib.colors as mcolors
 import numpy as np
 import pytest
 
-from sim import plots
-from sim.forces import ConstantForce
-from sim.scenarios import Scenario
+from sim.paper.section4 import Scenario
+from sim.view import plots
+from sim.world.forces import ConstantForce
 
 LABELS = {"desired": "desired", "nominal": "nominal", "ipl": "proposed (IPL)"}
 

@@ -5,7 +5,7 @@ import pinocchio as pin
 import pytest
 
 from maxwell_control import FrameNotFoundError, ModelError, ParameterError, RobotModel
-from sim.finger import FINGER_URDF_PATH, TIP_FRAME, FingerParameters, finger_urdf
+from sim.physics.finger import FINGER_URDF_PATH, TIP_FRAME, FingerParameters, finger_urdf
 
 
 def random_states(rng, n=10):
@@ -69,7 +69,9 @@ def test_armature_is_read_from_the_transmissions(finger):
 
 
 def test_committed_urdf_is_the_generated_one():
-    assert FINGER_URDF_PATH.read_text() == finger_urdf(), "run sim.finger.write_finger_urdf()"
+    assert FINGER_URDF_PATH.read_text() == finger_urdf(), (
+        "run sim.physics.finger.write_finger_urdf()"
+    )
 
 
 def test_link_geometry_matches_the_paper(finger):

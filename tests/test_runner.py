@@ -4,15 +4,15 @@ import numpy as np
 import pytest
 
 from maxwell_control import ParameterError
-from sim.runner import SimulationResult
-from sim.scenarios import get_scenario
+from sim.loop.runner import SimulationResult
+from sim.paper.section4 import get_scenario
 
 
 @pytest.fixture(scope="module")
 def short_run():
     s = get_scenario("fig5/friction")
     ctrl, plant = s.build("ipl")
-    from sim.runner import simulate
+    from sim.loop.runner import simulate
 
     return simulate(ctrl, plant, s.force, 0.8, np.array(s.q0), meta={"case": "short"})
 
@@ -39,7 +39,7 @@ def test_logged_terms_and_reference_are_those_of_each_step(controller):
     step (a hand-written loop of the same data flow, reading the terms after each step)."""
     s = get_scenario("fig8/sequential")  # forces along y, then x: every term moves
     ctrl, plant = s.build(controller)
-    from sim.runner import simulate
+    from sim.loop.runner import simulate
 
     r = simulate(ctrl, plant, s.force, 1.2, np.array(s.q0))
     ctrl, plant = s.build(controller)

@@ -8,11 +8,11 @@ import pytest
 
 from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationController
 from maxwell_control.safety import GuardSettings, SafetyFault, SafetyGuard
-from sim.finger import Q_INITIAL, finger_model
-from sim.forces import ConstantForce
-from sim.guarded_loop import run_guarded
-from sim.safety_scenarios import bias_creep, build, creep_mm, tracking_error, windup_push
-from sim.sensor_faults import FaultySensor
+from sim.loop.guarded_loop import run_guarded
+from sim.physics.finger import Q_INITIAL, finger_model
+from sim.studies.safety_scenarios import bias_creep, build, creep_mm, tracking_error, windup_push
+from sim.world.forces import ConstantForce
+from sim.world.sensor_faults import FaultySensor
 
 SNAN = struct.unpack("<d", struct.pack("<Q", 0x7FF0000000000001))[0]  # signalling NaN bits
 BAD_VALUES = {"qnan": float("nan"), "snan": SNAN, "+inf": np.inf, "-inf": -np.inf}

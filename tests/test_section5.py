@@ -1,6 +1,6 @@
 """The paper's Section 5 in simulation and its future work: every "Show" of issue 3.
 
-Each scenario runs once per module (sim.section5.run_scenario); the assertions are on its
+Each scenario runs once per module (sim.paper.section5.run_scenario); the assertions are on its
 metric records, the same numbers `maxwell-sim reproduce` writes to metrics.json. Where a
 claim depends on a setting the paper does not give (joint 2's stop in experiment 1, how far
 the person pushes, the IPL gains), the test says which setting it uses, and a second test
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from sim.cli import main
-from sim.section5 import PUSH, run_scenario
+from sim.paper.section5 import PUSH, run_scenario
 
 _cache = {}
 
@@ -191,7 +191,7 @@ def test_singularity_damped_pseudo_inverse_keeps_the_command_bounded_and_recover
 
 
 def test_singularity_behind_the_safety_guard_full_stretch_within_the_limits_and_smooth():
-    from sim.section5 import GUARD_RATE, LIMITS_NM
+    from sim.paper.section5 import GUARD_RATE, LIMITS_NM
 
     g = records("singularity")["damped_guarded"]
     assert g["min_sigma_m_per_rad"] < 1e-4 and g["max_reach_m"] > 0.1249  # fully stretched
@@ -245,7 +245,7 @@ def test_joint_limit_wall_with_the_deadband_gains_agrees_within_1mm_with_stictio
 
 def test_joint_limit_wall_gap_at_the_papers_gains_is_the_stiction_deadband_not_windup():
     """At G_p = 4000 the walled run ends a few mm short; the gap scales as 1 / G_p."""
-    from sim.section5 import G_P, deadband_gains, stiff_task_gains
+    from sim.paper.section5 import G_P, deadband_gains, stiff_task_gains
 
     w = records("joint_limit")
     paper, stiff = (
@@ -322,7 +322,7 @@ def test_reproduce_writes_section5_records_and_figures(tmp_path):
 
 # -- the assumed static friction ----------------------------------------------------------
 def test_sensitivity_at_the_documented_friction_reproduces_the_scenario_records():
-    from sim.section5_sensitivity import sensitivity
+    from sim.studies.section5_sensitivity import sensitivity
 
     row = sensitivity(0.10)
     f12 = records("fig12")
@@ -340,7 +340,7 @@ def test_sensitivity_at_the_documented_friction_reproduces_the_scenario_records(
 
 
 def test_finger_friction_scales_with_the_static_fraction():
-    from sim.friction import finger_friction
+    from sim.physics.friction import finger_friction
 
     f = finger_friction(0.05)
     assert np.allclose(f.static, [0.045, 0.0105]) and np.allclose(f.coulomb, 0.7 * f.static)
@@ -350,7 +350,7 @@ def test_finger_friction_scales_with_the_static_fraction():
 
 
 def test_human_push_rejects_an_unknown_setting():
-    from sim.section5 import human_push
+    from sim.paper.section5 import human_push
 
     assert human_push(stiffness=800.0).stiffness == 800.0
     with pytest.raises(ValueError, match="changes"):
@@ -358,8 +358,8 @@ def test_human_push_rejects_an_unknown_setting():
 
 
 def test_follow_sensitivity_at_the_scenarios_push_reproduces_the_fig14_records():
-    from sim.section5 import PAD_STIFFNESS, PUSH_FOLLOW
-    from sim.section5_sensitivity import follow_sensitivity
+    from sim.paper.section5 import PAD_STIFFNESS, PUSH_FOLLOW
+    from sim.studies.section5_sensitivity import follow_sensitivity
 
     row = follow_sensitivity(PUSH_FOLLOW["travel"], PUSH_FOLLOW["t_push"], PAD_STIFFNESS)
     r = records("fig14")
@@ -375,7 +375,7 @@ def test_follow_sensitivity_at_the_scenarios_push_reproduces_the_fig14_records()
 
 
 def test_stick_slip_cycles_counts_rests_of_at_least_five_steps_then_motion():
-    from sim.section5 import stick_slip_cycles
+    from sim.paper.section5 import stick_slip_cycles
 
     dq = np.zeros((30, 2))
     dq[5:8, 0] = 0.1  # after 5 stuck steps: one
@@ -386,14 +386,14 @@ def test_stick_slip_cycles_counts_rests_of_at_least_five_steps_then_motion():
 
 
 def test_contact_losses_counts_drops_to_zero():
-    from sim.section5 import contact_losses
+    from sim.paper.section5 import contact_losses
 
     assert contact_losses([0.0, 1.0, 2.0, 0.0, 0.0, 0.5, 0.0, 1.0]) == 2
     assert contact_losses([1.0, 1.0]) == 0
 
 
 def test_every_scenario_the_issue_names_writes_records_with_its_numbers():
-    from sim.section5 import SCENARIOS
+    from sim.paper.section5 import SCENARIOS
 
     need = {
         "fig12": {"travel_fraction", "max_dev_mm", "path_dev_mm", "joint_start_s"},
@@ -419,8 +419,8 @@ def test_every_scenario_the_issue_names_writes_records_with_its_numbers():
 
 
 def test_the_report_draws_every_section5_figure(tmp_path):
-    from sim.section5 import SCENARIOS
-    from sim.section5_report import write_figures
+    from sim.paper.section5 import SCENARIOS
+    from sim.paper.section5_report import write_figures
 
     paths = write_figures({name: results(name) for name in SCENARIOS}, tmp_path)
     names = {p.name for p in paths}
@@ -433,7 +433,7 @@ def test_the_report_draws_every_section5_figure(tmp_path):
 
 
 def test_fig14_claims_hold_with_a_noisy_sensor_and_a_bias_drifts_the_maxwell_tip():
-    from sim.section5_sensitivity import sensor_sensitivity
+    from sim.studies.section5_sensitivity import sensor_sensitivity
 
     noisy = sensor_sensitivity(0.03, 0.0)  # seeded
     assert noisy["ipl_reversals"] == 0
@@ -445,8 +445,8 @@ def test_fig14_claims_hold_with_a_noisy_sensor_and_a_bias_drifts_the_maxwell_tip
 
 def test_the_per_joint_gains_stand_quantised_encoder_readings():
     """G_v dt = 1 on a velocity differenced from a 14-bit motor encoder (N = 50)."""
-    from sim.section5 import LIMITS_NM
-    from sim.section5_sensitivity import encoder_sensitivity
+    from sim.paper.section5 import LIMITS_NM
+    from sim.studies.section5_sensitivity import encoder_sensitivity
 
     ideal, coarse = encoder_sensitivity(None), encoder_sensitivity(1 << 14)
     assert ideal["joint_max_dev_before_limit_mm"] == pytest.approx(

@@ -9,12 +9,12 @@ from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationCont
 from maxwell_control.joint_space import JointSpacePlasticController, stiction_deadband_gains
 from maxwell_control.reference_limits import ReferenceWall, WorkspaceWall
 from maxwell_control.sensor_frame import sensor_force_to_world
-from sim.contact import FreeBody, HumanFinger, HumanGrip, minimum_jerk
-from sim.finger import Q_INITIAL, finger_model
-from sim.forces import ConstantForce
-from sim.plant import Plant
-from sim.runner import SimulationResult, simulate
-from sim.sensor import ForceSensor
+from sim.loop.runner import SimulationResult, simulate
+from sim.physics.finger import Q_INITIAL, finger_model
+from sim.physics.plant import Plant
+from sim.world.contact import FreeBody, HumanFinger, HumanGrip, minimum_jerk
+from sim.world.forces import ConstantForce
+from sim.world.sensor import ForceSensor
 
 PAPER = dict(M_d=[0.5, 0.5], K_d=[100.0, 100.0], C_d=[2.0, 2.0])
 

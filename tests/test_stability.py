@@ -6,7 +6,7 @@ import pytest
 from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationController
 from maxwell_control.model_checks import check_contact_stability, check_velocity_loop
 from maxwell_control.safety import GuardSettings, SafetyGuard
-from sim.stability import wall_run
+from sim.studies.stability import wall_run
 
 K_WALL = 1e4  # N/m, the guard's default contact_stiffness
 
@@ -36,7 +36,7 @@ def test_lightly_damped_models_diverge_and_the_guard_rejects_them(M_d, K_d):
 
 
 def _finger():
-    from sim.finger import finger_model
+    from sim.physics.finger import finger_model
 
     return finger_model()
 

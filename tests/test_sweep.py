@@ -11,12 +11,12 @@ import pytest
 
 from maxwell_control import ParameterError
 from sim import cli
-from sim.errors import InjectedError, apply_errors
-from sim.finger import FingerParameters
-from sim.metrics import deviation_metrics
-from sim.robustness import curves, robustness_figure, robustness_specs
-from sim.scenarios import get_scenario
-from sim.sweep import (
+from sim.loop.metrics import deviation_metrics
+from sim.paper.section4 import get_scenario
+from sim.physics.errors import InjectedError, apply_errors
+from sim.physics.finger import FingerParameters
+from sim.studies.robustness import curves, robustness_figure, robustness_specs
+from sim.studies.sweep import (
     COLUMNS,
     ProgressBar,
     RunSpec,
@@ -279,7 +279,7 @@ def test_robustness_grid_and_curves():
 
 
 def test_robustness_figure_uses_the_shared_style():
-    from sim.plots import STYLE
+    from sim.view.plots import STYLE
 
     rows = []
     for kind in ("mass", "friction"):

@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 from maxwell_control import RobotModel
-from sim.plant import Plant
+from sim.physics.plant import Plant
 
 URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
 FILES = sorted(URDF_DIR.glob("*.urdf"))

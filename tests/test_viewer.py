@@ -12,11 +12,10 @@ import pytest
 import umsgpack
 
 from maxwell_control import ParameterError
-from sim.finger import FINGER_URDF_PATH
-from sim.forces import ConstantForce
-from sim.runner import SimulationResult
-from sim.scenarios import Scenario
-from sim.viewer import (
+from sim.loop.runner import SimulationResult
+from sim.paper.section4 import Scenario
+from sim.physics.finger import FINGER_URDF_PATH
+from sim.view.viewer import (
     FORCE_SCALE,
     Camera,
     MeshcatScene,
@@ -24,6 +23,7 @@ from sim.viewer import (
     _Arrow,
     scene_for_runs,
 )
+from sim.world.forces import ConstantForce
 
 
 def short_run(force=(0.2, 0.2), duration=0.3, controller="ipl") -> SimulationResult:

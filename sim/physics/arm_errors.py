@@ -1,4 +1,6 @@
-"""Error injection for any Pinocchio model (the finger keeps its parametric path, sim.errors).
+"""Error injection for any Pinocchio model.
+
+The finger keeps its parametric path, :mod:`sim.physics.errors`.
 
 The true robot keeps its model; the controller gets a copy with named errors applied.
 Relative errors are fractions (0.2 = +20%); friction is an absolute offset, N m s/rad.

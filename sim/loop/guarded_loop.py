@@ -1,6 +1,6 @@
 """A lean closed loop for the safety guard: sensor -> guard -> controller -> plant.
 
-Unlike :func:`sim.runner.simulate` it logs only every ``record_every``-th step (plus a few
+Unlike :func:`sim.loop.runner.simulate` it logs only every ``record_every``-th step (plus a few
 running statistics over every step), so that long runs (10 minutes simulated, 600,000
 control steps) stay cheap in time and memory. Data flow per step k (t_k = k dt):
 
@@ -18,9 +18,8 @@ import numpy as np
 
 from maxwell_control import ParameterError
 from maxwell_control.safety import SafetyGuard
-
-from .plant import Plant
-from .sensor_faults import FaultySensor
+from sim.physics.plant import Plant
+from sim.world.sensor_faults import FaultySensor
 
 _PAGE_KIB = 4
 

@@ -8,10 +8,10 @@ server). Both hold the same things:
 - robots drawn from their URDF visuals (:meth:`MeshcatScene.add_robot`): Pinocchio's
   ``MeshcatVisualizer`` loads the geometry (cylinders, spheres, boxes, and the arms'
   ``.dae``/``.stl``/``.obj`` meshes with their URDF colours);
-- a saved :class:`~sim.runner.SimulationResult` (:meth:`MeshcatScene.add_run`): the
+- a saved :class:`~sim.loop.runner.SimulationResult` (:meth:`MeshcatScene.add_run`): the
   robot moving through its joint log ``q``, the reference path ``r_0 + r_c`` (black) and
   the true fingertip path (red for nominal control, blue for IPL, as in
-  :mod:`sim.plots`) as lines, a small black sphere at the reference point ``r_0 +
+  :mod:`sim.view.plots`) as lines, a small black sphere at the reference point ``r_0 +
   r_c(t)``, and the measured force as a magenta arrow whose tail is at the fingertip and
   whose length is ``force_scale * |F|`` (default 0.2 m/N: the paper's 0.2 N is 40 mm);
 - extra bodies as spheres moving over time (:class:`SphereTrack`: a human fingertip or
@@ -50,13 +50,12 @@ from meshcat.servers.tree import SceneTree, find_node, walk
 from pinocchio.visualize import MeshcatVisualizer
 
 from maxwell_control import ParameterError, PlasticDeformationController
+from sim.loop.runner import SimulationResult, simulate
+from sim.physics.finger import FINGER_URDF_PATH
+from sim.physics.plant import Plant
+from sim.world.forces import ForceProfile
 
-from .finger import FINGER_URDF_PATH
-from .forces import ForceProfile
-from .plant import Plant
-from .runner import SimulationResult, simulate
-
-#: Colours (RGB in 0..1). Desired black, nominal red, proposed (IPL) blue: as sim.plots.
+#: Colours (RGB in 0..1). Desired black, nominal red, proposed (IPL) blue: as sim.view.plots.
 REFERENCE_RGB = (0.0, 0.0, 0.0)
 CONTROLLER_RGB = {"nominal": (0.839, 0.153, 0.157), "ipl": (0.122, 0.467, 0.706)}
 #: The force arrow: magenta, unlit (``MeshBasicMaterial``), so it renders exactly this colour.
@@ -267,10 +266,10 @@ for (const c of commands) {{
 
 
 def _start_loopback_server() -> tuple[subprocess.Popen, str, str]:
-    """Start :mod:`sim._meshcat_server` (both sockets on 127.0.0.1); its URLs."""
-    cmd = [sys.executable, "-u", "-m", "sim._meshcat_server", "--parent-pid", str(os.getpid())]
+    """Start :mod:`sim.view._meshcat_server` (both sockets on 127.0.0.1); its URLs."""
+    cmd = [sys.executable, "-u", "-m", "sim.view._meshcat_server", "--parent-pid", str(os.getpid())]
     env = dict(os.environ)
-    root = str(Path(__file__).resolve().parent.parent)
+    root = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH", "")) if p)
     proc = subprocess.Popen(
         cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env, start_new_session=True
@@ -715,7 +714,7 @@ class MeshcatScene:
         bodies: Sequence[SphereTrack] = (),
         meta: dict | None = None,
     ) -> SimulationResult:
-        """Run :func:`sim.runner.simulate` and move the scene as it runs.
+        """Run :func:`sim.loop.runner.simulate` and move the scene as it runs.
 
         Every ``speed / fps`` simulated seconds the robot, the force arrow, the reference
         point, the true path so far and the spheres are updated. With ``realtime`` the
@@ -830,7 +829,7 @@ def write_scenario_html(
     """One self-contained HTML animation per scenario key, its controllers side by side.
 
     Args:
-        results: ``{(scenario_key, controller): result}`` as :func:`sim.reproduce.run_all`.
+        results: ``{(scenario_key, controller): result}`` as :func:`sim.paper.reproduce.run_all`.
         titles: ``{scenario_key: title}`` for the captions.
         folder: Where ``<name>_<case>.html`` files go (created).
         speed, fps: Playback rate (1 = real time) and frames per second.

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from .runner import SimulationResult
+from sim.loop.runner import SimulationResult
 
 
 def deviation_metrics(result: SimulationResult, C_d: np.ndarray) -> dict[str, Any]:

@@ -16,11 +16,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from maxwell_control import ParameterError
-from maxwell_control._validation import as_finite_vector
+from maxwell_control.validation import as_finite_vector
 
 
 class FaultySensor:
-    """Force sensor model used by :func:`sim.guarded_loop.run_guarded`.
+    """Force sensor model used by :func:`sim.loop.guarded_loop.run_guarded`.
 
     Args:
         dim: Number of task rows measured.

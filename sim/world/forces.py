@@ -12,7 +12,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from maxwell_control import ParameterError
-from maxwell_control._validation import as_finite_vector
+from maxwell_control.validation import as_finite_vector
 
 
 def _as_world(name: str, force) -> np.ndarray:

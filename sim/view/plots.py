@@ -23,8 +23,7 @@ import pinocchio as pin  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
 from maxwell_control import RobotModel  # noqa: E402
-
-from .runner import SimulationResult  # noqa: E402
+from sim.loop.runner import SimulationResult  # noqa: E402
 
 STYLE = {
     "desired": {"color": "black", "linestyle": "--", "linewidth": 1.6, "label": "desired",

@@ -18,7 +18,7 @@ through the Maxwell reference. Each run ends in one of
 Runs the controller accepts are also checked against the guard's contact rule at the
 wall's stiffness (:func:`maxwell_control.model_checks.check_contact_stability`,
 ``accepted`` False when it rejects them); they are run anyway, to show what the rule
-keeps out. ``python -m sim.stability`` prints the map (the numbers in ``docs/safety.md``).
+keeps out. ``python -m sim.studies.stability`` prints the map (the numbers in ``docs/safety.md``).
 """
 
 from __future__ import annotations
@@ -35,9 +35,8 @@ from maxwell_control import (
     PlasticDeformationController,
 )
 from maxwell_control.model_checks import check_contact_stability, rk4_spectral_radius
-
-from .finger import Q_INITIAL, finger_model
-from .wall import WallPlant
+from sim.physics.finger import Q_INITIAL, finger_model
+from sim.world.wall import WallPlant
 
 DIVERGENCE = 1e10
 

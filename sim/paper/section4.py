@@ -23,12 +23,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationController
-
-from .errors import InjectedError, apply_errors
-from .finger import Q_INITIAL, FingerParameters, finger_model
-from .forces import ConstantForce, ForceProfile, ForceSequence, RotatingForce
-from .plant import Plant
-from .runner import SimulationResult, simulate
+from sim.loop.runner import SimulationResult, simulate
+from sim.physics.errors import InjectedError, apply_errors
+from sim.physics.finger import Q_INITIAL, FingerParameters, finger_model
+from sim.physics.plant import Plant
+from sim.world.forces import ConstantForce, ForceProfile, ForceSequence, RotatingForce
 
 CONTROLLERS = ("nominal", "ipl")
 FRICTION_ERROR = InjectedError("friction", -0.01)
@@ -49,8 +48,8 @@ class Scenario:
         duration: Simulated time, s.
         G_p, G_v: IPL gains (diagonals), 1/s^2 and 1/s.
         dt, dt_sub: Control period and plant sub-step, s.
-        integrator: The plant's scheme (:data:`sim.plant.INTEGRATORS`): one 1 ms
-            trapezoidal sub-step per period by default (see :mod:`sim.plant`; within
+        integrator: The plant's scheme (:data:`sim.physics.plant.INTEGRATORS`): one 1 ms
+            trapezoidal sub-step per period by default (see :mod:`sim.physics.plant`; within
             0.05 mm of a 1/16 ms explicit reference for every case, tests/test_plant.py).
     """
 

@@ -1,6 +1,6 @@
 """Error injection: the controller's model derived from the true robot's parameters.
 
-The true robot keeps the nominal :class:`~sim.finger.FingerParameters`; the controller
+The true robot keeps the nominal :class:`~sim.physics.finger.FingerParameters`; the controller
 gets a copy with named errors applied. Fractions are relative (paper: +0.2 = +20%);
 friction offsets are absolute, N m s/rad (paper: -0.01). A length error changes the
 model's kinematics (joint placement and tip frame) and, with it, the inertia and the
@@ -22,8 +22,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from maxwell_control import ParameterError
-
-from .finger import FingerParameters
+from sim.physics.finger import FingerParameters
 
 RELATIVE_KINDS = ("mass", "com", "length", "radius")
 KINDS = (*RELATIVE_KINDS, "friction")

@@ -1,8 +1,8 @@
 """The paper's Section 5 experiments in simulation, and its future work, as named scenarios.
 
-Every scenario runs in the same closed loop (:func:`sim.runner.simulate`): environment ->
+Every scenario runs in the same closed loop (:func:`sim.loop.runner.simulate`): environment ->
 sensor -> controller -> plant. The Section 5 plant is the nominal finger with the
-assumed harmonic-drive friction (:func:`sim.friction.finger_friction`: viscous 0.05,
+assumed harmonic-drive friction (:func:`sim.physics.friction.finger_friction`: viscous 0.05,
 static 10% of each joint's maximum torque, Coulomb 0.7 of that, Stribeck velocity 0.05
 rad/s) and, where the paper's hardware has it, joint 2's mechanical stop placed so the tip
 stops after 0.025 m of x travel (:func:`joint2_limit_angle`). The controller's model is
@@ -55,12 +55,11 @@ from maxwell_control.reference_limits import (
     WorkspaceWall,
 )
 from maxwell_control.safety import GuardSettings, SafetyGuard
-
-from .contact import FreeBody, HumanFinger, HumanGrip, ProfileEnvironment
-from .errors import InjectedError, apply_errors
-from .finger import Q_INITIAL, FingerParameters, finger_model
-from .forces import ConstantForce, ForceSequence
-from .friction import (
+from sim.loop.guarded_loop import GuardedRun, run_guarded
+from sim.loop.runner import SimulationResult, simulate
+from sim.physics.errors import InjectedError, apply_errors
+from sim.physics.finger import Q_INITIAL, FingerParameters, finger_model
+from sim.physics.friction import (
     FINGER_COULOMB,
     FINGER_MAX_TORQUE,
     FINGER_STATIC,
@@ -70,10 +69,10 @@ from .friction import (
     JointLimit,
     finger_friction,
 )
-from .guarded_loop import GuardedRun, run_guarded
-from .plant import Plant
-from .runner import SimulationResult, simulate
-from .sensor import ForceSensor
+from sim.physics.plant import Plant
+from sim.world.contact import FreeBody, HumanFinger, HumanGrip, ProfileEnvironment
+from sim.world.forces import ConstantForce, ForceSequence
+from sim.world.sensor import ForceSensor
 
 M_D, K_D, C_D = (0.5, 0.5), (100.0, 100.0), (2.0, 2.0)
 G_P, G_V = 4000.0, 520.0  # the paper's experimental gains, 1/s^2 and 1/s
@@ -117,7 +116,7 @@ def section5_plant(
     """The true finger with stiction and (optionally) joint 2's mechanical stop.
 
     ``static_fraction``: static friction as a fraction of each joint's maximum torque
-    (:func:`sim.friction.finger_friction`), used when ``dry_friction``.
+    (:func:`sim.physics.friction.finger_friction`), used when ``dry_friction``.
     """
     limits = JointLimit([-np.inf, joint2_limit_angle()], [np.inf, np.inf]) if joint_limit else None
     friction = finger_friction(static_fraction) if dry_friction else None
@@ -352,7 +351,7 @@ def run_push(
     """Experiment 2's run: ``env`` (:func:`human_push` by default) until 0.2 s after its end.
 
     ``plant``: the true finger, :func:`section5_plant` by default; ``sensor``: an ideal
-    :class:`~sim.sensor.ForceSensor` (no noise, no bias) by default.
+    :class:`~sim.world.sensor.ForceSensor` (no noise, no bias) by default.
     """
     env = human_push() if env is None else env
     plant = section5_plant() if plant is None else plant
@@ -537,7 +536,10 @@ def guarded_settings() -> GuardSettings:
 
 
 def metrics_guarded_singularity(r: GuardedRun) -> dict[str, Any]:
-    """The singularity record of a :func:`sim.guarded_loop.run_guarded` run (emitted torque)."""
+    """The singularity record of a :func:`sim.loop.guarded_loop.run_guarded` run.
+
+    The torque is the emitted one.
+    """
     tip0 = finger_model().tip_position_world(Q_INITIAL)
     v = np.gradient(r.tip_world, r.t, axis=0)
     return _rec(

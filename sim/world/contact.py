@@ -21,13 +21,12 @@ from __future__ import annotations
 import numpy as np
 
 from maxwell_control import ParameterError
-from maxwell_control._validation import (
+from maxwell_control.validation import (
     as_finite_vector,
     as_nonnegative_scalar,
     as_positive_scalar,
 )
-
-from .forces import ForceProfile
+from sim.world.forces import ForceProfile
 
 
 class Environment:
@@ -52,7 +51,7 @@ class Environment:
 
 
 class ProfileEnvironment(Environment):
-    """A force of time only (wraps a :class:`~sim.forces.ForceProfile`)."""
+    """A force of time only (wraps a :class:`~sim.world.forces.ForceProfile`)."""
 
     def __init__(self, profile: ForceProfile) -> None:
         if not isinstance(profile, ForceProfile):

@@ -13,7 +13,7 @@ Per sub-step of ``dt_sub`` seconds, with the command torque held over the contro
     ddq = ABA(q, dq, tau)                      (Pinocchio 4's ABA ignores model.damping,
                                                 so friction is added here)
     dq <- dq + dt_sub ddq + dt_sub M^-1 f_dry  (f_dry: optional Coulomb/static friction,
-                                                solved as an impulse, see sim.friction)
+                                                solved as an impulse, see sim.physics.friction)
     q <- integrate(q, dt_sub dq)               (semi-implicit Euler)
 
 ``sat`` clips each joint to the URDF's effort limit. The reflected rotor inertia
@@ -40,7 +40,7 @@ explicit 1/16 ms reference for every Section 4 case, nominal and IPL, where the 
 scheme at 1 ms does not.
 
 The force F is either held over the control period (a force profile, ``force_world``) or,
-with an ``environment`` (:mod:`sim.contact`), computed at every sub-step from the plant
+with an ``environment`` (:mod:`sim.world.contact`), computed at every sub-step from the plant
 state: ``F = environment.force_world(t, r_tip, dr_tip)``, after which the environment
 advances its own state (a moving finger, a free body) by the sub-step under ``F``.
 Without dry friction, stops or environment the sub-step is the viscous-only one of
@@ -55,9 +55,8 @@ import numpy as np
 import pinocchio as pin
 
 from maxwell_control import ParameterError, RobotModel
-from maxwell_control._validation import as_finite_vector, as_positive_scalar
-
-from .friction import JointFriction, JointLimit
+from maxwell_control.validation import as_finite_vector, as_positive_scalar
+from sim.physics.friction import JointFriction, JointLimit
 
 _F64 = np.dtype(float)
 _LWA = pin.LOCAL_WORLD_ALIGNED
@@ -178,7 +177,7 @@ class Plant:
                 wrench [force, N; torque, N m] at the frame origin, world axes (6,),
                 held over the period; ignored (may be None) when ``environment`` is given.
             dt: Control period, s (a whole multiple of dt_sub).
-            environment: A contact model (:class:`sim.contact.Environment`) whose force is
+            environment: A contact model (:class:`sim.world.contact.Environment`) whose force is
                 computed from the plant state at every sub-step.
 
         Returns:

@@ -18,13 +18,12 @@ import numpy as np
 import pinocchio as pin
 
 from maxwell_control import ParameterError, RobotModel
-from maxwell_control._validation import as_finite_vector, as_positive_scalar
-
-from .plant import Plant
+from maxwell_control.validation import as_finite_vector, as_positive_scalar
+from sim.physics.plant import Plant
 
 
 class WallPlant(Plant):
-    """:class:`sim.plant.Plant` with a one-sided penalty wall at the tip.
+    """:class:`sim.physics.plant.Plant` with a one-sided penalty wall at the tip.
 
     Args:
         robot: The true robot. dt_sub: sub-step, s. saturate: clip at the effort limits.

@@ -1,7 +1,7 @@
 """Figures and metrics of the Section 5 scenarios, for ``maxwell-sim reproduce``.
 
 Styles: desired (the reference r_c), nominal and proposed (task-space IPL) use
-:data:`sim.plots.STYLE`, so they look as in the Section 4 figures; the new curves
+:data:`sim.view.plots.STYLE`, so they look as in the Section 4 figures; the new curves
 (joint-space IPL, the baselines, the damped/plain pseudo-inverse) get their own colours.
 """
 
@@ -14,10 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from . import plots
-from .plots import RC, STYLE, plt
-from .runner import SimulationResult
-from .section5 import (
+from sim.loop.runner import SimulationResult
+from sim.paper.section5 import (
     SCENARIOS,
     human_grip,
     human_push,
@@ -25,6 +23,8 @@ from .section5 import (
     push_of,
     run_scenario,
 )
+from sim.view import plots
+from sim.view.plots import RC, STYLE, plt
 
 EXTRA = {
     "joint": {
@@ -148,7 +148,7 @@ def _pad(ax, r: SimulationResult) -> None:
 
 
 def env_gap() -> float:
-    from .section5 import PUSH
+    from sim.paper.section5 import PUSH
 
     return PUSH["gap"]
 

@@ -13,14 +13,14 @@ writes the rows.
 - A run that fails (bad parameters, a numerical error, a worker that died) is a row with
   its ``error`` column set (``"ParameterError: ..."``) and empty metrics; it is never lost.
 
-Each run is built by the scenario machinery (:func:`sim.scenarios.get_scenario`, then
+Each run is built by the scenario machinery (:func:`sim.paper.section4.get_scenario`, then
 ``dataclasses.replace(scenario, errors=...)``) so a sweep row and ``maxwell-sim run``
 simulate the same thing. The injected error *replaces* the scenario's own errors (the
 paper's Fig. 10 reading: one error at a time).
 
 Error sizes are relative fractions for every kind (0.2 = +20%):
 
-- ``mass``, ``com``, ``length``, ``radius``: :class:`~sim.errors.InjectedError` of that
+- ``mass``, ``com``, ``length``, ``radius``: :class:`~sim.physics.errors.InjectedError` of that
   fraction on both links.
 - ``friction``: a relative error of each link's true viscous friction coefficient
   (0.05 N m s/rad on the finger), passed on as the absolute offset
@@ -28,7 +28,7 @@ Error sizes are relative fractions for every kind (0.2 = +20%):
 - ``none``: the controller's model is exact (size ignored).
 - ``scenario``: the scenario's own errors, unchanged (size ignored).
 - ``random``: every kind above, uniform in ``[-size, size]`` per kind and link, drawn by
-  :func:`sim.errors.random_errors` from ``numpy.random.default_rng(seed)``.
+  :func:`sim.physics.errors.random_errors` from ``numpy.random.default_rng(seed)``.
 
 For the deterministic kinds the seed only labels a repetition.
 """
@@ -52,11 +52,10 @@ from typing import Any
 import numpy as np
 
 from maxwell_control import ParameterError
-
-from .errors import KINDS, InjectedError, random_errors
-from .finger import FingerParameters
-from .metrics import deviation_metrics
-from .scenarios import CONTROLLERS, Scenario, get_scenario
+from sim.loop.metrics import deviation_metrics
+from sim.paper.section4 import CONTROLLERS, Scenario, get_scenario
+from sim.physics.errors import KINDS, InjectedError, random_errors
+from sim.physics.finger import FingerParameters
 
 #: Error kinds a sweep understands (see the module docstring).
 SWEEP_KINDS = (*KINDS, "none", "scenario", "random")
@@ -383,7 +382,7 @@ def read_csv(path: str | Path) -> list[dict[str, Any]]:
 # -- command line: ``maxwell-sim sweep`` (registered by sim/cli.py) --------------------
 def add_parser(sub) -> None:
     """Add the ``sweep`` subcommand to an argparse subparsers object."""
-    from .robustness import ROBUSTNESS_KINDS, ROBUSTNESS_SCENARIO, ROBUSTNESS_SIZES
+    from sim.studies.robustness import ROBUSTNESS_KINDS, ROBUSTNESS_SCENARIO, ROBUSTNESS_SIZES
 
     p = sub.add_parser(
         "sweep",
@@ -443,8 +442,8 @@ def main(args) -> int:
     path = write_csv(rows, args.out / "sweep.csv")
     written = [path]
     if not args.no_figure and len(set(args.sizes)) > 1:
-        from . import plots
-        from .robustness import robustness_figure
+        from sim.studies.robustness import robustness_figure
+        from sim.view import plots
 
         written.append(plots.save(robustness_figure(rows), args.out / "robustness.png"))
     failed = [r for r in rows if r["error"]]

@@ -5,7 +5,7 @@ model, mm) against the size of one model error, -40% ... +40%, for each paramete
 COM position, link length, link radius of both links; viscous friction as a relative
 error of the true 0.05 N m s/rad, so the paper's -0.01 is -20%), nominal control against
 IPL, on the Fig. 5 / Fig. 10 case (0.2 N along x and y for 0.5 s, 8 s simulated).
-Colours and line styles are :data:`sim.plots.STYLE`'s, as in every other figure.
+Colours and line styles are :data:`sim.view.plots.STYLE`'s, as in every other figure.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from .scenarios import CONTROLLERS
-from .sweep import RunSpec, grid
+from sim.paper.section4 import CONTROLLERS
+from sim.studies.sweep import RunSpec, grid
 
 ROBUSTNESS_KINDS = ("mass", "com", "length", "radius", "friction")
 ROBUSTNESS_SIZES = tuple(float(v) for v in np.round(np.linspace(-0.4, 0.4, 9), 10))
@@ -74,7 +74,7 @@ def robustness_figure(
     """
     import matplotlib.pyplot as plt
 
-    from . import plots  # sets the Agg backend
+    from sim.view import plots  # sets the Agg backend
 
     data = curves(rows, metric)
     kinds = [k for k in ROBUSTNESS_KINDS if any(key[0] == k for key in data)]

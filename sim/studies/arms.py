@@ -2,7 +2,7 @@
 
 The true robot is the robot's model with an assumed viscous friction (``true_friction``,
 N m s/rad: the URDFs give none or almost none); the controller's model carries the
-scenario's errors (``sim.arm_errors``). Gravity acts on both (Pinocchio's default,
+scenario's errors (``sim.physics.arm_errors``). Gravity acts on both (Pinocchio's default,
 -9.81 m/s^2 along world z): the controller's h includes it, the plant's ABA applies it.
 
 Scenarios (the force acts at the end-effector frame, world axes, from ``t_start`` to
@@ -34,12 +34,11 @@ import pinocchio as pin
 from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationController
 from maxwell_control.robot_model import RobotModel
 from maxwell_control.robots import build_robot_pin_model, robot_spec
-
-from .arm_errors import ArmError, apply_model_errors
-from .forces import ForceProfile
-from .friction import JointLimit
-from .plant import Plant
-from .runner import SimulationResult, simulate
+from sim.loop.runner import SimulationResult, simulate
+from sim.physics.arm_errors import ArmError, apply_model_errors
+from sim.physics.friction import JointLimit
+from sim.physics.plant import Plant
+from sim.world.forces import ForceProfile
 
 ARM_SCENARIOS = ("push", "twist")
 CONTROLLERS = ("nominal", "ipl")
@@ -171,7 +170,7 @@ class ArmScenario:
             nullspace_damping=self.nullspace_damping,
             nullspace_stiffness=self.nullspace_stiffness,
         )
-        # the URDF's joint limits as stiff one-sided stops (sim.friction.JointLimit)
+        # the URDF's joint limits as stiff one-sided stops (sim.physics.friction.JointLimit)
         plant = Plant(true, dt_sub=self.dt_sub, limits=JointLimit.from_model(true.model, self.q0()))
         return ctrl, plant, WrenchPulse(self.wrench_world(true), self.t_start, self.t_end)
 
@@ -282,7 +281,7 @@ def arm_figure(scenario: ArmScenario, results: dict[str, SimulationResult]):
     """Tool displacement against time (position mm; rotation deg), desired dashed."""
     import matplotlib.pyplot as plt
 
-    from .plots import RC, STYLE
+    from sim.view.plots import RC, STYLE
 
     true = scenario.true_model()
     rows = true.task_rows
@@ -318,7 +317,7 @@ def run_arm(
     results = {c: scenario.run(c) for c in controllers}
     records = [arm_metrics(scenario, r) for r in results.values()]
     if out is not None:
-        from .plots import save
+        from sim.view.plots import save
 
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)

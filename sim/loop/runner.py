@@ -4,9 +4,9 @@ Data flows one way: environment (a force profile or a contact model) -> sensor -
 controller -> torque -> plant -> state. At step k (t_k = k dt) the controller sees the
 state and the force sample at t_k; the plant then integrates to t_{k+1} under the held
 torque. A force profile is held over the period (Section 4); a contact model
-(:class:`sim.contact.Environment`) is evaluated from the plant state at every plant
+(:class:`sim.world.contact.Environment`) is evaluated from the plant state at every plant
 sub-step. Without a sensor the controller gets the true force's task rows (ideal
-sensor); with a :class:`sim.sensor.ForceSensor` it gets the reading, in sensor axes,
+sensor); with a :class:`sim.world.sensor.ForceSensor` it gets the reading, in sensor axes,
 turned into world axes with the controller's model kinematics, or the sensor's virtual
 force when one is set.
 """
@@ -22,14 +22,13 @@ from typing import Any
 import numpy as np
 
 from maxwell_control import ParameterError, PlasticDeformationController
-from maxwell_control._validation import as_positive_scalar
 from maxwell_control.controller import terms_2x2
 from maxwell_control.sensor_frame import sensor_force_to_world
-
-from .contact import Environment, ProfileEnvironment
-from .forces import ForceProfile
-from .plant import Plant
-from .sensor import ForceSensor
+from maxwell_control.validation import as_positive_scalar
+from sim.physics.plant import Plant
+from sim.world.contact import Environment, ProfileEnvironment
+from sim.world.forces import ForceProfile
+from sim.world.sensor import ForceSensor
 
 _ARRAYS = (
     "t", "q", "dq", "tau", "tau_applied", "tau_nc", "tau_ve", "tau_in", "tau_pl",
@@ -222,7 +221,7 @@ def _loop_profile(controller, plant, force, log, n, dt, observer=None) -> None:
     L_re, L_F, L_tau = log["r_e_model_world"], log["force_world"], log["tau"]
     L_sat, L_app = log["saturated"], log["tau_applied"]
     tip_start = plant.tip_start_world
-    # a subclass with its own step (e.g. sim.wall.WallPlant) may not fill tip_start_world
+    # a subclass with its own step (e.g. sim.world.wall.WallPlant) may not fill tip_start_world
     own_step = type(plant).step is Plant.step
     step, plant_step = controller.step, plant.step
     # the finger's 2x2 path: the terms from each step's record, all at once after the loop

@@ -23,9 +23,8 @@ from __future__ import annotations
 import numpy as np
 
 from maxwell_control import ParameterError
-from maxwell_control._validation import as_finite_vector
-
-from .forces import ForceProfile
+from maxwell_control.validation import as_finite_vector
+from sim.world.forces import ForceProfile
 
 AXIAL_RANGE_N = 20.0
 RADIAL_RANGE_N = 10.0

@@ -41,7 +41,7 @@ import numpy as np
 import pinocchio as pin
 
 from maxwell_control import ParameterError
-from maxwell_control._validation import as_finite_vector
+from maxwell_control.validation import as_finite_vector
 
 
 def _nonneg(name: str, value, n: int | None) -> np.ndarray:

@@ -1,6 +1,6 @@
 """How the Section 5 findings depend on the assumed static friction (not given by the paper).
 
-``python -m sim.section5_sensitivity [--fractions 0.05 0.10 0.15]`` reruns experiment 1
+``python -m sim.studies.section5_sensitivity [--fractions 0.05 0.10 0.15]`` reruns experiment 1
 (fig12) and the human push (fig14) with static friction F_s set to each fraction of the
 joints' maximum torques (Table 2; Coulomb 0.7 F_s) and prints one line per fraction:
 nominal travel, the task IPL's and the joint-space IPL's maximum deviation until joint
@@ -21,9 +21,7 @@ import numpy as np
 
 from maxwell_control import PlasticDeformationController
 from maxwell_control.joint_space import JointSpacePlasticController
-
-from .friction import FINGER_MAX_TORQUE, FINGER_STATIC
-from .section5 import (
+from sim.paper.section5 import (
     G_P,
     G_V,
     SIGMA_STRETCHED,
@@ -45,7 +43,8 @@ from .section5 import (
     velocity_reversals,
     walled_controller,
 )
-from .sensor import ForceSensor
+from sim.physics.friction import FINGER_MAX_TORQUE, FINGER_STATIC
+from sim.world.sensor import ForceSensor
 
 
 def _joint_ipl(static_friction) -> JointSpacePlasticController:
@@ -214,7 +213,9 @@ OPTIONS = {
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m sim.section5_sensitivity", description=__doc__)
+    ap = argparse.ArgumentParser(
+        prog="python -m sim.studies.section5_sensitivity", description=__doc__
+    )
     ap.add_argument(
         "--fractions", type=float, nargs="*", default=[0.05, 0.10, 0.15],
         help="static friction fractions to run (none: skip)",

@@ -1,4 +1,4 @@
-"""Run the paper's Section 4 (and Section 5, sim.section5) and write figures and metrics."""
+"""Run the paper's Section 4 (and Section 5, sim.paper.section5) and write figures and metrics."""
 
 from __future__ import annotations
 
@@ -14,12 +14,12 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from . import plots
-from .errors import apply_errors
-from .finger import finger_model
-from .metrics import deviation_metrics
-from .runner import SimulationResult
-from .scenarios import CONTROLLERS, Scenario, get_scenario, section4_scenarios
+from sim.loop.metrics import deviation_metrics
+from sim.loop.runner import SimulationResult
+from sim.paper.section4 import CONTROLLERS, Scenario, get_scenario, section4_scenarios
+from sim.physics.errors import apply_errors
+from sim.physics.finger import finger_model
+from sim.view import plots
 
 TABLE_COLUMNS = ("scenario", "case", "controller", "max_dev_mm", "rms_dev_mm", "max_dev_true_mm")
 
@@ -38,8 +38,8 @@ def write_html(
     folder: Path,
     quiet: bool = False,
 ) -> list[Path]:
-    """One meshcat HTML animation per scenario (see :func:`sim.viewer.write_scenario_html`)."""
-    from .viewer import write_scenario_html
+    """One meshcat HTML animation per scenario (see :func:`sim.view.viewer.write_scenario_html`)."""
+    from sim.view.viewer import write_scenario_html
 
     titles = {s.key: s.title for s in scenarios}
     paths = []
@@ -193,8 +193,8 @@ def reproduce(
     if save_results:
         for (key, c), res in results.items():
             res.save(out / f"{key.replace('/', '_')}_{c}.npz")
-    # Section 5 and the future work (sim/section5.py): records appended to the same file
-    from .section5_report import format_summary, reproduce_section5
+    # Section 5 and the future work (sim/paper/section5.py): records appended to the same file
+    from sim.paper.section5_report import format_summary, reproduce_section5
 
     records5, _ = reproduce_section5(out, only, jobs, save_results)
     (out / "metrics.json").write_text(json.dumps(records + records5, indent=2))

@@ -5,7 +5,7 @@ every interface (tornado's ``listen(port)`` without an address). This module ser
 same viewer with both sockets on 127.0.0.1, and exits when the process that started it
 is gone (so a killed notebook kernel leaves no server behind).
 
-Run as ``python -m sim._meshcat_server --parent-pid PID``; it prints ``zmq_url=...`` and
+Run as ``python -m sim.view._meshcat_server --parent-pid PID``; it prints ``zmq_url=...`` and
 ``web_url=...`` on two lines, like meshcat's own server.
 """
 

@@ -1,0 +1,1 @@
+"""The closed loop: the runner, the guarded loop, the result and its metrics."""

@@ -1,0 +1,1 @@
+"""The true robot: plant, friction, joint stops, the finger generator, model errors."""

@@ -1,0 +1,1 @@
+"""Beyond the paper: sweeps, robustness, stability map, other arms, sensitivities."""
