@@ -76,6 +76,44 @@ def rk4_step(
     return state + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
+def infer_dim(dim, **arrays) -> int:
+    """The task dimension from ``dim`` or from the lengths of the matrix arguments."""
+    lengths = {}
+    for name, value in arrays.items():
+        try:
+            shape = np.shape(value)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(name, value, "must be a scalar, a vector or a matrix") from exc
+        if len(shape) >= 1:
+            lengths[name] = shape[0]
+    if dim is not None:
+        if isinstance(dim, bool) or not isinstance(dim, int | np.integer) or dim < 1:
+            raise ParameterError("dim", dim, "must be a positive integer")
+        return int(dim)
+    if not lengths:
+        return 2
+    first_name, n = next(iter(lengths.items()))
+    for name, size in lengths.items():
+        if size != n:
+            raise ParameterError(
+                name,
+                arrays[name],
+                f"a diagonal must have {n} entries (as {first_name}), got {size}",
+            )
+    return int(n)
+
+
+def _inverse(name: str, mat: np.ndarray) -> np.ndarray:
+    """The inverse of an SPD matrix, or a ParameterError when it is not representable."""
+    try:
+        inv = np.linalg.inv(mat)
+    except np.linalg.LinAlgError as exc:
+        raise ParameterError(name, mat.tolist(), "is numerically singular") from exc
+    if not np.all(np.isfinite(inv)):
+        raise ParameterError(name, mat.tolist(), "is too small to invert in floating point")
+    return inv
+
+
 class DeformationModel:
     """Common interface of the linear deformation models.
 
@@ -83,7 +121,8 @@ class DeformationModel:
         M_d: Virtual mass, kg: scalar, diagonal (n,) or SPD (n, n).
         K_d: Virtual stiffness, N/m: same forms.
         C_d: Virtual damping, N s/m: same forms.
-        dim: Task dimension n (2 for the planar finger).
+        dim: Task dimension n; by default the length of the vector or matrix
+            arguments (2 when all three are scalars).
 
     Raises:
         ParameterError: a matrix is not symmetric positive definite or has the wrong size.
@@ -91,17 +130,20 @@ class DeformationModel:
 
     name = "deformation"
 
-    def __init__(self, M_d, K_d, C_d, dim: int = 2) -> None:
-        if not isinstance(dim, int | np.integer) or dim < 1:
-            raise ParameterError("dim", dim, "must be a positive integer")
-        self.dim = int(dim)
+    def __init__(self, M_d, K_d, C_d, dim: int | None = None) -> None:
+        self.dim = infer_dim(dim, M_d=M_d, K_d=K_d, C_d=C_d)
         self.M_d = as_matrix("M_d", M_d, self.dim, spd=True)
         self.K_d = as_matrix("K_d", K_d, self.dim, spd=True)
         self.C_d = as_matrix("C_d", C_d, self.dim, spd=True)
-        self.M_d_inv = np.linalg.inv(self.M_d)
-        self.C_d_inv = np.linalg.inv(self.C_d)
+        self.M_d_inv = _inverse("M_d", self.M_d)
+        self.C_d_inv = _inverse("C_d", self.C_d)
         self._transition_cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
-        self._build()
+        with np.errstate(all="ignore"):  # an overflow is reported just below
+            self._build()
+        if not (np.all(np.isfinite(self._A)) and np.all(np.isfinite(self._B))):
+            raise ParameterError(
+                "M_d, K_d, C_d", repr(self), "the model's state matrix overflows a float"
+            )
 
     # -- to be provided by each model -------------------------------------------------
     def _build(self) -> None:
@@ -154,10 +196,13 @@ class DeformationModel:
             n3 = 3 * self.dim
             hA = dt * self._A
             eye = np.eye(n3)
-            hA2 = hA @ hA
-            hA3 = hA2 @ hA
-            phi = eye + hA + hA2 / 2.0 + hA3 / 6.0 + hA3 @ hA / 24.0
-            gamma = dt * (eye + hA / 2.0 + hA2 / 6.0 + hA3 / 24.0) @ self._B
+            with np.errstate(all="ignore"):  # an overflow is reported just below
+                hA2 = hA @ hA
+                hA3 = hA2 @ hA
+                phi = eye + hA + hA2 / 2.0 + hA3 / 6.0 + hA3 @ hA / 24.0
+                gamma = dt * (eye + hA / 2.0 + hA2 / 6.0 + hA3 / 24.0) @ self._B
+            if not (np.all(np.isfinite(phi)) and np.all(np.isfinite(gamma))):
+                raise ParameterError("dt", dt, f"the RK4 map of {self!r} overflows a float")
             cached = (phi, gamma)
             self._transition_cache[dt] = cached
         return cached
@@ -254,10 +299,9 @@ class ZenerModel(DeformationModel):
 
     name = "zener"
 
-    def __init__(self, M_d, K_d, C_d, K_e, dim: int = 2) -> None:
-        if not isinstance(dim, int | np.integer) or dim < 1:
-            raise ParameterError("dim", dim, "must be a positive integer")
-        self.K_e = as_matrix("K_e", K_e, int(dim), spd=True)
+    def __init__(self, M_d, K_d, C_d, K_e, dim: int | None = None) -> None:
+        dim = infer_dim(dim, M_d=M_d, K_d=K_d, C_d=C_d, K_e=K_e)
+        self.K_e = as_matrix("K_e", K_e, dim, spd=True)
         super().__init__(M_d, K_d, C_d, dim)
 
     def _build(self) -> None:

@@ -8,6 +8,9 @@ feedback acts per joint:
     dq_ref = J(q_ref)^+ dr_c
     tau_NC = h + M_q (G_v,q (dq_ref - dq) + G_p,q (q_ref - q)) - M_q J^+ dJ dq
 
+(``q_ref - q`` by Pinocchio's ``difference``; the task coordinates, rotation rows
+included, are those of :meth:`RobotModel.task_coordinates`.)
+
 The other terms (tau_VE, tau_IN, tau_PL of eq. 9) are those of
 :class:`~maxwell_control.controller.PlasticDeformationController`, whose damped
 pseudo-inverse is reused. ``G_p,q`` (1/s^2) and ``G_v,q`` (1/s) are joint-space gains,
@@ -30,7 +33,7 @@ from .validation import as_finite_vector, as_matrix, as_positive_scalar
 
 
 class JointReference:
-    """Joint angles that put the model's endpoint at r_0 + r_c (damped Newton IK).
+    """Joint angles whose task coordinates are the reference r_c (damped Newton IK).
 
     Args:
         controller: The controller whose model kinematics and damped pseudo-inverse are used.
@@ -46,40 +49,42 @@ class JointReference:
             raise ParameterError("iterations", iterations, "must be an integer >= 1")
         self.ctrl = controller
         self.robot = controller.robot
-        self.data = self.robot.model.createData()
         self.iterations = iterations
         self.max_step = as_positive_scalar("max_step", max_step)
-        #: |r_0 + r_c - p(q_ref)| after the last update, m: the warm-started IK's lag
+        #: |r_c - r(q_ref)| after the last update, m (rad): the warm-started IK's lag
         #: inside the workspace (small), the distance the reference has left it by outside
         self.residual_m = 0.0
+        self._phi = np.zeros(3)
         self.q_ref = self.robot.neutral()
         self.dq_ref = np.zeros(self.robot.nv)
         self.J_ref = np.zeros((self.robot.task_dim, self.robot.nv))
 
     def reset(self, q) -> None:
+        """Put the joint reference at the configuration q (rad), at rest."""
         self.q_ref = np.array(q, dtype=float)
         self.dq_ref[:] = 0.0
+        self._phi = np.zeros(3)
 
     def update(self, r_c_world: np.ndarray, dr_c_world: np.ndarray) -> None:
-        """Solve for q_ref (rad) and dq_ref (rad/s) at the reference (m, m/s from r_0)."""
-        robot, model, data, fid = self.robot, self.robot.model, self.data, self.robot.frame_id
-        rows = robot.task_rows
-        target = self.ctrl.r_0_world[rows] + r_c_world
+        """Solve for q_ref (rad) and dq_ref (rad/s) at the reference (task coordinates from r_0).
+
+        ``r_c_world`` holds m for position rows and rad for rotation rows (the rotation
+        vector of :mod:`maxwell_control.rotation`); ``dr_c_world`` their rates.
+        """
+        robot, model = self.robot, self.robot.model
+        placement_0 = self.ctrl.placement_0
         q = self.q_ref
-        sigma = self.ctrl._sigma_last  # pseudo_inverse records sigma_min; keep the robot's
         for _ in range(self.iterations):
-            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[rows]
-            err = target - data.oMf[fid].translation[rows]
-            step = self.ctrl.pseudo_inverse(J) @ err
+            r, J, _ = robot.kinematic_task_coordinates(q, placement_0, self._phi)
+            step = self.ctrl.pseudo_inverse(J) @ (r_c_world - r)
             big = np.abs(step).max()
             if big > self.max_step:
                 step *= self.max_step / big
             q = pin.integrate(model, q, step)
-        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[rows]
-        self.residual_m = math.dist(target.tolist(), data.oMf[fid].translation[rows].tolist())
+        r, J, self._phi = robot.kinematic_task_coordinates(q, placement_0, self._phi)
+        self.residual_m = math.dist(r_c_world.tolist(), r.tolist())
         self.J_ref[:] = J
         self.dq_ref = self.ctrl.pseudo_inverse(J) @ dr_c_world
-        self.ctrl._sigma_last = sigma
         self.q_ref = q
 
 
@@ -98,13 +103,17 @@ class JointReferenceMixin:
         return self.joint_reference.q_ref
 
     def reset(self, q) -> None:
-        super().reset(q)
         self.joint_reference.reset(q)
+        super().reset(q)
 
     def step(self, q, dq, force_world) -> np.ndarray:
-        m = self.robot.task_dim
-        if self._is_reset:
-            self.joint_reference.update(self._s[:m], self._s[m : 2 * m])
+        if self.placement_0 is not None:  # inputs checked first: a rejected sample changes nothing
+            robot = self.robot
+            q = as_finite_vector("q", q, robot.nq)
+            dq = as_finite_vector("dq", dq, robot.nv)
+            force_world = as_finite_vector("force_world", force_world, robot.task_dim)
+            ref = self.reference
+            self.joint_reference.update(ref.x, ref.dx)
         return super().step(q, dq, force_world)
 
 
@@ -139,9 +148,13 @@ class JointSpacePlasticController(JointReferenceMixin, PlasticDeformationControl
         self.joint_reference = JointReference(self, ik_iterations)
 
     def _joint_feedback_acceleration(self, q, dq) -> np.ndarray:
-        """Joint-space IPL: ``G_v,j (dq_ref - dq) + G_p,j (q_ref - q)``, rad/s^2."""
+        """Joint-space IPL: ``G_v,j (dq_ref - dq) + G_p,j (q_ref - q)``, rad/s^2.
+
+        ``q_ref - q`` is Pinocchio's ``difference(q, q_ref)`` (continuous joints wrap).
+        """
         jr = self.joint_reference
-        return self.G_v_joint @ (jr.dq_ref - dq) + self.G_p_joint @ (jr.q_ref - q)
+        e_q = pin.difference(self.robot.model, q, jr.q_ref)
+        return self.G_v_joint @ (jr.dq_ref - dq) + self.G_p_joint @ e_q
 
 
 def stiction_deadband_gains(

@@ -87,7 +87,7 @@ class WorkspaceWall:
     above the damping threshold.
 
     Args:
-        center: Workspace centre (the first joint), m, world task rows (m,).
+        center: Workspace centre (the first joint), m, world axes of the task's position rows.
         reach: R, m (> 0). margin: m (>= 0). stiffness: N/m (> 0). damping: N s/m (>= 0).
     """
 
@@ -125,13 +125,13 @@ class _WallMixin:
             jr = self.joint_reference
             tau_w = self.wall.torque(jr.q_ref, jr.dq_ref)
             if tau_w.any():
-                sigma = self._sigma_last  # pseudo_inverse sets it; keep the robot's
                 F_w = F_w + self.pseudo_inverse(jr.J_ref).T @ tau_w
-                self._sigma_last = sigma
-        if self.workspace is not None:
-            m, rows = self.robot.task_dim, self.robot.task_rows
-            r = self.r_0_world[rows] + self._s[:m]
-            F_w = F_w + self.workspace.force(r, self._s[m : 2 * m])
+        if self.workspace is not None:  # on the position rows of the task
+            rows = self.robot.task_rows
+            pos = np.flatnonzero(rows < 3)
+            ref = self.reference
+            r = self.r_0_world[rows[pos]] + ref.x[pos]
+            F_w[pos] += self.workspace.force(r, ref.dx[pos])
         self.wall_force_world = F_w
         return F_w if F_w.any() else None
 
@@ -142,9 +142,12 @@ def _check_walls(robot: RobotModel, wall, workspace) -> None:
     ):
         raise ParameterError("wall", wall, f"must be a ReferenceWall of {robot.nv} joints or None")
     if workspace is not None and (
-        not isinstance(workspace, WorkspaceWall) or workspace.center.shape != (robot.task_dim,)
+        not isinstance(workspace, WorkspaceWall)
+        or workspace.center.shape != (len(robot.position_rows),)
     ):
-        raise ParameterError("workspace", workspace, "must be a WorkspaceWall of the task rows")
+        raise ParameterError(
+            "workspace", workspace, "must be a WorkspaceWall of the task's position rows"
+        )
     if wall is None and workspace is None:
         raise ParameterError("wall", wall, "give a ReferenceWall, a WorkspaceWall or both")
 

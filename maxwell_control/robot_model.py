@@ -1,29 +1,26 @@
 """Robot model: a Pinocchio model of any URDF, seen from one end-effector frame.
 
-All vectors are in the world frame; Jacobians are Pinocchio's ``LOCAL_WORLD_ALIGNED``
-ones (origin at the frame, axes of the world). Per control step :meth:`RobotModel.update`
-makes three Pinocchio calls (``computeAllTerms``; ``getFrameJacobian``, which also places
-the frame: it sets ``data.oMf[frame]`` from the joint placements; and the frame's classical
-acceleration, which with zero joint acceleration is ``dJ dq``) and exposes:
+All vectors are in the world frame; Jacobians are Pinocchio's ``LOCAL_WORLD_ALIGNED`` ones
+(origin at the frame, axes of the world). :meth:`RobotModel.update` evaluates the model at
+one measured state and returns a :class:`RobotState`, the step's quantities as copies that
+no later update changes:
 
-- ``M_q`` (nv, nv): joint-space inertia (CRBA, with the reflected rotor inertia), kg m^2.
-  A view of Pinocchio's ``data.M``, overwritten by the next update.
-- ``nle`` (nv,): Coriolis, centrifugal and gravity torques (``data.nle``, a view), N m.
-- ``h`` (nv,): ``nle`` plus the model's viscous friction ``damping * dq``, N m (eq. 1).
-- ``J_task_world`` (m, nv): rows ``task_rows`` of the frame Jacobian (m/rad for the
-  position rows, rad/rad for the rotation rows).
-- ``dJdq_task_world`` (m,): the same rows of ``dJ dq`` (m/s^2, rad/s^2).
-- ``r_tip_world`` (3,): frame position, m; ``R_tip_world`` (3, 3): frame orientation
-  (views of Pinocchio's ``data.oMf[frame]``, overwritten by the next update).
-- ``dr_task_world`` (m,): ``J dq`` (m/s, rad/s).
+- ``M_q`` (nv, nv): joint-space inertia (CRBA, with the reflected rotor inertia), kg m^2;
+- ``nle`` (nv,): Coriolis, centrifugal and gravity torques, N m;
+- ``h`` (nv,): ``nle`` plus the model's viscous friction ``damping * dq``, N m (eq. 1);
+- ``J6_world`` (6, nv): the frame Jacobian, m/rad (linear rows) and rad/rad (angular rows);
+- ``dJdq6_world`` (6,): ``dJ dq``, the frame's classical acceleration at zero joint
+  acceleration, m/s^2 and rad/s^2;
+- ``position_world`` (3,), m, and ``rotation_world`` (3, 3): the frame's placement.
 
-Task spaces (``task_rows``): any distinct rows of the 6-D frame twist, by name
-``x, y, z`` (position, m) and ``rx, ry, rz`` (rotation, rad), or a preset:
-``"planar"`` = (x, y), ``"position"`` = (x, y, z), ``"pose"`` = (x, y, z, rx, ry, rz).
-The rotation coordinates of the endpoint are the world-frame rotation vector
-``phi = log3(R R_0^T)`` of the rotation since ``R_0`` (see :meth:`task_displacement_world`);
-their rates are taken as the world angular velocity ``omega``, which is exact to first
-order in |phi| (``dphi/dt = J_l(phi)^-1 omega = omega - phi x omega / 2 + O(|phi|^2)``).
+Task spaces (``task_rows``): any distinct rows of the 6-D frame twist, by name ``x, y, z``
+(position, m) and ``rx, ry, rz`` (rotation, rad), or a preset: ``"planar"`` = (x, y),
+``"position"`` = (x, y, z), ``"pose"`` = (x, y, z, rx, ry, rz). The task coordinates
+(:meth:`RobotModel.task_coordinates`) are the position ``p - p_0`` and the world rotation
+vector ``phi`` with ``exp([phi]x) = R R_0^T`` (:mod:`maxwell_control.rotation`), with
+the Jacobian of those coordinates (``J_l(phi)^-1 J_omega`` for the rotation rows) and its
+matching ``dJ dq``. Forces act through the frame Jacobian itself: a wrench ``[F; tau]``
+maps to joint torques by ``J6_world^T``.
 
 Reflected rotor inertia (armature) is not part of standard URDF. The project reads it
 from the URDF's ``<transmission>`` elements: ``<mechanicalReduction>`` N and a
@@ -36,6 +33,7 @@ from __future__ import annotations
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +41,11 @@ import pinocchio as pin
 
 from .exceptions import FrameNotFoundError, ModelError, ParameterError
 from .model_checks import check_urdf_physics
+from .rotation import (
+    left_jacobian_inverse,
+    left_jacobian_inverse_rate,
+    unwrapped_rotation_vector,
+)
 from .validation import as_finite_vector
 
 TASK_AXES = {"x": 0, "y": 1, "z": 2, "rx": 3, "ry": 4, "rz": 5}
@@ -119,11 +122,50 @@ def parse_task_rows(task_rows: str | Sequence[str | int]) -> np.ndarray:
     return np.array(rows, dtype=int)
 
 
-def _as_slice(rows: np.ndarray) -> slice | np.ndarray:
-    """A basic slice when the rows are contiguous (views instead of copies)."""
-    if len(rows) and np.array_equal(rows, np.arange(rows[0], rows[0] + len(rows))):
-        return slice(int(rows[0]), int(rows[0]) + len(rows))
-    return rows
+@dataclass(frozen=True)
+class RobotState:
+    """The model evaluated at one measured state (every array a copy owned by this object).
+
+    Attributes:
+        q: Joint positions, rad (nq,). dq: joint velocities, rad/s (nv,).
+        M_q: Joint-space inertia, kg m^2 (nv, nv).
+        nle: Coriolis, centrifugal and gravity torques, N m (nv,).
+        h: ``nle + damping * dq``, N m (nv,).
+        J6_world: Frame Jacobian (6, nv), m/rad and rad/rad, world axes.
+        dJdq6_world: ``dJ dq`` (6,), m/s^2 and rad/s^2.
+        position_world: Frame position, m (3,). rotation_world: frame orientation (3, 3).
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    M_q: np.ndarray
+    nle: np.ndarray
+    h: np.ndarray
+    J6_world: np.ndarray
+    dJdq6_world: np.ndarray
+    position_world: np.ndarray
+    rotation_world: np.ndarray
+
+
+@dataclass(frozen=True)
+class TaskCoordinates:
+    """The task-space quantities of one :class:`RobotState`, in the order of ``task_rows``.
+
+    Attributes:
+        r: Displacement from the start placement, m (position rows) and rad (rotation
+            rows: the unwrapped world rotation vector), (m,).
+        J: Jacobian of ``r``, (m, nv): ``dr/dt = J dq``.
+        dJdq: ``dJ dq`` of that Jacobian, (m,): ``d2r/dt2 = J ddq + dJdq``.
+        J_wrench: Rows of the frame Jacobian (m, nv): a task force/torque ``F`` (N, N m)
+            acts on the joints as ``J_wrench^T F``. Equal to J on position rows.
+        phi: The full rotation vector (3,), rad (zero without rotation rows).
+    """
+
+    r: np.ndarray
+    J: np.ndarray
+    dJdq: np.ndarray
+    J_wrench: np.ndarray
+    phi: np.ndarray
 
 
 class RobotModel:
@@ -177,27 +219,9 @@ class RobotModel:
         self.rotation_rows = rows[rows >= 3] - 3
         #: True when the task rows are the position rows followed by the rotation rows.
         self.rows_sorted = bool(np.array_equal(rows, np.sort(rows)))
-        self._rows = _as_slice(rows)
-        self._pos = _as_slice(self.position_rows)
-        self._rot = _as_slice(self.rotation_rows)
         self.has_rotation = len(self.rotation_rows) > 0
-        self._lin_only = not self.has_rotation
-        # Pinocchio's data arrays are stable views, updated in place by each call.
-        self.M_q = self.data.M
-        self.nle = self.data.nle
-        oMf = self.data.oMf[self.frame_id]  # placed by getFrameJacobian at each update
-        self.r_tip_world = oMf.translation
-        self.R_tip_world = oMf.rotation
-        self._dq = np.zeros(self.nv)
-        self._J6 = np.zeros((6, self.nv))  # the last update's 6-row frame Jacobian
-        self._acc6: np.ndarray | None = np.zeros(6)  # and the frame's classical acceleration
-        self._dJ6 = np.zeros((6, self.nv))  # (or, where _acc6 is None, dJ: dJ dq = acc)
-        # Does computeAllTerms fill both triangles of M (Pinocchio 4 does)? Checked once.
-        q = pin.integrate(self.model, pin.neutral(self.model), 0.3 + 0.1 * np.arange(self.nv))
-        pin.computeAllTerms(self.model, self.data, q, np.zeros(self.nv))
         self._triu = np.triu_indices(self.nv, 1)
-        lower = self.M_q[self._triu[1], self._triu[0]]
-        self._symmetrize = not np.array_equal(lower, self.M_q[self._triu])
+        self._state: RobotState | None = None
 
     @classmethod
     def from_urdf(
@@ -253,52 +277,143 @@ class RobotModel:
         """Names of every frame of the model (candidates for ``ee_frame``)."""
         return [f.name for f in self.model.frames]
 
-    @property
-    def J_task_world(self) -> np.ndarray:
-        """Task rows of the frame Jacobian at the last update (m, nv), m/rad and rad/rad."""
-        return self._J6[self._rows]
-
-    @property
-    def dJdq_task_world(self) -> np.ndarray:
-        """Task rows of ``dJ dq`` at the last update (m,), m/s^2 and rad/s^2."""
-        if self._acc6 is None:  # the controller's 2x2 path keeps dJ itself (see there)
-            return self._dJ6[self._rows] @ self._dq
-        return self._acc6[self._rows]
-
-    @property
-    def h(self) -> np.ndarray:
-        """Coriolis, centrifugal, gravity and viscous friction at the last update, N m."""
-        return self.nle + self.model.damping * self._dq
-
     def neutral(self) -> np.ndarray:
+        """The model's neutral configuration (rad or m), (nq,)."""
         return pin.neutral(self.model)
 
     def check_configuration(self, name: str, q, dq=None) -> tuple[np.ndarray, np.ndarray | None]:
+        """``q`` (nq,) and ``dq`` (nv,) as checked float arrays (ParameterError naming them)."""
         q = as_finite_vector(name, q, self.nq)
         if dq is not None:
             dq = as_finite_vector("d" + name, dq, self.nv)
         return q, dq
 
-    def update(self, q: np.ndarray, dq: np.ndarray) -> None:
-        """Compute every per-step quantity at joint position q (rad) and velocity dq (rad/s).
+    def update(self, q: np.ndarray, dq: np.ndarray) -> RobotState:
+        """The model at joint position q (rad, (nq,)) and velocity dq (rad/s, (nv,)).
 
-        ``q`` (nq,) and ``dq`` (nv,) must be float arrays (not checked here; the
-        controller checks them).
+        Four Pinocchio calls: ``computeAllTerms`` (M_q, nle, the Jacobians and their time
+        variation), the frame Jacobian (which also places the frame) and the frame's
+        classical acceleration at zero joint acceleration (``dJ dq``). The result is also
+        kept as :attr:`state`.
         """
         model, data, fid = self.model, self.data, self.frame_id
+        q = np.array(q, dtype=float)
+        dq = np.array(dq, dtype=float)
         pin.computeAllTerms(model, data, q, dq)
-        if self._symmetrize:
-            M = self.M_q
-            M[self._triu[1], self._triu[0]] = M[self._triu]
-        self._dq = dq  # kept by reference for h and dr_task_world
-        # the Jacobian also places the frame: r_tip_world, R_tip_world (views) are current
-        self._J6 = pin.getFrameJacobian(model, data, fid, _LWA)
-        self._acc6 = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector
+        M = data.M.copy()
+        M[self._triu[1], self._triu[0]] = M[self._triu]  # computeAllTerms fills the upper one
+        J6 = pin.getFrameJacobian(model, data, fid, _LWA).copy()
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector.copy()
+        oMf = data.oMf[fid]
+        nle = data.nle.copy()
+        self._state = RobotState(
+            q=q,
+            dq=dq,
+            M_q=M,
+            nle=nle,
+            h=nle + model.damping * dq,
+            J6_world=J6,
+            dJdq6_world=acc,
+            position_world=oMf.translation.copy(),
+            rotation_world=oMf.rotation.copy(),
+        )
+        return self._state
+
+    @property
+    def state(self) -> RobotState:
+        """The last :meth:`update`'s quantities."""
+        if self._state is None:
+            raise ParameterError("state", None, "call update(q, dq) first")
+        return self._state
+
+    def task_coordinates(
+        self, state: RobotState, placement_0: pin.SE3, phi_near: np.ndarray | None = None
+    ) -> TaskCoordinates:
+        """Task coordinates of ``state`` from ``placement_0`` (see :class:`TaskCoordinates`).
+
+        ``phi_near`` (rad, (3,)): the rotation vector the unwrapped one is chosen near
+        (the last step's; zero by default).
+        """
+        rows = self.task_rows
+        six = np.zeros(6)
+        six[:3] = state.position_world - placement_0.translation
+        J6 = state.J6_world
+        Jc = J6.copy()
+        acc = state.dJdq6_world.copy()
+        phi = np.zeros(3)
+        if self.has_rotation:
+            near = np.zeros(3) if phi_near is None else phi_near
+            phi = unwrapped_rotation_vector(state.rotation_world @ placement_0.rotation.T, near)
+            six[3:] = phi
+            A = left_jacobian_inverse(phi)
+            omega = J6[3:] @ state.dq
+            dphi = A @ omega
+            Jc[3:] = A @ J6[3:]
+            acc[3:] = A @ acc[3:] + left_jacobian_inverse_rate(phi, dphi) @ omega
+        return TaskCoordinates(six[rows], Jc[rows], acc[rows], J6[rows].copy(), phi)
+
+    def kinematic_task_coordinates(
+        self, q: np.ndarray, placement_0: pin.SE3, phi_near: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(r, J, phi)`` of :meth:`task_coordinates` at q (rad) from kinematics alone.
+
+        Uses its own Pinocchio data: :attr:`state` is left as it was.
+        """
+        model, data, fid = self.model, self._fk_data, self.frame_id
+        J6 = pin.computeFrameJacobian(model, data, q, fid, _LWA)
+        oMf = data.oMf[fid]
+        six = np.zeros(6)
+        six[:3] = oMf.translation - placement_0.translation
+        J = J6.copy()
+        phi = np.zeros(3)
+        if self.has_rotation:
+            near = np.zeros(3) if phi_near is None else phi_near
+            phi = unwrapped_rotation_vector(oMf.rotation @ placement_0.rotation.T, near)
+            six[3:] = phi
+            J[3:] = left_jacobian_inverse(phi) @ J6[3:]
+        rows = self.task_rows
+        return six[rows], J[rows], phi
+
+    # -- the last update's quantities (copies) ---------------------------------------
+    @property
+    def M_q(self) -> np.ndarray:
+        """Joint-space inertia at the last update, kg m^2 (nv, nv)."""
+        return self.state.M_q.copy()
+
+    @property
+    def nle(self) -> np.ndarray:
+        """Coriolis, centrifugal and gravity torques at the last update, N m (nv,)."""
+        return self.state.nle.copy()
+
+    @property
+    def h(self) -> np.ndarray:
+        """``nle`` plus the model's viscous friction at the last update, N m (nv,)."""
+        return self.state.h.copy()
+
+    @property
+    def r_tip_world(self) -> np.ndarray:
+        """Frame position at the last update, m (3,)."""
+        return self.state.position_world.copy()
+
+    @property
+    def R_tip_world(self) -> np.ndarray:
+        """Frame orientation at the last update (3, 3)."""
+        return self.state.rotation_world.copy()
+
+    @property
+    def J_task_world(self) -> np.ndarray:
+        """Task rows of the frame Jacobian at the last update (m, nv), m/rad and rad/rad."""
+        return self.state.J6_world[self.task_rows].copy()
+
+    @property
+    def dJdq_task_world(self) -> np.ndarray:
+        """Task rows of the frame's ``dJ dq`` at the last update (m,), m/s^2 and rad/s^2."""
+        return self.state.dJdq6_world[self.task_rows].copy()
 
     @property
     def dr_task_world(self) -> np.ndarray:
-        """Task-row velocity ``J dq`` at the last update, m/s and rad/s."""
-        return self.J_task_world @ self._dq
+        """Task-row frame velocity ``J dq`` at the last update, m/s and rad/s."""
+        return self.state.J6_world[self.task_rows] @ self.state.dq
 
     def frame_placement_world(self, q) -> pin.SE3:
         """Placement (position, m; orientation) of the end-effector frame at q (FK only)."""

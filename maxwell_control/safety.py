@@ -353,6 +353,11 @@ class SafetyGuard:
         return np.clip(tau, -self._limit, self._limit)
 
     # -- commands --------------------------------------------------------------------
+    @property
+    def limited(self) -> bool:
+        """True when the last emitted torque was changed by saturation or the rate limit."""
+        return self._limited
+
     def reset(self, q=None) -> None:
         """Start over: no force sample seen, no fault, tare again; q (rad) is the pose now."""
         if q is not None:

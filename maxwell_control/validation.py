@@ -9,12 +9,29 @@ import numpy as np
 from .exceptions import ParameterError
 
 
+def _real_array(name: str, value: Any) -> np.ndarray:
+    """``value`` as a float array; complex input and numbers too large for a float fail."""
+    if value is None:
+        raise ParameterError(name, value, "must be numeric")
+    if np.iscomplexobj(value) or (
+        isinstance(value, list | tuple) and any(isinstance(v, complex) for v in np.ravel(value))
+    ):
+        raise ParameterError(name, value, "must be real (complex input is not accepted)")
+    try:
+        return np.array(value, dtype=float)
+    except OverflowError as exc:
+        raise ParameterError(name, value, "must be finite (too large for a float)") from exc
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(name, value, "must be numeric") from exc
+
+
 def as_finite_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     """Return ``value`` as a 1-D float array, checking its size and finiteness."""
     try:
-        arr = np.array(value, dtype=float).reshape(-1) if np.ndim(value) <= 1 else None
-    except (TypeError, ValueError) as exc:
+        ndim = np.ndim(value)
+    except (TypeError, ValueError) as exc:  # ragged nesting
         raise ParameterError(name, value, "must be a vector of numbers") from exc
+    arr = _real_array(name, value).reshape(-1) if ndim <= 1 else None
     if arr is None:
         raise ParameterError(
             name, value, f"must be a vector, not an array of shape {np.shape(value)}"
@@ -28,10 +45,10 @@ def as_finite_vector(name: str, value: Any, size: int | None = None) -> np.ndarr
 
 def as_positive_scalar(name: str, value: Any) -> float:
     """Return ``value`` as a finite float > 0."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(name, value, "must be a number") from exc
+    arr = _real_array(name, value)
+    if arr.ndim != 0:
+        raise ParameterError(name, value, "must be a number")
+    x = float(arr)
     if not np.isfinite(x) or x <= 0.0:
         raise ParameterError(name, value, "must be finite and > 0")
     return x
@@ -39,10 +56,10 @@ def as_positive_scalar(name: str, value: Any) -> float:
 
 def as_nonnegative_scalar(name: str, value: Any, unit: str = "") -> float:
     """Return ``value`` as a finite float >= 0 (``unit`` only words the error)."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(name, value, "must be a number") from exc
+    arr = _real_array(name, value)
+    if arr.ndim != 0:
+        raise ParameterError(name, value, "must be a number")
+    x = float(arr)
     if not np.isfinite(x) or x < 0.0:
         raise ParameterError(name, value, f"must be finite and >= 0{', ' + unit if unit else ''}")
     return x
@@ -59,10 +76,7 @@ def as_matrix(name: str, value: Any, n: int, *, spd: bool, allow_zero: bool = Fa
             semi-definite (gains), with ``allow_zero`` deciding whether all-zero is accepted.
         allow_zero: With ``spd=False``, accept the zero matrix.
     """
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(name, value, "must be numeric") from exc
+    arr = _real_array(name, value)
     if arr.ndim == 0:
         mat = float(arr) * np.eye(n)
     elif arr.ndim == 1:

@@ -14,7 +14,6 @@ from maxwell_control import (
     ModelError,
     ParameterError,
     PlasticDeformationController,
-    RobotModel,
 )
 from maxwell_control.robots import (
     example_robot_data_dir,
@@ -117,8 +116,8 @@ def test_task_presets_and_sizes_name_the_parameter_and_shape():
         MaxwellModel([1.0, 1.0], 1.0, 1.0, dim=3)
     with pytest.raises(ParameterError, match="task_rows"):
         load_robot("finger", task_rows="pose")  # 6 rows, 2 joints
-    with pytest.raises(ParameterError, match="nullspace_damping"):
-        PlasticDeformationController(ur5, position_model(), nullspace_damping=-1.0)
+    with pytest.raises(ParameterError, match="nullspace_frequency"):
+        PlasticDeformationController(ur5, position_model(), nullspace_frequency=-1.0)
 
 
 def test_rotation_rows_jacobian_and_dJdq_match_finite_differences(rng):
@@ -172,10 +171,12 @@ def test_redundant_law_gives_the_task_acceleration_and_no_nullspace_leak(name, m
         + d.M_d_inv @ (F + d.elastic_force(r_e, dr_e) + d.plastic_force(s.internal))
     )
     data = robot.model.createData()
-    J = robot.J_task_world
-    ext = tau - robot.model.damping * dq + J.T @ F
+    state = robot.update(q, dq)
+    task = robot.task_coordinates(state, c.placement_0, c.last_step.phi)
+    J = task.J
+    ext = tau - robot.model.damping * dq + task.J_wrench.T @ F
     ddq = pin.aba(robot.model, data, q, dq, ext)
-    assert np.allclose(J @ ddq + robot.dJdq_task_world, a_d, rtol=1e-8, atol=1e-8)
+    assert np.allclose(J @ ddq + task.dJdq, a_d, rtol=1e-8, atol=1e-8)
     Minv = np.linalg.inv(robot.M_q)
     assert np.allclose(J @ Minv @ t.ns, 0.0, atol=1e-9 * max(1.0, np.abs(t.ns).max()))
 
@@ -183,7 +184,7 @@ def test_redundant_law_gives_the_task_acceleration_and_no_nullspace_leak(name, m
 def test_nullspace_term_is_damping_and_posture(rng):
     robot = load_robot("ur5")
     c = PlasticDeformationController(
-        robot, position_model(), nullspace_damping=3.0, nullspace_stiffness=7.0
+        robot, position_model(), nullspace_frequency=3.0, nullspace_damping_ratio=0.7
     )
     q, dq = random_state(robot, rng)
     q_p = q + 0.05
@@ -193,27 +194,8 @@ def test_nullspace_term_is_damping_and_posture(rng):
     Minv = np.linalg.inv(M)
     Lam = np.linalg.inv(J @ Minv @ J.T)
     NT = np.eye(6) - J.T @ Lam @ J @ Minv
-    assert np.allclose(c.terms.ns, NT @ (-3.0 * dq + 7.0 * (q_p - q)), atol=1e-10)
-
-
-def test_fast_finger_path_equals_the_general_path(finger, q_initial, rng):
-    a = PlasticDeformationController(finger, MaxwellModel([0.5, 0.5], [100, 100], [2, 2]))
-    b = PlasticDeformationController(
-        RobotModel(finger.model, finger.ee_frame, ("x", "y")),
-        MaxwellModel([0.5, 0.5], [100, 100], [2, 2]),
-    )
-    b._fast2 = False
-    a.reset(q_initial)
-    b.reset(q_initial)
-    for _ in range(20):
-        q = q_initial + rng.normal(scale=0.1, size=2)
-        dq = rng.normal(size=2)
-        F = rng.normal(scale=0.2, size=2)
-        ta, tb = a.step(q, dq, F), b.step(q, dq, F)
-        assert np.allclose(ta, tb, rtol=1e-10, atol=1e-14)
-        for k in ("nc", "ve", "in_", "pl"):
-            assert np.allclose(getattr(a.terms, k), getattr(b.terms, k), rtol=1e-9, atol=1e-14)
-    assert np.allclose(a.r_c_world, b.r_c_world)
+    a_0 = -2.0 * 0.7 * 3.0 * dq + 3.0**2 * (q_p - q)  # an acceleration, 1/s^2 and 1/s
+    assert np.allclose(c.terms.ns, NT @ M @ a_0, atol=1e-10)
 
 
 def test_non_finite_array_input_raises_and_keeps_the_state(rng):

@@ -76,7 +76,7 @@ def test_nullspace_drift_is_bounded_over_10_s(fixture, request):
 
 def test_without_the_nullspace_term_the_ur5_drifts_further(ur5_ipl):
     _, _, with_term = ur5_ipl
-    _, _, without = _run("ur5", duration=10.0, nullspace_damping=0.0, nullspace_stiffness=0.0)
+    _, _, without = _run("ur5", duration=10.0, nullspace_frequency=0.0)
     assert without["nullspace_drift_max_rad"] > 5.0 * with_term["nullspace_drift_max_rad"]
 
 

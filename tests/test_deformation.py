@@ -63,7 +63,9 @@ def test_cached_transition_equals_textbook_rk4(rng):
     s = rng.normal(size=6)
     F = rng.normal(size=2)
     phi, gamma = model.transition(1e-3)
-    assert np.allclose(phi @ s + gamma @ F, rk4_step(model.derivative, s, F, 1e-3), atol=1e-14)
+    assert np.allclose(
+        phi @ s + gamma @ F, rk4_step(model.derivative, s, F, 1e-3), rtol=0, atol=1e-14
+    )
 
 
 def test_rk4_error_shrinks_with_fourth_order():
@@ -90,37 +92,37 @@ def test_maxwell_rest_position_is_Cinv_impulse():
     model = MaxwellModel(**PAPER)
     state = _settle(model, 500, 500)
     predicted = model.rest_position(state)
-    assert np.allclose(predicted, [0.05, 0.05], atol=1e-9)
+    assert np.allclose(predicted, [0.05, 0.05], rtol=0, atol=1e-9)
     state = _settle(model, 500, 6000)
-    assert np.allclose(state.x, predicted, atol=1e-6)
-    assert np.allclose(model.rest_position(state), predicted, atol=1e-9)
+    assert np.allclose(state.x, predicted, rtol=0, atol=1e-6)
+    assert np.allclose(model.rest_position(state), predicted, rtol=0, atol=1e-9)
 
 
 def test_maxwell_rest_position_does_not_depend_on_M_and_K():
     a = _settle(MaxwellModel(**PAPER), 500, 8000).x
     b = _settle(MaxwellModel([2, 2], [1000, 1000], [2, 2]), 500, 12000).x
     c = _settle(MaxwellModel([2, 2], [1000, 1000], [4, 4]), 500, 12000).x
-    assert np.allclose(a, b, atol=1e-5)
-    assert np.allclose(c, 0.5 * a, atol=1e-5)
+    assert np.allclose(a, b, rtol=0, atol=1e-5)
+    assert np.allclose(c, 0.5 * a, rtol=0, atol=1e-5)
 
 
 def test_non_diagonal_spd_maxwell_rest_position():
     C = np.array([[2.0, 0.5], [0.5, 1.5]])
     model = MaxwellModel(np.array([[0.5, 0.1], [0.1, 0.4]]), np.array([[100, 20], [20, 80.0]]), C)
     state = _settle(model, 500, 10000)
-    assert np.allclose(state.x, np.linalg.solve(C, [0.1, 0.1]), atol=1e-5)
+    assert np.allclose(state.x, np.linalg.solve(C, [0.1, 0.1]), rtol=0, atol=1e-5)
 
 
 def test_voigt_springs_back_and_zener_returns_slowly():
     voigt = VoigtModel(**PAPER)
     loaded = _settle(voigt, 500, 500)
     assert np.linalg.norm(loaded.x) > 1e-3
-    assert np.allclose(_settle(voigt, 500, 5000).x, 0.0, atol=1e-6)
-    assert np.allclose(voigt.rest_position(loaded), 0.0)
+    assert np.allclose(_settle(voigt, 500, 5000).x, 0.0, rtol=0, atol=1e-6)
+    assert np.all(voigt.rest_position(loaded) == 0.0)
     zener = ZenerModel(**PAPER, K_e=[10.0, 10.0])
     tau = zener.relaxation_time()
-    assert np.allclose(tau, 2.0 * 110.0 / 1000.0)
-    assert np.allclose(_settle(zener, 500, 6000).x, 0.0, atol=1e-5)
+    assert np.allclose(tau, 2.0 * 110.0 / 1000.0, rtol=1e-12, atol=0)
+    assert np.allclose(_settle(zener, 500, 6000).x, 0.0, rtol=0, atol=1e-5)
 
 
 @pytest.mark.parametrize(

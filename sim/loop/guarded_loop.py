@@ -119,7 +119,7 @@ def run_guarded(
         d = float(np.max(np.abs(tau - prev)))
         max_abs = a if a > max_abs else max_abs
         max_d = d if d > max_d else max_d
-        limited += guard._limited
+        limited += guard.limited
         prev = tau
         if k % record_every == 0:
             i = k // record_every

@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 
 from maxwell_control import ParameterError, PlasticDeformationController
-from maxwell_control.controller import terms_2x2
 from maxwell_control.sensor_frame import sensor_force_to_world
 from maxwell_control.validation import as_positive_scalar
 from sim.physics.plant import Plant
@@ -198,117 +197,51 @@ def simulate(
 
 
 def _loop_profile(controller, plant, force, log, n, dt, observer=None) -> None:
-    """Section 4: a held force profile, an ideal sensor (the hot path).
+    """Section 4: a force profile held over each period, an ideal sensor.
 
-    Per step: ten row writes into preallocated arrays; the reference state at t_k
-    (r_c, dr_c, the internal state, ∫F dt: the controller's contiguous buffer) in one row,
-    the four terms (one refresh, one row of the terms' shared buffer) in one row; the
-    true tip position at t_k taken from the plant's first sub-step
-    (:attr:`Plant.tip_start_world`) instead of a second forward kinematics. The blocks are
-    split into the log's arrays after the loop.
+    The true tip position at t_k comes from the plant's first sub-step
+    (:attr:`Plant.tip_start_world`) when the plant has its own step, else from its
+    forward kinematics before the step.
     """
-    m = len(controller.robot.task_rows)
-    nv = plant.model.nv
-    rows = controller.robot._rows  # a slice when the rows are contiguous (a view, no copy)
-    terms = controller.terms
-    refresh = controller._refresh_terms
-    flat4 = terms._flat[: 4 * nv]  # [nc, ve, in, pl], filled by one refresh
-    ref4 = controller._z[: 4 * m]  # [r_c, dr_c, internal, ∫F dt] at the next step's time
-    r_e = getattr(controller, "_zre", None)
-    L_ref = np.empty((n, 4 * m))
-    L_terms = np.empty((n, 4 * nv))
-    L_q, L_dq, L_tip = log["q"], log["dq"], log["r_tip_true_world"]
-    L_re, L_F, L_tau = log["r_e_model_world"], log["force_world"], log["tau"]
-    L_sat, L_app = log["saturated"], log["tau_applied"]
-    tip_start = plant.tip_start_world
-    # a subclass with its own step (e.g. sim.world.wall.WallPlant) may not fill tip_start_world
+    rows = controller.robot.task_rows
     own_step = type(plant).step is Plant.step
-    step, plant_step = controller.step, plant.step
-    # the finger's 2x2 path: the terms from each step's record, all at once after the loop
-    bulk = observer is None and getattr(controller, "_fast2", False) and not controller._hooked
-    if bulk:
-        _loop_profile_2x2(
-            controller, plant, force, log, n, dt, rows, ref4, r_e, L_ref, own_step, tip_start
-        )
-        log_terms = terms_2x2(log.pop("_y_rows"), np.array(log.pop("_records")))
-        _split_rows(log, L_ref, log_terms, m, nv, slice(None))
-        return
     for k in range(n):
         f_world = force(k * dt)
         f_task = f_world[rows]
-        q, dq = plant.q, plant.dq
-        L_q[k] = q
-        L_dq[k] = dq
-        L_ref[k] = ref4
+        ref = controller.reference  # at t_k
+        log["q"][k] = plant.q
+        log["dq"][k] = plant.dq
+        log["r_c_world"][k] = ref.x
+        log["dr_c_world"][k] = ref.dx
+        log["impulse_world"][k] = ref.impulse
         if not own_step:
-            L_tip[k] = plant.tip_position_world()
-        tau = step(q, dq, f_task)
-        L_re[k] = controller.r_e_world if r_e is None else r_e
-        L_F[k] = f_task
-        L_tau[k] = tau
-        refresh()
-        L_terms[k] = flat4
-        L_sat[k] = plant_step(tau, f_world, dt)
+            log["r_tip_true_world"][k] = plant.tip_position_world()
+        tau = controller.step(plant.q, plant.dq, f_task)
+        _log_step(log, k, controller, f_task, tau)
+        log["saturated"][k] = plant.step(tau, f_world, dt)
         if own_step:
-            L_tip[k] = tip_start  # the true tip at t_k, from the step's first sub-step
-        L_app[k] = plant.tau_applied
-        if observer is not None:  # the observer reads row k of every array: split it now
-            _split_rows(log, L_ref[k : k + 1], L_terms[k : k + 1], m, nv, slice(k, k + 1))
+            log["r_tip_true_world"][k] = plant.tip_start_world
+        log["tau_applied"][k] = plant.tau_applied
+        if observer is not None:
             observer(k, log)
-    _split_rows(log, L_ref, L_terms, m, nv, slice(None))
 
 
-def _split_rows(log, L_ref, L_terms, m, nv, at) -> None:
-    """Rows of the reference and terms blocks into the log's arrays (at: row or slice)."""
-    log["r_c_world"][at] = L_ref[:, :m]
-    log["dr_c_world"][at] = L_ref[:, m : 2 * m]
-    log["impulse_world"][at] = L_ref[:, 3 * m :]
-    if L_terms is not None:
-        for i, name in enumerate(("tau_nc", "tau_ve", "tau_in", "tau_pl")):
-            log[name][at] = L_terms[:, i * nv : (i + 1) * nv]
-
-
-def _loop_profile_2x2(
-    controller, plant, force, log, n, dt, rows, ref4, r_e, L_ref, own_step, tip_start
-) -> None:
-    """:func:`_loop_profile` for the finger's 2x2 controller path: instead of reading the
-    terms each step, each step's right-hand sides and record are kept (one row, one list
-    append) and :func:`maxwell_control.controller.terms_2x2` forms the terms afterwards
-    (bitwise the values :attr:`terms` gives step by step; a test compares them)."""
-    L_q, L_dq, L_tip = log["q"], log["dq"], log["r_tip_true_world"]
-    L_re, L_F, L_tau = log["r_e_model_world"], log["force_world"], log["tau"]
-    L_sat, L_app = log["saturated"], log["tau_applied"]
-    L_y = np.empty((n, 8))
-    records: list[tuple] = []
-    keep = records.append
-    y8 = controller._y8
-    step, plant_step = controller.step, plant.step
-    for k in range(n):
-        f_world = force(k * dt)
-        f_task = f_world[rows]
-        q, dq = plant.q, plant.dq
-        L_q[k] = q
-        L_dq[k] = dq
-        L_ref[k] = ref4
-        if not own_step:
-            L_tip[k] = plant.tip_position_world()
-        tau = step(q, dq, f_task)
-        L_re[k] = r_e
-        L_F[k] = f_task
-        L_tau[k] = tau
-        L_y[k] = y8
-        keep(controller._last[1])
-        L_sat[k] = plant_step(tau, f_world, dt)
-        if own_step:
-            L_tip[k] = tip_start
-        L_app[k] = plant.tau_applied
-    log["_y_rows"], log["_records"] = L_y, records
+def _log_step(log, k, controller, f_task, tau) -> None:
+    """Row k of what the controller's step gave: r_e, the force, the torque, its terms."""
+    terms = controller.terms
+    log["r_e_model_world"][k] = controller.r_e_world
+    log["force_world"][k] = f_task
+    log["tau"][k] = tau
+    log["tau_nc"][k] = terms.nc
+    log["tau_ve"][k] = terms.ve
+    log["tau_in"][k] = terms.in_
+    log["tau_pl"][k] = terms.pl
 
 
 def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt, observer=None) -> None:
     """Environment -> sensor -> controller -> plant, with the optional arrays logged."""
     rows = controller.robot.task_rows
-    m, nq, nv = len(rows), plant.model.nq, plant.model.nv
+    nq, nv = plant.model.nq, plant.model.nv
     env.reset()
     log["force_true_world"] = np.empty((n, 3))
     log["force_sensor_local"] = np.empty((n, 3))
@@ -321,7 +254,6 @@ def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt, obser
         log["q_ref"] = np.empty((n, nq))
     joint_ref = getattr(controller, "joint_reference", None)  # its IK residual, m
     ik_residual = 0.0 if joint_ref is not None else None
-    terms = controller.terms
     for k in range(n):
         t = k * dt
         r_tip, v_tip, R_tip = plant.tip_state_world()
@@ -339,9 +271,10 @@ def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt, obser
         log["q"][k] = plant.q
         log["dq"][k] = plant.dq
         log["r_tip_true_world"][k] = r_tip
-        log["r_c_world"][k] = controller._s[:m]
-        log["dr_c_world"][k] = controller._s[m : 2 * m]
-        log["impulse_world"][k] = controller._impulse
+        ref = controller.reference  # at t_k
+        log["r_c_world"][k] = ref.x
+        log["dr_c_world"][k] = ref.dx
+        log["impulse_world"][k] = ref.impulse
         log["env_state"][k] = env.state()
         log["force_true_world"][k] = f_true
         log["force_sensor_local"][k] = f_local
@@ -351,13 +284,7 @@ def _loop_general(controller, plant, env, per_substep, sensor, log, n, dt, obser
             if joint_ref is not None:
                 ik_residual = max(ik_residual, joint_ref.residual_m)
         log["sigma_min"][k] = controller.sigma_min
-        log["r_e_model_world"][k] = controller.r_e_world
-        log["force_world"][k] = f_task
-        log["tau"][k] = tau
-        log["tau_nc"][k] = terms.nc
-        log["tau_ve"][k] = terms.ve
-        log["tau_in"][k] = terms.in_
-        log["tau_pl"][k] = terms.pl
+        _log_step(log, k, controller, f_task, tau)
         if per_substep:
             log["saturated"][k] = plant.step(tau, None, dt, environment=env)
         else:

@@ -80,7 +80,8 @@ class ArmScenario:
         true_friction: The true robot's viscous friction, N m s/rad (None: the URDF's).
         task_rows: Override the robot's default task.
         G_p, G_v: IPL gains (scalars), 1/s^2, 1/s.
-        nullspace_damping, nullspace_stiffness: null-space term, N m s/rad, N m/rad.
+        nullspace_frequency, nullspace_damping_ratio: null-space posture loop, rad/s and
+            dimensionless (see :class:`~maxwell_control.PlasticDeformationController`).
     """
 
     robot: str
@@ -94,8 +95,8 @@ class ArmScenario:
     task_rows: str | tuple[str, ...] | None = None
     G_p: float = 10000.0
     G_v: float = 1000.0
-    nullspace_damping: float = 5.0
-    nullspace_stiffness: float = 20.0
+    nullspace_frequency: float = 10.0
+    nullspace_damping_ratio: float = 1.0
     dt: float = 1e-3
     dt_sub: float = 5e-4
     meta: dict[str, Any] = field(default_factory=dict)
@@ -167,8 +168,8 @@ class ArmScenario:
             ipl=controller == "ipl",
             G_p=self.G_p,
             G_v=self.G_v,
-            nullspace_damping=self.nullspace_damping,
-            nullspace_stiffness=self.nullspace_stiffness,
+            nullspace_frequency=self.nullspace_frequency,
+            nullspace_damping_ratio=self.nullspace_damping_ratio,
         )
         # the URDF's joint limits as stiff one-sided stops (sim.physics.friction.JointLimit)
         plant = Plant(true, dt_sub=self.dt_sub, limits=JointLimit.from_model(true.model, self.q0()))

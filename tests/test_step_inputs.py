@@ -1,8 +1,7 @@
-"""The fast control step (issue 7): inputs it reads as given, inputs it rejects, and what
-it leaves in the robot model (frame placement and dJ dq without extra Pinocchio calls)."""
+"""The control step's inputs: what it accepts (lists, other dtypes), what it rejects and
+that a rejected sample leaves the controller as it was; the damped step's terms."""
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationController
@@ -30,7 +29,7 @@ def state(c, rng):
     return q, rng.normal(size=c.robot.nv), rng.normal(scale=0.2, size=c.robot.task_dim)
 
 
-@pytest.mark.parametrize("make", [finger_controller, ur5_controller], ids=["2x2", "general"])
+@pytest.mark.parametrize("make", [finger_controller, ur5_controller], ids=["finger", "ur5"])
 def test_unreadable_inputs_are_named_and_leave_the_state(make, rng):
     c = make()
     q, dq, F = state(c, rng)
@@ -60,7 +59,7 @@ def test_unreadable_inputs_are_named_and_leave_the_state(make, rng):
     assert np.all(np.isfinite(c.step(q, dq, F)))
 
 
-@pytest.mark.parametrize("make", [finger_controller, ur5_controller], ids=["2x2", "general"])
+@pytest.mark.parametrize("make", [finger_controller, ur5_controller], ids=["finger", "ur5"])
 def test_lists_and_other_dtypes_give_the_float64_torque(make, rng):
     q, dq, F = state(make(), rng)
     cases = [
@@ -79,46 +78,8 @@ def test_lists_and_other_dtypes_give_the_float64_torque(make, rng):
         assert np.array_equal(a.reference.x, b.reference.x)
 
 
-@pytest.mark.parametrize("name", ["finger", "panda"])
-def test_update_places_the_frame_and_keeps_views(name, rng):
-    """getFrameJacobian places data.oMf[frame]: r_tip_world and R_tip_world are views of
-    it, current after every update without a separate frame-placement call."""
-    r = load_robot(name)
-    tip, rot = r.r_tip_world, r.R_tip_world
-    q0 = np.array(robot_spec(name).q0)
-    for _ in range(3):
-        q = q0 + rng.normal(scale=0.3, size=r.nv)
-        r.update(q, rng.normal(size=r.nv))
-        placement = r.frame_placement_world(q)  # forward kinematics on separate data
-        assert r.r_tip_world is tip and r.R_tip_world is rot
-        assert np.allclose(tip, placement.translation, atol=1e-15)
-        assert np.allclose(rot, placement.rotation, atol=1e-15)
-
-
-def test_2x2_step_leaves_the_robot_as_update_does(rng):
-    """The finger's step takes dJ dq from the Jacobian's time variation, update from the
-    classical acceleration: the robot's quantities after either agree."""
-    c = finger_controller()
-    r = c.robot
-    q, dq, F = state(c, rng)
-    c.reset(q)
-    for _ in range(3):
-        q, dq = q + rng.normal(scale=0.1, size=2), rng.normal(size=2) * 3
-        c.step(q, dq, F)
-        after_step = [r.J_task_world.copy(), r.dJdq_task_world.copy(), r.r_tip_world.copy()]
-        r.update(q, dq)
-        after_update = [r.J_task_world, r.dJdq_task_world, r.r_tip_world]
-        for x, y in zip(after_step, after_update, strict=True):
-            assert np.allclose(x, y, rtol=1e-12, atol=1e-15)
-        J = pin.computeFrameJacobian(
-            r.model, r.model.createData(), q, r.frame_id, pin.LOCAL_WORLD_ALIGNED
-        )
-        assert np.allclose(after_step[0], J[:2], atol=1e-15)
-
-
 def test_damped_general_step_matches_its_terms():
-    """Near a singularity the general step adds the damping to Pinocchio's J M^-1 J^T;
-    the terms, formed with numpy from M_q and J, sum to the same torque."""
+    """Near a singularity the damped inverse changes the torque; the terms still sum to it."""
     c = ur5_controller(singular_threshold=0.05)
     q = np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0]) + 0.01  # near straight up
     c.reset(q)
