@@ -46,6 +46,7 @@ advanced to t_{k+1} under the force sample held over the step.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -309,18 +310,23 @@ class PlasticDeformationController:
 
     @property
     def r_e_world(self) -> np.ndarray:
-        """Endpoint displacement from r_0 at the last step, m and rad (world axes)."""
-        return self._last_outcome().r_e.copy()
+        """Endpoint displacement from r_0 at the last step, m and rad (zero before one)."""
+        if self._last is None:
+            return np.zeros(self.robot.task_dim)
+        return self._last.r_e.copy()
 
     @property
     def dr_e_world(self) -> np.ndarray:
-        """Endpoint velocity at the last step, m/s and rad/s (world axes)."""
-        return self._last_outcome().dr_e.copy()
+        """Endpoint velocity at the last step, m/s and rad/s (zero before one)."""
+        if self._last is None:
+            return np.zeros(self.robot.task_dim)
+        return self._last.dr_e.copy()
 
     @property
     def sigma_min(self) -> float:
-        """Smallest singular value of the task Jacobian at the last step, m/rad."""
-        return self._last_outcome().sigma_min
+        """Smallest singular value of the task Jacobian at the last step, m/rad (NaN
+        before the first step)."""
+        return math.nan if self._last is None else self._last.sigma_min
 
     @property
     def terms(self) -> TorqueTerms:
@@ -337,11 +343,6 @@ class PlasticDeformationController:
     def predicted_rest_world(self) -> np.ndarray:
         """Rest displacement from r_0 once the force is gone (Maxwell: C_d^-1 ∫F dt), m."""
         return self._deformation.rest_position(self._reference)
-
-    def _last_outcome(self) -> StepOutcome:
-        if self._last is None:
-            raise ParameterError("step", None, "no step has been taken since reset")
-        return self._last
 
     def pseudo_inverse(self, J: np.ndarray) -> np.ndarray:
         """Damped least squares ``J^T (J J^T + lambda^2 I)^-1`` (the inverse with W = I)."""

@@ -2,7 +2,7 @@
 
 For a task Jacobian ``J`` (m, nv) and a positive definite weight ``W`` (nv, nv),
 
-    J^+ = W^-1 J^T (J W^-1 J^T + lambda^2 s I)^-1,     s = tr(J W^-1 J^T) / tr(J J^T),
+    J^+ = W^-1 J^T (J W^-1 J^T + lambda^2 s I)^-1,     s = u^T W^-1 u,
 
 - the control law uses ``W = M_q`` (kg m^2), the dynamically consistent inverse (Khatib):
   ``M_q J^+ = J^T Lambda`` with the task inertia ``Lambda = (J M_q^-1 J^T + lambda^2 s I)^-1``,
@@ -10,8 +10,14 @@ For a task Jacobian ``J`` (m, nv) and a positive definite weight ``W`` (nv, nv),
 - inverse kinematics uses ``W = I`` (``s = 1``): damped least squares,
   ``J^+ = J^T (J J^T + lambda^2 I)^-1``.
 
-For a square, regular J both are ``J^-1``. The scale ``s`` makes the damping relative:
-``lambda^2 s`` is to ``J W^-1 J^T`` what ``lambda^2`` is to ``J J^T``.
+For a square, regular J both are ``J^-1``. The scale ``s`` makes the damping act alike
+for any weight: ``u`` is the unit right singular vector of J for its smallest singular
+value (the joint direction the near-singular task direction ``v`` needs, ``J^T v =
+sigma_min u``), so ``v^T J W^-1 J^T v = sigma_min^2 s`` where ``v^T J J^T v =
+sigma_min^2``: ``lambda^2 s`` is to ``J W^-1 J^T`` what ``lambda^2`` is to ``J J^T`` in
+the direction that is damped. (The average ``tr(J W^-1 J^T) / tr(J J^T)`` instead
+under-damps a finger whose joints differ in inertia: applied-torque jumps at the
+stretch, in the Section 5 singularity runs.)
 
 Damping (Nakamura-Hanafusa, Maciejewski-Klein): with ``sigma_min`` the smallest singular
 value of J (m/rad; for a pose task it mixes m/rad and rad/rad rows),
@@ -86,13 +92,19 @@ class DampedInverse:
                 raise NumericalError(f"weight not positive definite: {W.tolist()}") from None
             WinvJT = np.linalg.solve(L.T, np.linalg.solve(L, J.T))
         A = J @ WinvJT  # J W^-1 J^T
-        scale = float(np.trace(A) / np.trace(J @ J.T)) if lam2 > 0.0 else 0.0
+        scale = 0.0
+        if lam2 > 0.0:
+            if W is None:
+                scale = 1.0
+            else:  # u^T W^-1 u along the joint direction of the smallest singular value
+                u = np.linalg.svd(J)[2][m - 1]
+                scale = float(u @ np.linalg.solve(W, u))
         if lam2 == 0.0 and sigma == 0.0:
             raise NumericalError(
                 f"singular Jacobian {J.tolist()} and no damping (singular_threshold = 0)"
             )
         Lam = np.linalg.inv(A + lam2 * scale * np.eye(m))
-        return GeneralisedInverse(WinvJT @ Lam, Lam, sigma, lam2)
+        return GeneralisedInverse(WinvJT @ Lam, Lam, sigma, lam2, scale)
 
 
 @dataclass(frozen=True)
@@ -103,6 +115,7 @@ class GeneralisedInverse:
         J_pinv: ``J^+`` (nv, m).
         Lambda: ``(J W^-1 J^T + lambda^2 s I)^-1`` (m, m); with ``W = M_q`` the task
             inertia (kg for position rows), ``M_q J^+ = J^T Lambda``.
+        scale: ``s`` (``u^T W^-1 u``; 1 for ``W = I``; 0 where lambda = 0).
         sigma_min: The smallest singular value of J, m/rad.
         lambda2: The damping lambda^2 used, m^2/rad^2.
     """
@@ -111,3 +124,4 @@ class GeneralisedInverse:
     Lambda: np.ndarray
     sigma_min: float
     lambda2: float
+    scale: float

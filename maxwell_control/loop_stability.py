@@ -14,7 +14,7 @@ holds the torque over one period (zero-order hold, ``[Phi, Gamma] = expm([[A_c, 
 [0, 0]] dt)``) and requires the spectral radius of ``Phi + Gamma K`` to be at most
 ``1 - margin``. The reference is not part of the loop (its own RK4 stability is
 :func:`maxwell_control.model_checks.check_rk4_stability`). Directions the law leaves
-uncontrolled are neutral, an eigenvalue at 1 (within 1e-7): self-motion left free
+uncontrolled are neutral, an eigenvalue at 1 (within 1e-5): self-motion left free
 (``nullspace_frequency = 0`` on a redundant robot), or the singular direction when the
 reset pose is singular. They are allowed; they do not grow.
 """
@@ -32,8 +32,10 @@ if TYPE_CHECKING:
     from .controller import PlasticDeformationController
 
 _EPS = 1e-6
-#: eigenvalues this close to 1 are neutral modes (free self-motion, a singular direction)
-_NEUTRAL = 1e-7
+#: eigenvalues this close to 1 are neutral modes (free self-motion, a singular direction);
+#: an uncontrolled direction is a double eigenvalue at 1 (a Jordan block), which the
+#: finite-difference linearisation splits by about the square root of its error
+_NEUTRAL = 1e-5
 
 
 def expm(A: np.ndarray) -> np.ndarray:

@@ -10,6 +10,13 @@ controller and the motors. Per control period (``dt`` of the controller) it
    leaves the controller's state (``r_c``, ``dr_c``, ``∫F``) untouched and emits the
    *safe torque* (below). After ``max_bad_samples`` consecutive bad samples (default 10,
    i.e. 10 ms at 1 kHz) it latches a fault;
+   **Implausible forces**: an element beyond ``force_range`` (N; by default twice the
+   largest task force the effort limits can hold at the start pose,
+   :func:`default_force_range`) is a bad sample too. A jump of more than
+   ``max_force_step`` (N; a quarter of the range by default) from both the last
+   accepted and the previous reading is not believed yet: the controller gets the last
+   accepted force for that sample. So a single-sample spike is dropped, and a real step
+   arrives one sample late;
 2. **watches the force sensor's freshness**: a sample is new when ``force_world`` is not
    None and (if given) ``force_seq`` changed. Older than ``stale_timeout`` (10 ms): the
    controller runs on ``F = 0``, so ``∫F`` stops and the plastic rest point
@@ -23,7 +30,14 @@ controller and the motors. Per control period (``dt`` of the controller) it
 4. **conditions the force**: ``F_c = F - b``; while ``|F_c| < deadband`` the bias tracks
    the reading, ``b += (F - b) dt / bias_tracking_time`` (drift compensation); the
    controller sees the soft deadband ``F_c max(0, 1 - deadband / |F_c|)`` (continuous);
-   optionally the Maxwell integral leaks, ``w <- w exp(-dt / leak_time)``;
+   optionally the Maxwell integral leaks, ``w <- w exp(-dt / leak_time)``. The tracker
+   follows a drift up to ``deadband / bias_tracking_time`` (0.01 N/s); a faster drift
+   leaves the deadband slowly, and a bias-corrected force that stays between
+   ``deadband`` and ``3 deadband`` for ``drift_fault_time`` (0.5 s) latches a
+   ``"sensor drift"`` fault instead of creeping. That catches drifts up to
+   ``2 deadband / drift_fault_time`` (0.08 N/s); a faster one is as fast as a gentle
+   push and cannot be told from it (a person who holds a force of 0.02-0.06 N still
+   for 0.5 s latches the fault too);
 5. **limits the torque**: optional rate limit ``|tau_k - tau_{k-1}| <= max_torque_rate dt``
    per joint (libfranka: 1000 N m/s) and clipping at the model's effort limits;
 6. **anti-windup**: while the emitted torque differs from the controller's (saturation or
@@ -68,6 +82,7 @@ from .controller import PlasticDeformationController
 from .deformation import DeformationModel, MaxwellModel
 from .exceptions import MaxwellControlError, NumericalError, ParameterError
 from .model_checks import check_contact_stability, check_rk4_stability, check_velocity_loop
+from .robot_model import RobotModel
 from .validation import as_finite_vector, as_matrix, as_positive_scalar
 
 MODES = ("waiting", "taring", "active", "fault")
@@ -110,6 +125,13 @@ class GuardSettings:
         raise_on_fault: Raise :class:`SafetyFault` when a fault latches.
         contact_stiffness: Stiffest contact the robot is expected to meet, N/m; the
             model must be damped enough for it (:func:`check_contact_stability`; None: off).
+        force_range: Largest plausible magnitude of a force element, N (N m on rotation
+            rows); ``"auto"``: :func:`default_force_range` at the start pose; None: off.
+        max_force_step: Largest plausible change of a force element between samples, N;
+            ``"auto"``: a quarter of the force range; None: off.
+        drift_fault_time: Longest time the bias-corrected force may dwell between the
+            deadband and three times it before a drift fault, s (None: off; off, too,
+            without a deadband).
     """
 
     max_bad_samples: int = 10
@@ -127,6 +149,9 @@ class GuardSettings:
     ramp_time: float | None = 0.02
     raise_on_fault: bool = False
     contact_stiffness: float | None = 1e4
+    force_range: float | str | None = "auto"
+    max_force_step: float | str | None = "auto"
+    drift_fault_time: float | None = 0.5
 
     def __post_init__(self) -> None:
         n = self.max_bad_samples
@@ -157,6 +182,12 @@ class GuardSettings:
             value = getattr(self, name)
             if value is not None:
                 as_positive_scalar(name, value)
+        for name in ("force_range", "max_force_step"):
+            value = getattr(self, name)
+            if value is not None and value != "auto":
+                as_positive_scalar(name, value)
+        if self.drift_fault_time is not None:
+            as_positive_scalar("drift_fault_time", self.drift_fault_time)
         if self.bias_tracking_time is not None and self.deadband is None:
             raise ParameterError(
                 "bias_tracking_time",
@@ -175,6 +206,9 @@ class GuardSettings:
             tare_time=None,
             deadband=None,
             bias_tracking_time=None,
+            drift_fault_time=None,
+            force_range=None,
+            max_force_step=None,
             leak_time=None,
             max_torque_rate=None,
             saturate=False,
@@ -214,8 +248,37 @@ class GuardSettings:
         return cls.from_dict(data)
 
 
+def default_force_range(robot: RobotModel, q) -> float:
+    """Twice the largest task force the effort limits can hold at q, N (N m on rotations).
+
+    Along task axis i the joints hold a force F_i while ``|J_ji| |F_i| <= tau_max,j`` for
+    every joint j: ``F_i,max = min_j tau_max,j / |J_ji|``. The range is
+    ``2 max_i F_i,max``: a reading above it could not have been resisted by the robot at
+    all, so it is taken as a sensor fault. (Finger at its start pose: 27.7 N; UR5:
+    680 N; Panda: 273 N; tested.)
+    """
+    q = as_finite_vector("q", q, robot.nq)
+    J6 = pin.computeFrameJacobian(
+        robot.model, robot.model.createData(), q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED
+    )
+    J = np.abs(J6[robot.task_rows])
+    limit = robot.effort_limit
+    with np.errstate(divide="ignore"):
+        cap = np.where(J > 0.0, limit[None, :] / np.where(J > 0.0, J, 1.0), np.inf).min(axis=1)
+    finite = cap[np.isfinite(cap)]
+    if finite.size == 0:
+        raise ParameterError("force_range", "auto", "no joint can push along the task axes")
+    return 2.0 * float(finite.max())
+
+
 def _reject_constant(name: str) -> float:
     raise ValueError(f"{name} is not allowed in a settings file")
+
+
+def _drift_band(settings: GuardSettings) -> str:
+    """The drift band of ``settings`` as text, for the fault message."""
+    d = settings.deadband
+    return f"[{d:g}, {3 * d:g}]"
 
 
 def _is_number(x: Any) -> bool:
@@ -237,6 +300,8 @@ class GuardStatus:
         tare_restarts: Tare windows discarded for too much spread.
         limited: The last output was changed by saturation or the rate limit.
         steps: Control periods since construction.
+        implausible_forces: Force readings rejected as out of range or jumping.
+        force_range: The force range in use, N (None: off, or not yet known).
     """
 
     mode: str
@@ -249,6 +314,8 @@ class GuardStatus:
     tare_restarts: int
     limited: bool
     steps: int
+    implausible_forces: int = 0
+    force_range: float | None = None
 
 
 class SafetyGuard:
@@ -312,6 +379,17 @@ class SafetyGuard:
         self._ramp_left = 0
         self._pending_ramp = False
         self._stale = False
+        self._force_range: float | None = None
+        self._force_step: float | None = None
+        self._f_accepted: np.ndarray | None = None
+        self._f_previous: np.ndarray | None = None
+        self._drift_steps = 0
+        self._drift_limit = (
+            None
+            if s.drift_fault_time is None or s.deadband is None
+            else int(round(s.drift_fault_time / self.dt))
+        )
+        self._implausible_total = 0
 
     # -- queries (none of them changes state) ---------------------------------------
     @property
@@ -329,6 +407,8 @@ class SafetyGuard:
             tare_restarts=self._tare_restarts,
             limited=self._limited,
             steps=self._steps,
+            implausible_forces=self._implausible_total,
+            force_range=self._force_range,
         )
 
     @property
@@ -364,6 +444,9 @@ class SafetyGuard:
             q = as_finite_vector("q", q, self.robot.nq)
             self._q_good = q.copy()
             self._have_good = True
+            self._set_force_limits(q)
+        self._f_accepted = self._f_previous = None
+        self._drift_steps = 0
         self._mode = "waiting"
         self._fault = None
         self._bad = 0
@@ -472,6 +555,13 @@ class SafetyGuard:
         )
         if not finite:
             return self._bad_sample(q_arr, dq_arr)
+        if f_arr is not None:
+            verdict = self._plausibility(f_arr, q_arr)
+            if verdict != "ok":
+                self._implausible_total += 1
+                if verdict == "range":
+                    return self._bad_sample(q_arr, dq_arr)
+                f_arr = self._f_accepted.copy()  # a jump: hold the last accepted force
         prev_good = (self._q_good, self._dq_good)
         self._bad = 0
         self._q_good, self._dq_good, self._have_good = q_arr, dq_arr, True
@@ -501,6 +591,12 @@ class SafetyGuard:
             return self._latch("stale force sensor", f"no new force sample for {age} periods")
         self._stale = age > self._stale_steps
         F = np.zeros(robot.task_dim) if self._stale else self._condition(self._force, new)
+        if self._drift_limit is not None and self._drift_steps > self._drift_limit:
+            return self._latch(
+                "sensor drift",
+                f"the bias-corrected force stayed within {_drift_band(self.settings)} N for "
+                f"{self._drift_steps} periods",
+            )
         ctrl = self.controller
         try:
             tau_ctrl = ctrl.step(q_arr, dq_arr, F)
@@ -544,6 +640,31 @@ class SafetyGuard:
         if arr.shape != good.shape:
             return good.copy()
         return np.where(np.abs(arr) <= MAX_ABS_SAMPLE, arr, good)
+
+    def _set_force_limits(self, q: np.ndarray) -> None:
+        s = self.settings
+        rng = s.force_range
+        self._force_range = default_force_range(self.robot, q) if rng == "auto" else rng
+        step = s.max_force_step
+        if step == "auto":
+            step = None if self._force_range is None else 0.25 * self._force_range
+        self._force_step = step
+
+    def _plausibility(self, f: np.ndarray, q: np.ndarray) -> str:
+        """``"range"`` beyond the range; ``"jump"`` for a jump from both the last accepted
+        and the previous reading; else ``"ok"`` (and f is the last accepted)."""
+        if self._force_range is None and self.settings.force_range is not None:
+            self._set_force_limits(q)  # the first pose seen
+        previous, self._f_previous = self._f_previous, f
+        if self._force_range is not None and np.abs(f).max() > self._force_range:
+            return "range"
+        step = self._force_step
+        if step is not None and self._f_accepted is not None:
+            jump = np.abs(f - self._f_accepted).max() > step
+            if jump and (previous is None or np.abs(f - previous).max() > step):
+                return "jump"
+        self._f_accepted = f
+        return "ok"
 
     def _bad_sample(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         self._bad += 1
@@ -606,6 +727,8 @@ class SafetyGuard:
         if s.deadband is None:
             return fc
         norm = float(np.sqrt(fc @ fc))
+        if self._drift_limit is not None:
+            self._drift_steps = self._drift_steps + 1 if s.deadband <= norm < 3 * s.deadband else 0
         if norm < s.deadband:
             if new and self._track is not None:
                 self._bias += self._track * (f_raw - self._bias)
@@ -656,4 +779,11 @@ class SafetyGuard:
         ctrl.set_reference(ref)
 
 
-__all__ = ["MODES", "GuardSettings", "GuardStatus", "SafetyFault", "SafetyGuard"]
+__all__ = [
+    "MODES",
+    "GuardSettings",
+    "GuardStatus",
+    "SafetyFault",
+    "SafetyGuard",
+    "default_force_range",
+]

@@ -120,8 +120,9 @@ def test_the_endpoint_accelerates_as_the_deformation_model(name, task, ipl, rng)
     ("ur5", "pose", [0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0]),
 ])  # fmt: skip
 def test_the_damped_inverse_is_the_formula_inside_the_damping_zone(name, task, q, rng):
-    """``M J^+ = J^T (J M^-1 J^T + lambda^2 s I)^-1``, ``s = tr(J M^-1 J^T)/tr(J J^T)``,
-    ``lambda^2 = (1 - (sigma/thr)^2) lambda_max^2``: the torque written from it."""
+    """``M J^+ = J^T (J M^-1 J^T + lambda^2 s I)^-1``, ``s = u^T M^-1 u`` (u: the right
+    singular vector of sigma_min), ``lambda^2 = (1 - (sigma/thr)^2) lambda_max^2``: the
+    torque written from it."""
     thr, lam = 0.05, 0.01
     c = make(name, task, singular_threshold=thr, damping_max=lam, ipl=False)
     robot = c.robot
@@ -133,11 +134,14 @@ def test_the_damped_inverse_is_the_formula_inside_the_damping_zone(name, task, q
     state = robot.update(q, dq)
     task_c = robot.task_coordinates(state, c.placement_0)
     J, M = task_c.J, state.M_q
-    sigma = np.linalg.svd(J, compute_uv=False).min()
+    _, sv, Vt = np.linalg.svd(J)
+    sigma, u = sv[-1], Vt[len(sv) - 1]
     assert sigma < thr  # inside the damping zone
     lam2 = (1 - (sigma / thr) ** 2) * lam**2
     A = J @ np.linalg.solve(M, J.T)
-    s = np.trace(A) / np.trace(J @ J.T)
+    s = u @ np.linalg.solve(M, u)
+    # along u, J M^-1 J^T has sigma^2 s where J J^T has sigma^2 (u^T M^-1 u, scaled)
+    assert s > 0.0
     MJp = J.T @ np.linalg.inv(A + lam2 * s * np.eye(len(J)))
     d = c.deformation
     E = MJp @ d.M_d_inv

@@ -137,10 +137,10 @@ def test_no_start_before_the_first_sample():
     g = make_guard(tare_time=None)
     for _ in range(50):
         tau = g.step(Q_INITIAL, np.array([0.2, 0.0]), None)
-    assert g.mode == "waiting" and not g.controller._is_reset
+    assert g.mode == "waiting" and g.controller.placement_0 is None
     assert np.allclose(tau, [-g.settings.safe_damping * 0.2, 0.0])
     g.step(Q_INITIAL, Z2, Z2)
-    assert g.mode == "active" and g.controller._is_reset
+    assert g.mode == "active" and (g.controller.placement_0 is not None)
 
 
 def test_stale_sensor_stops_integration_then_faults():

@@ -1,0 +1,114 @@
+"""The guard's plausibility checks: force spikes and sensor drift are faults, not motion."""
+
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from maxwell_control import MaxwellModel, PlasticDeformationController, load_robot, robot_spec
+from maxwell_control.safety import GuardSettings, SafetyGuard, default_force_range
+from sim.loop.guarded_loop import run_guarded
+from sim.physics.finger import Q_INITIAL
+from sim.physics.plant import Plant
+from sim.studies.safety_scenarios import bias_creep, build, creep_mm
+from sim.world.forces import ConstantForce
+from sim.world.sensor_faults import FaultySensor
+
+
+def _no_force(t):
+    return np.zeros(3)
+
+
+def _spike(dim, peak, k=300):
+    """A sensor that reads ``peak`` N in every element at step k only (a glitch)."""
+    return FaultySensor(dim, corrupt={k: peak})
+
+
+@pytest.mark.parametrize("peak", [1e3, 1e4, 1e6, 15.0, 9.0])
+def test_a_one_sample_force_spike_moves_the_finger_less_than_0_1_mm(peak):
+    settings = replace(GuardSettings(), tare_time=None)
+    clean_guard, clean_plant = build(settings)
+    clean = run_guarded(clean_guard, clean_plant, _no_force, 0.8, Q_INITIAL)
+    guard, plant = build(settings)
+    run = run_guarded(guard, plant, _no_force, 0.8, Q_INITIAL, _spike(2, peak))
+    moved = np.abs(run.tip_world - clean.tip_world).max()
+    assert moved < 1e-4
+    assert guard.status.implausible_forces == 1 and guard.mode == "active"
+    # without the checks the same spike throws the finger
+    guard, plant = build(replace(settings, force_range=None, max_force_step=None))
+    run = run_guarded(guard, plant, _no_force, 0.8, Q_INITIAL, _spike(2, peak))
+    assert np.abs(run.tip_world - clean.tip_world).max() > 5e-3
+
+
+def test_a_real_force_step_is_accepted_after_one_sample():
+    """An 8 N push (its onset and release jump by more than a quarter of the range) that
+    lasts is real force: the onset and the release each arrive one sample late."""
+    guard, plant = build(replace(GuardSettings(), tare_time=None))
+    run_guarded(guard, plant, ConstantForce([8.0, 8.0], 0.1, 0.115), 0.3, Q_INITIAL)
+    assert guard.status.implausible_forces == 2
+    assert guard.mode == "active"
+    impulse = guard.controller.reference.impulse
+    assert np.all(impulse > 0.0)  # the push acted (less one sample and the deadband)
+
+
+def test_a_spike_on_the_ur5_is_rejected():
+    robot = load_robot("ur5")
+    model = MaxwellModel([2.0] * 3, [2000.0] * 3, [50.0] * 3)
+    q0 = np.array(robot_spec("ur5").q0)
+    runs = {}
+    on = replace(GuardSettings(), tare_time=None)
+    off = replace(on, force_range=None, max_force_step=None)
+    for name, settings, peak in (("clean", on, 0.0), ("on", on, 1e3), ("off", off, 1e3)):
+        guard = SafetyGuard(PlasticDeformationController(robot, model), settings)
+        plant = Plant(load_robot("ur5"))
+        sensor = _spike(3, peak) if peak else None
+        runs[name] = (run_guarded(guard, plant, _no_force, 0.6, q0, sensor), guard)
+    clean = runs["clean"][0].tip_world
+    run, guard = runs["on"]
+    assert guard.status.implausible_forces == 1
+    assert np.abs(run.tip_world - clean).max() < 1e-4
+    assert np.abs(runs["off"][0].tip_world - clean).max() > 5e-3
+
+
+def test_a_drift_past_the_trackers_rate_is_a_fault_not_creep():
+    """0.02 N/s on both axes (the tracker follows 0.01 N/s): a drift fault within 3 s,
+    and the tip crept less than 2 mm; without the check it creeps over 50 mm."""
+    run = bias_creep(GuardSettings(), duration=10.0, bias=0.0, drift=0.02)
+    assert creep_mm(run) < 2.0
+    off = bias_creep(
+        replace(GuardSettings(), drift_fault_time=None), duration=10.0, bias=0.0, drift=0.02
+    )
+    assert creep_mm(off) > 50.0
+
+
+def test_the_drift_fault_latches_with_its_reason():
+    guard, plant = build(GuardSettings())
+    sensor = FaultySensor(2, drift=0.02)
+    run_guarded(guard, plant, lambda t: np.zeros(3), 3.0, Q_INITIAL, sensor)
+    assert guard.mode == "fault" and guard.status.fault.startswith("sensor drift")
+
+
+def test_a_slow_drift_the_tracker_follows_raises_no_fault():
+    run = bias_creep(GuardSettings(), duration=30.0, bias=0.01, drift=0.005)
+    assert creep_mm(run) < 1.0
+
+
+@pytest.mark.parametrize("name", ["finger", "ur5", "panda", "double_pendulum"])
+def test_the_default_force_range_is_twice_what_the_effort_limits_hold(name):
+    """At F = F_max along the axis that holds most, one joint is exactly at its limit."""
+    robot = load_robot(name)
+    q = np.array(robot_spec(name).q0)
+    rng = default_force_range(robot, q)
+    J = pin.computeFrameJacobian(
+        robot.model, robot.model.createData(), q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED
+    )[robot.task_rows]
+    caps = []
+    for i in range(robot.task_dim):  # bisection on the force along axis i
+        lo, hi = 0.0, 1e6
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            ok = np.all(np.abs(J[i] * mid) <= robot.effort_limit)
+            lo, hi = (mid, hi) if ok else (lo, mid)
+        caps.append(lo)
+    assert rng == pytest.approx(2.0 * max(caps), rel=1e-9)
