@@ -402,12 +402,12 @@ class PlasticDeformationController:
         task = robot.task_coordinates(state, self.placement_0, phi_near)
         M, J = state.M_q, task.J
         inv = self.inverse.solve(J, M)
-        MJp = M @ inv.J_pinv  # M_q J^+ = J^T Lambda
+        MJp = J.T @ inv.Lambda  # M_q J^+ = M_q M_q^-1 J^T Lambda
         E = MJp @ model.M_d_inv
         r_e, dr_e = task.r, J @ dq
         ref = reference
         F_model = F
-        F_extra = self._extra_reference_force(q)
+        F_extra = self._extra_reference_force(q, ref)
         if F_extra is not None:
             F_model = F + F_extra
         a_fb = np.zeros(robot.task_dim)
@@ -421,7 +421,7 @@ class PlasticDeformationController:
         in_ = E @ F_model - task.J_wrench.T @ F
         pl = E @ model.plastic_force(ref.internal)
         ns = np.zeros(nv)
-        if self.redundant and np.any(self.nullspace_stiffness + self.nullspace_damping > 0.0):
+        if self.redundant and (self.nullspace_stiffness.any() or self.nullspace_damping.any()):
             a_0 = (
                 self.nullspace_stiffness * pin.difference(robot.model, q, self._q_posture)
                 - self.nullspace_damping * dq
@@ -438,13 +438,13 @@ class PlasticDeformationController:
         return StepOutcome(tau, terms, r_e, dr_e, task.phi, inv.sigma_min, inv.lambda2, next_ref)
 
     # -- extension points for subclasses (joint-space IPL, reference walls) -------------
-    def _extra_reference_force(self, q: np.ndarray) -> np.ndarray | None:
+    def _extra_reference_force(self, q: np.ndarray, reference: ReferenceState) -> np.ndarray | None:
         """Force added to the measured one in the deformation model only, N (m,), or None.
 
-        A subclass returns e.g. a virtual wall's force (:mod:`maxwell_control.reference_limits`):
-        it drives the reference (eq. 8) and the ``E F`` part of tau_IN, while ``J_w^T F``
-        and the logged ``∫F dt`` keep the measured force. Read the reference state at
-        t_k from :attr:`reference`. Called once per step, before the torque.
+        A subclass returns e.g. a virtual wall's force (:mod:`maxwell_control.reference_limits`)
+        at the reference state at t_k: it drives the reference (eq. 8) and the ``E F`` part
+        of tau_IN, while ``J_w^T F`` and the logged ``∫F dt`` keep the measured force.
+        Called once per evaluation, before the torque.
         """
         return None
 

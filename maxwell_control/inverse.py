@@ -76,7 +76,8 @@ class DampedInverse:
 
         Raises:
             NumericalError: J has rank below m and there is no damping
-                (``singular_threshold = 0``), or W is not positive definite.
+                (``singular_threshold = 0``), or W is singular. W is taken as given
+                (the joint-space inertia is positive definite by construction).
         """
         m, nv = J.shape
         if m > nv:
@@ -87,10 +88,9 @@ class DampedInverse:
             WinvJT = J.T
         else:
             try:
-                L = np.linalg.cholesky(W)
+                WinvJT = np.linalg.solve(W, J.T)
             except np.linalg.LinAlgError:
-                raise NumericalError(f"weight not positive definite: {W.tolist()}") from None
-            WinvJT = np.linalg.solve(L.T, np.linalg.solve(L, J.T))
+                raise NumericalError(f"singular weight {W.tolist()}") from None
         A = J @ WinvJT  # J W^-1 J^T
         scale = 0.0
         if lam2 > 0.0:

@@ -119,7 +119,7 @@ class _WallMixin:
     joint_reference: JointReference
     wall_force_world: np.ndarray
 
-    def _extra_reference_force(self, q):
+    def _extra_reference_force(self, q, reference):
         F_w = np.zeros(self.robot.task_dim)
         if self.wall is not None:
             jr = self.joint_reference
@@ -129,9 +129,8 @@ class _WallMixin:
         if self.workspace is not None:  # on the position rows of the task
             rows = self.robot.task_rows
             pos = np.flatnonzero(rows < 3)
-            ref = self.reference
-            r = self.r_0_world[rows[pos]] + ref.x[pos]
-            F_w[pos] += self.workspace.force(r, ref.dx[pos])
+            r = self.r_0_world[rows[pos]] + reference.x[pos]
+            F_w[pos] += self.workspace.force(r, reference.dx[pos])
         self.wall_force_world = F_w
         return F_w if F_w.any() else None
 

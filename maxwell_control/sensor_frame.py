@@ -9,7 +9,6 @@ Runs on a real robot (pinocchio and numpy only).
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
 from .robot_model import RobotModel
 from .validation import as_finite_vector
@@ -25,6 +24,4 @@ def sensor_force_to_world(robot: RobotModel, q, force_sensor) -> np.ndarray:
     """
     q, _ = robot.check_configuration("q", q)
     f = as_finite_vector("force_sensor", force_sensor, 3)
-    data = robot._fk_data
-    pin.framesForwardKinematics(robot.model, data, q)
-    return data.oMf[robot.frame_id].rotation @ f
+    return robot.frame_placement_world(q).rotation @ f

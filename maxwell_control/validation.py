@@ -26,7 +26,16 @@ def _real_array(name: str, value: Any) -> np.ndarray:
 
 
 def as_finite_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
-    """Return ``value`` as a 1-D float array, checking its size and finiteness."""
+    """Return ``value`` as a new 1-D float array, checking its size and finiteness.
+
+    The result never shares memory with ``value``.
+    """
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 1:
+        if size is not None and value.shape[0] != size:
+            raise ParameterError(name, value, f"must have shape ({size},), got {value.shape}")
+        if not np.isfinite(value).all():
+            raise ParameterError(name, value, "must be finite (no NaN or Inf)")
+        return value.copy()
     try:
         ndim = np.ndim(value)
     except (TypeError, ValueError) as exc:  # ragged nesting
