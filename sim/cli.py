@@ -1,57 +1,172 @@
-"""Command line: ``maxwell-sim reproduce | run | list | sweep``."""
+"""Command line: maxwell-sim reproduce | run | list | sweep.
+
+Every error is one line on stderr (``maxwell-sim: error: ...``) and exit status 2; a
+sweep in which some run failed exits 1. Units are SI: s, N, m; error sizes as below.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import shlex
 import sys
 from pathlib import Path
+from typing import NoReturn
 
-from maxwell_control import MaxwellControlError
+from maxwell_control import MaxwellControlError, ParameterError
+from maxwell_control import __version__ as VERSION
 from sim.paper.section4 import CONTROLLERS, get_scenario, section4_scenarios
 from sim.studies.sweep import add_parser as add_sweep_parser
 
+ERROR_HELP = (
+    "a model error of the controller, KIND=VALUE (repeatable): mass, com, length, radius "
+    "are relative (0.2 = +20%%); friction=X is absolute, N m s/rad, added to the "
+    "controller's viscous friction (the paper's Fig. 5: friction=-0.01). Replaces the "
+    "scenario's own errors (Section 4: friction=-0.01)"
+)
+
+
+class CliError(Exception):
+    """A usage error found after parsing (a flag that does not apply, a bad folder)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are one line: ``maxwell-sim: error: ... (see --help)``."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not v > 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return v
+
+
+def _add_output_options(p: argparse.ArgumentParser, default_out: str) -> None:
+    p.add_argument(
+        "--out", type=Path, default=Path(default_out),
+        help=f"output folder, created if missing (default: {default_out})",
+    )  # fmt: skip
+    p.add_argument("--quiet", action="store_true", help="print nothing (no table, no progress bar)")
+
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="maxwell-sim", description=__doc__)
-    sub = p.add_subparsers(dest="command", required=True)
-    r = sub.add_parser(
-        "reproduce", help="run the paper's Section 4; write figures and metrics.json"
+    p = _Parser(
+        prog="maxwell-sim",
+        description="Plastic deformation control (Maxwell model) with an inner position loop: "
+        "the paper's simulations, arm scenarios and sweeps. A progress bar is drawn on "
+        "stderr when stdout and stderr are terminals.",
     )
-    r.add_argument("--out", type=Path, default=Path("out"), help="output folder (default: out)")
-    r.add_argument("--only", nargs="*", help="scenario names or name/case keys to run")
-    r.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores, <= 4)")
-    r.add_argument("--quiet", action="store_true", help="print nothing")
+    p.add_argument("--version", action="version", version=f"maxwell-sim {VERSION}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    r = sub.add_parser(
+        "reproduce",
+        help="run the paper's Sections 4 and 5; write figures, metrics.json and report.md",
+        description="Run the paper's Sections 4 and 5 and the future work; write the "
+        "figures (PNG), metrics.json (docs/metrics.md), provenance.json, report.md and "
+        "report.html into --out.",
+    )
+    _add_output_options(r, "out")
+    r.add_argument(
+        "--only", nargs="+", metavar="NAME",
+        help="run only these scenarios or figures (e.g. fig5 fig7/cd4 fig14 impact; see "
+        "`maxwell-sim list`; default: all)",
+    )  # fmt: skip
+    r.add_argument(
+        "--jobs", type=positive_int, default=None,
+        help="worker processes, >= 1 (default: the number of cores, at most 4)",
+    )  # fmt: skip
     r.add_argument("--save-results", action="store_true", help="also write every run as .npz")
     r.add_argument(
-        "--html", action="store_true", help="also write a meshcat HTML animation per scenario"
+        "--html", action="store_true",
+        help="also write a meshcat HTML animation per Section 4 scenario (out/html)",
+    )  # fmt: skip
+    u = sub.add_parser(
+        "run",
+        help="run one scenario or one whole figure with one or both controllers",
+        description="Run one Section 4 scenario (fig7/cd4), a whole figure (fig7), or a "
+        "Section 5 scenario (fig12, fig14, singularity, ...); write metrics.json, the "
+        "figure and each run as .npz into --out.",
     )
-    u = sub.add_parser("run", help="run one scenario with one or both controllers")
-    u.add_argument("--scenario", required=True, help="e.g. fig5 or fig7/cd4 (see `list`)")
-    u.add_argument("--controller", choices=(*CONTROLLERS, "both"), default="both")
-    u.add_argument("--out", type=Path, default=Path("out"), help="output folder")
-    u.add_argument("--quiet", action="store_true")
+    u.add_argument(
+        "--scenario", required=True,
+        help="a scenario key (fig7/cd4), a figure (fig7) or a Section 5 name (fig14); see "
+        "`maxwell-sim list`",
+    )  # fmt: skip
+    u.add_argument(
+        "--controller", choices=(*CONTROLLERS, "both"), default="both",
+        help="nominal (eq. 9), ipl (eq. 12) or both (default: both)",
+    )  # fmt: skip
+    _add_output_options(u, "out")
     u.add_argument(
         "--robot",
         help="a named robot (finger, double_pendulum, ur5, panda): runs the arm scenario "
         "--scenario push|twist (see sim.studies.arms)",
     )
+    u.add_argument("--error", action="append", metavar="KIND=VALUE", help=ERROR_HELP)
     u.add_argument(
-        "--error",
-        action="append",
-        metavar="KIND=VALUE",
-        help="with --robot: an error of the controller's model, e.g. mass=0.2 or "
-        "friction=-1 (repeatable; default: mass=0.2 and friction -50%%)",
-    )
-    u.add_argument("--duration", type=float, help="with --robot: simulated time, s (default 3)")
+        "--duration", type=positive_float, metavar="SECONDS",
+        help="simulated time, s, > 0 (default: the scenario's, 8 s for most of Section 4; "
+        "3 s with --robot)",
+    )  # fmt: skip
     u.add_argument(
         "--html",
         action="store_true",
         help="also write a meshcat HTML animation (Section 4 scenarios)",
     )
-    sub.add_parser("list", help="list the scenarios")
+    sub.add_parser(
+        "list", help="list the scenarios and robots", description="List scenarios and robots."
+    )
     add_sweep_parser(sub)
     return p
+
+
+def _check_out(out: Path) -> None:
+    """Make ``out`` (a folder) and check it can be written; CliError naming it if not."""
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out {out}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".maxwell-sim-write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise CliError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
+
+
+def _parse_finger_errors(texts: list[str]):
+    from sim.physics.errors import InjectedError
+
+    errors = []
+    for text in texts:
+        kind, sep, value = text.partition("=")
+        if not sep:
+            raise ParameterError("error", text, "must look like KIND=VALUE, e.g. mass=0.2")
+        try:
+            v = float(value)
+        except ValueError:
+            raise ParameterError("error", text, "VALUE must be a number") from None
+        try:
+            errors.append(InjectedError(kind.strip(), v))
+        except ParameterError as exc:
+            raise ParameterError("error", text, str(exc)) from None
+    return tuple(errors)
 
 
 def _run_robot(args: argparse.Namespace) -> int:
@@ -71,58 +186,121 @@ def _run_robot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_section5(args: argparse.Namespace) -> int:
+    from sim.paper.section5_report import format_summary, reproduce_section5
+
+    for flag, value in (
+        ("--controller", None if args.controller == "both" else args.controller),
+        ("--error", args.error),
+        ("--duration", args.duration), ("--html", args.html or None),
+    ):  # fmt: skip
+        if value is not None:
+            raise CliError(
+                f"{flag}: not available for the Section 5 scenario {args.scenario} "
+                "(it runs its own set of controllers, errors and durations)"
+            )
+    records, _ = reproduce_section5(args.out, [args.scenario], 1)
+    (args.out / "metrics.json").write_text(json.dumps(records, indent=2))
+    if not args.quiet:
+        print(format_summary(records))
+    return 0
+
+
+def _run_section4(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from sim.paper.reproduce import format_table, record, write_figures, write_html
+    from sim.view.progress import Progress
+
+    by_name = [s for s in section4_scenarios() if s.name == args.scenario]
+    scenarios = by_name or [get_scenario(args.scenario)]  # a whole figure, or one case
+    if args.error is not None:
+        errors = _parse_finger_errors(args.error)
+        scenarios = [replace(s, errors=errors) for s in scenarios]
+    if args.duration is not None:
+        scenarios = [replace(s, duration=args.duration) for s in scenarios]
+    controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
+    results = {}
+    with Progress(len(scenarios) * len(controllers), quiet=args.quiet) as bar:
+        for s in scenarios:
+            for c in controllers:
+                results[(s.key, c)] = s.run(c)
+                bar.update(1)
+    records = [record(s, c, results[(s.key, c)]) for s in scenarios for c in controllers]
+    for (key, c), res in results.items():
+        res.save(args.out / f"{key.replace('/', '_')}_{c}.npz")
+    (args.out / "metrics.json").write_text(json.dumps(records, indent=2))
+    if len(controllers) == 2:
+        write_figures(results, scenarios, args.out)
+    if args.html:
+        paths = write_html(results, scenarios, args.out / "html", quiet=args.quiet)
+        if not args.quiet:
+            print("\n".join(f"wrote {p}" for p in paths))
+    if not args.quiet:
+        print(format_table(records))
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    _check_out(args.out)
+    if args.robot:
+        return _run_robot(args)
+    from sim.paper.section5 import SCENARIOS as SECTION5
+    from sim.paper.section5_report import FIGURE_SCENARIO
+
+    if args.scenario in SECTION5 or args.scenario in FIGURE_SCENARIO:
+        return _run_section5(args)
+    return _run_section4(args)
+
+
+def _list() -> int:
+    for s in section4_scenarios():
+        print(f"{s.key:20s} {s.title}")
+    from maxwell_control.robots import robot_names, robot_spec
+
+    for name in robot_names():
+        print(f"--robot {name:16s} --scenario push|twist  {robot_spec(name).description}")
+    from sim.paper.section5 import SCENARIOS as SECTION5
+
+    for name in SECTION5:
+        print(f"{name:20s} Section 5 / future work (run --scenario {name})")
+    return 0
+
+
+def _dispatch(args: argparse.Namespace, argv: list[str]) -> int:
+    if args.command == "list":
+        return _list()
+    if args.command == "reproduce":
+        from sim.paper.reproduce import reproduce, select_section4
+
+        select_section4(args.only)  # an unknown name fails before the folder is touched
+        _check_out(args.out)
+        command = shlex.join(["maxwell-sim", *argv])
+        reproduce(args.out, args.only, args.jobs, args.quiet, args.save_results, args.html, command)
+        return 0
+    if args.command == "sweep":
+        from sim.studies.sweep import main as sweep_main
+
+        _check_out(args.out)
+        return sweep_main(args)
+    return _run(args)
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run ``maxwell-sim``; returns the exit status (0 ok, 1 failed sweep runs, 2 an error)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(argv)
     try:
-        if args.command == "list":
-            for s in section4_scenarios():
-                print(f"{s.key:20s} {s.title}")
-            from maxwell_control.robots import robot_names, robot_spec
-
-            for name in robot_names():
-                print(f"--robot {name:16s} --scenario push|twist  {robot_spec(name).description}")
-            from sim.paper.section5 import SCENARIOS as SECTION5  # issue 3: reproduce --only NAME
-
-            for name in SECTION5:
-                print(f"{name:20s} Section 5 / future work (reproduce --only {name})")
-            return 0
-        if args.command == "reproduce":
-            from sim.paper.reproduce import reproduce
-
-            reproduce(args.out, args.only, args.jobs, args.quiet, args.save_results, args.html)
-            return 0
-        if args.command == "sweep":
-            from sim.studies.sweep import main as sweep_main
-
-            return sweep_main(args)
-        if args.command == "run" and args.robot:
-            return _run_robot(args)
-        if args.command == "run":
-            from sim.paper.reproduce import format_table, record, write_figures
-
-            scenario = get_scenario(args.scenario)
-            controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
-            args.out.mkdir(parents=True, exist_ok=True)
-            results = {(scenario.key, c): scenario.run(c) for c in controllers}
-            records = [record(scenario, c, results[(scenario.key, c)]) for c in controllers]
-            for (key, c), res in results.items():
-                res.save(args.out / f"{key.replace('/', '_')}_{c}.npz")
-            (args.out / "metrics.json").write_text(json.dumps(records, indent=2))
-            if len(controllers) == 2:
-                write_figures(results, [scenario], args.out)
-            if args.html:
-                from sim.paper.reproduce import write_html
-
-                paths = write_html(results, [scenario], args.out / "html", quiet=args.quiet)
-                if not args.quiet:
-                    print("\n".join(f"wrote {p}" for p in paths))
-            if not args.quiet:
-                print(format_table(records))
-            return 0
-    except MaxwellControlError as exc:
-        print(f"maxwell-sim: error: {exc}", file=sys.stderr)
-        return 2
-    return 1
+        return _dispatch(args, argv)
+    except (MaxwellControlError, CliError) as exc:
+        message = str(exc)
+    except OSError as exc:  # a write that failed midway, an unreachable scheduler
+        name = f" {exc.filename}" if getattr(exc, "filename", None) else ""
+        message = f"{type(exc).__name__}{name}: {exc.strerror or exc}"
+    except KeyboardInterrupt:
+        message = "interrupted"
+    print(f"maxwell-sim: error: {' '.join(message.split())}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":

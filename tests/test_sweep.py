@@ -2,7 +2,6 @@
 kept in the table, CSV round trip, the CLI, and the robustness figure."""
 
 import dataclasses
-import io
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
@@ -18,7 +17,6 @@ from sim.physics.finger import FingerParameters
 from sim.studies.robustness import curves, robustness_figure, robustness_specs
 from sim.studies.sweep import (
     COLUMNS,
-    ProgressBar,
     RunSpec,
     build_scenario,
     grid,
@@ -218,17 +216,13 @@ def test_csv_round_trip_keeps_failures(local_rows, tmp_path):
     assert header[: len(COLUMNS)] == list(COLUMNS)
 
 
-def test_progress_bar_only_on_a_terminal():
-    quiet = io.StringIO()  # not a tty
-    ProgressBar(3, stream=quiet)(1, 0)
-    assert quiet.getvalue() == ""
-    forced = io.StringIO()
-    bar = ProgressBar(2, enabled=True, stream=forced)
-    bar(1, 0)
-    bar(2, 1)
-    text = forced.getvalue()
-    assert "1/2 runs" in text and "2/2 runs" in text and "1 failed" in text
-    assert text.endswith("\n")
+def test_sweep_draws_its_progress_only_when_asked_or_on_a_terminal(capsys):
+    specs = grid(["fig5"], ["mass"], [0.1, 0.2], ["ipl"], duration=0.05)
+    sweep(specs, _DyingExecutor())  # None: stdout/stderr are captured, not terminals
+    assert capsys.readouterr().err == ""
+    sweep(specs, _DyingExecutor(), progress=True)
+    err = capsys.readouterr().err
+    assert "2/2 runs" in err and "1 failed" in err and err.endswith("\n")
 
 
 def test_progress_callable_gets_done_and_failed():

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 import time
 from collections.abc import Iterable
 from concurrent.futures import Executor, ProcessPoolExecutor
@@ -12,24 +11,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
+from maxwell_control import ParameterError
 from sim.loop.metrics import deviation_metrics
 from sim.loop.runner import SimulationResult
 from sim.paper.section4 import CONTROLLERS, Scenario, get_scenario, section4_scenarios
 from sim.physics.errors import apply_errors
 from sim.physics.finger import finger_model
 from sim.view import plots
+from sim.view.progress import Progress
 
 TABLE_COLUMNS = ("scenario", "case", "controller", "max_dev_mm", "rms_dev_mm", "max_dev_true_mm")
-
-
-def progress_bar(total: int, quiet: bool = False, desc: str = "", stream=None) -> tqdm:
-    """A tqdm bar on ``stream`` (stderr) when it is a terminal and not ``quiet``; else silent."""
-    stream = sys.stderr if stream is None else stream
-    isatty = getattr(stream, "isatty", None)
-    show = (not quiet) and callable(isatty) and bool(isatty())
-    return tqdm(total=total, desc=desc, unit="run", file=stream, disable=not show, leave=True)
 
 
 def write_html(
@@ -37,17 +29,25 @@ def write_html(
     scenarios: list[Scenario],
     folder: Path,
     quiet: bool = False,
+    progress: Progress | None = None,
 ) -> list[Path]:
-    """One meshcat HTML animation per scenario (see :func:`sim.view.viewer.write_scenario_html`)."""
+    """One meshcat HTML animation per scenario (see :func:`sim.view.viewer.write_scenario_html`).
+
+    ``progress``: a bar to report on (its stage becomes "html"); None: a bar of its own.
+    """
     from sim.view.viewer import write_scenario_html
 
     titles = {s.key: s.title for s in scenarios}
     paths = []
-    with progress_bar(len(scenarios), quiet=quiet, desc="html") as bar:
-        for s in scenarios:
-            sub = {k: r for k, r in results.items() if k[0] == s.key}
-            paths += write_scenario_html(sub, titles, folder)
-            bar.update(1)
+    bar = progress if progress is not None else Progress(0, unit="steps", quiet=quiet)
+    bar.add(len(scenarios))
+    bar.set_stage("html pages")
+    for s in scenarios:
+        sub = {k: r for k, r in results.items() if k[0] == s.key}
+        paths += write_scenario_html(sub, titles, folder)
+        bar.update(1)
+    if progress is None:
+        bar.close()
     return paths
 
 
@@ -161,6 +161,38 @@ def write_figures(
     return paths
 
 
+#: Section 4 figure names that ``--only`` accepts besides the scenarios' names and keys.
+FIGURE_ALIASES = {"fig6": "fig5", "overview": "fig5"}
+
+
+def known_names() -> list[str]:
+    """Every name ``reproduce --only`` accepts: Section 4 and 5 scenarios and figures."""
+    from sim.paper.section5 import SCENARIOS as SECTION5
+    from sim.paper.section5_report import FIGURE_SCENARIO
+
+    names = [s.name for s in section4_scenarios()] + [s.key for s in section4_scenarios()]
+    names += [*FIGURE_ALIASES, *SECTION5, *FIGURE_SCENARIO]
+    return list(dict.fromkeys(names))
+
+
+def select_section4(only: list[str] | None) -> list[Scenario]:
+    """The Section 4 scenarios ``--only`` asks for (all when None or empty).
+
+    Raises:
+        ParameterError: A name that is neither a Section 4 nor a Section 5 scenario or figure.
+    """
+    scenarios = section4_scenarios()
+    if not only:
+        return scenarios
+    unknown = [o for o in only if o not in known_names()]
+    if unknown:
+        raise ParameterError(
+            "only", " ".join(unknown), f"unknown; one of {', '.join(known_names())}"
+        )
+    wanted = {FIGURE_ALIASES.get(o, o) for o in only}
+    return [s for s in scenarios if s.name in wanted or s.key in wanted]
+
+
 def reproduce(
     out: Path,
     only: list[str] | None = None,
@@ -168,44 +200,53 @@ def reproduce(
     quiet: bool = False,
     save_results: bool = False,
     html: bool = False,
+    command: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Run Section 4, write ``figN.png`` and ``metrics.json`` to ``out``, print the table.
+    """Run Sections 4 and 5; write figures, ``metrics.json`` and the report to ``out``.
 
-    With ``html``, also one self-contained meshcat animation per scenario in ``out/html``.
+    ``only``: scenario or figure names (see :func:`known_names`); ``jobs``: worker
+    processes (default: cores, at most 4); ``command``: the command line recorded in the
+    provenance (default: this call). With ``html``, also one self-contained meshcat
+    animation per scenario in ``out/html``. One progress bar covers every stage.
     """
+    from sim.paper.report import provenance, write_report
+    from sim.paper.section5_report import format_summary, reproduce_section5, select
+
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    scenarios = section4_scenarios()
-    if only:
-        scenarios = [s for s in scenarios if s.name in only or s.key in only]
+    scenarios = select_section4(only)  # before anything is written: a bad name changes nothing
+    names5 = select(only)
+    if jobs is not None and jobs < 1:
+        raise ParameterError("jobs", jobs, "must be >= 1")
     jobs = jobs or min(os.cpu_count() or 1, 4)
+    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    n_runs = len(scenarios) * len(CONTROLLERS)
-    with progress_bar(n_runs, quiet=quiet, desc="runs") as bar:
-
-        def progress(i: int, n: int) -> None:
-            bar.update(i - bar.n)
-
-        results = run_all(scenarios, jobs=jobs, progress=progress)
-    records = [record(s, c, results[(s.key, c)]) for s in scenarios for c in CONTROLLERS]
-    add_joint_deviation(records, results, scenarios)
-    write_figures(results, scenarios, out)
-    if save_results:
-        for (key, c), res in results.items():
-            res.save(out / f"{key.replace('/', '_')}_{c}.npz")
-    # Section 5 and the future work (sim/paper/section5.py): records appended to the same file
-    from sim.paper.section5_report import format_summary, reproduce_section5
-
-    records5, _ = reproduce_section5(out, only, jobs, save_results)
-    (out / "metrics.json").write_text(json.dumps(records + records5, indent=2))
-    if html:
-        write_html(results, scenarios, out / "html", quiet=quiet)
+    n_runs = len(scenarios) * len(CONTROLLERS) + len(names5)
+    with Progress(n_runs, quiet=quiet) as bar:
+        bar.set_stage("Section 4")
+        results = run_all(scenarios, jobs=jobs, progress=lambda i, n: bar.update(1))
+        records = [record(s, c, results[(s.key, c)]) for s in scenarios for c in CONTROLLERS]
+        add_joint_deviation(records, results, scenarios)
+        bar.set_stage("Section 4 figures")
+        write_figures(results, scenarios, out)
+        if save_results:
+            for (key, c), res in results.items():
+                res.save(out / f"{key.replace('/', '_')}_{c}.npz")
+        bar.set_stage("Section 5")
+        records5, _ = reproduce_section5(
+            out, only, jobs, save_results, progress=lambda name: bar.update(1)
+        )
+        all_records = records + records5
+        (out / "metrics.json").write_text(json.dumps(all_records, indent=2))
+        bar.set_stage("report")
+        write_report(all_records, out, provenance(command, time.perf_counter() - t0))
+        if html:
+            write_html(results, scenarios, out / "html", quiet=quiet, progress=bar)
     if not quiet:
         print(format_table(records))
         if records5:
             print(format_summary(records5))
         print(
-            f"wrote {len(records) + len(records5)} records and figures to {out} in "
+            f"wrote {len(all_records)} records, figures and report.md to {out} in "
             f"{time.perf_counter() - t0:.1f} s"
         )
-    return records + records5
+    return all_records

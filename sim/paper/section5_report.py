@@ -8,7 +8,8 @@ Styles: desired (the reference r_c), nominal and proposed (task-space IPL) use
 from __future__ import annotations
 
 import time
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
@@ -359,13 +360,27 @@ def select(only: list[str] | None) -> list[str]:
     return [n for n in SCENARIOS if n in names]
 
 
-def run_section5(names: list[str], jobs: int = 1) -> dict[str, tuple[dict, list]]:
-    """Run the named scenarios (in a process pool when jobs > 1)."""
+def run_section5(
+    names: list[str], jobs: int = 1, progress: Callable[[str], None] | None = None
+) -> dict[str, tuple[dict, list]]:
+    """Run the named scenarios (in a process pool when jobs > 1).
+
+    ``progress(name)`` is called as each scenario finishes.
+    """
+    done: dict[str, tuple[dict, list]] = {}
     if jobs <= 1 or len(names) <= 1:
-        return {n: run_scenario(n) for n in names}
+        for n in names:
+            done[n] = run_scenario(n)
+            if progress:
+                progress(n)
+        return done
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = {n: pool.submit(run_scenario, n) for n in names}
-        return {n: f.result() for n, f in futures.items()}
+        futures = {pool.submit(run_scenario, n): n for n in names}
+        for f in as_completed(futures):
+            done[futures[f]] = f.result()
+            if progress:
+                progress(futures[f])
+    return {n: done[n] for n in names}
 
 
 def write_figures(results: dict[str, tuple[dict, list]], out: Path) -> list[Path]:
@@ -416,12 +431,19 @@ def format_summary(records: list[dict[str, Any]]) -> str:
 
 
 def reproduce_section5(
-    out: Path, only: list[str] | None, jobs: int, save_results: bool = False
+    out: Path,
+    only: list[str] | None,
+    jobs: int,
+    save_results: bool = False,
+    progress: Callable[[str], None] | None = None,
 ) -> tuple[list[dict[str, Any]], float]:
-    """Run Section 5 and the future-work scenarios; write their figures. (records, seconds)."""
+    """Run Section 5 and the future-work scenarios; write their figures. (records, seconds).
+
+    ``progress(name)`` is called as each scenario finishes.
+    """
     t0 = time.perf_counter()
     names = select(only)
-    results = run_section5(names, jobs)
+    results = run_section5(names, jobs, progress)
     records = [rec for n in names for rec in results[n][1]]
     write_figures(results, out)
     if save_results:

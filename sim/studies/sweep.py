@@ -40,7 +40,6 @@ import dataclasses
 import itertools
 import math
 import os
-import sys
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
@@ -56,6 +55,7 @@ from sim.loop.metrics import deviation_metrics
 from sim.paper.section4 import CONTROLLERS, Scenario, get_scenario
 from sim.physics.errors import KINDS, InjectedError, random_errors
 from sim.physics.finger import FingerParameters
+from sim.view.progress import Progress
 
 #: Error kinds a sweep understands (see the module docstring).
 SWEEP_KINDS = (*KINDS, "none", "scenario", "random")
@@ -264,28 +264,14 @@ def sample(
     return out
 
 
-class ProgressBar:
-    """A one-line progress bar on a terminal (stderr); silent when not a terminal."""
+class _BarReport:
+    """``progress(done, failed)`` (cumulative counts) drawn on a :class:`Progress` bar."""
 
-    def __init__(self, total: int, enabled: bool | None = None, stream=None) -> None:
-        self.stream = stream or sys.stderr
-        self.total = total
-        self.enabled = self.stream.isatty() if enabled is None else enabled
-        self.t0 = time.perf_counter()
+    def __init__(self, bar: Progress) -> None:
+        self.bar = bar
 
     def __call__(self, done: int, failed: int) -> None:
-        if not self.enabled:
-            return
-        bar = "#" * int(30 * done / max(self.total, 1))
-        rate = done / max(time.perf_counter() - self.t0, 1e-9)
-        fail = f", {failed} failed" if failed else ""
-        end = "\n" if done >= self.total else ""
-        print(
-            f"\r[{bar:<30}] {done}/{self.total} runs ({rate:.2f}/s{fail})",
-            end=end,
-            file=self.stream,
-            flush=True,
-        )
+        self.bar.update(done - self.bar.done, failed - self.bar.failed)
 
 
 def sweep(
@@ -301,7 +287,8 @@ def sweep(
             shut down at the end. Any other executor (e.g. dask.distributed's
             ``Client.get_executor()``) is used as given and left open.
         progress: True/False force the terminal progress bar on/off; None shows it when
-            stderr is a terminal; a callable is called as ``progress(done, failed)``.
+            stdout and stderr are terminals (:class:`sim.view.progress.Progress`); a
+            callable is called as ``progress(done, failed)``.
 
     Returns:
         Rows with the columns of :data:`COLUMNS`; a failed run has ``error`` set and its
@@ -312,7 +299,8 @@ def sweep(
     for s in specs:
         if not isinstance(s, RunSpec):
             raise ParameterError("specs", s, "every item must be a RunSpec")
-    report = progress if callable(progress) else ProgressBar(len(specs), progress)
+    bar = None if callable(progress) else Progress(len(specs), enabled=progress)
+    report = progress if callable(progress) else _BarReport(bar)
     own = executor is None
     if own:
         executor = ProcessPoolExecutor(max_workers=os.cpu_count() or 1)
@@ -336,6 +324,8 @@ def sweep(
             failed += bool(rows[i]["error"])
             report(done, failed)
     finally:
+        if bar is not None:
+            bar.close()
         if own:
             executor.shutdown(wait=True, cancel_futures=True)
     return [r for r in rows if r is not None]
@@ -382,33 +372,64 @@ def read_csv(path: str | Path) -> list[dict[str, Any]]:
 # -- command line: ``maxwell-sim sweep`` (registered by sim/cli.py) --------------------
 def add_parser(sub) -> None:
     """Add the ``sweep`` subcommand to an argparse subparsers object."""
+    from sim.cli import positive_float, positive_int
     from sim.studies.robustness import ROBUSTNESS_KINDS, ROBUSTNESS_SCENARIO, ROBUSTNESS_SIZES
 
     p = sub.add_parser(
         "sweep",
         help="run a grid or a random sample of error sizes; write sweep.csv (and a figure)",
-        description="Defaults: the robustness figure (Fig. 10 as curves), 90 runs.",
+        description="Run scenario x error kind x error size x controller x seed in parallel; "
+        "write sweep.csv (one row per run) and robustness.png. Defaults: the robustness "
+        "figure (Fig. 10 as curves), 90 runs. Error sizes are relative for every kind, "
+        "friction included (-0.2 = -20%% of the true 0.05 N m s/rad, the paper's -0.01).",
     )
-    p.add_argument("--scenario", nargs="+", default=[ROBUSTNESS_SCENARIO], help="scenario keys")
-    p.add_argument("--kinds", nargs="+", default=list(ROBUSTNESS_KINDS), choices=SWEEP_KINDS)
     p.add_argument(
-        "--sizes", nargs="+", type=float, default=list(ROBUSTNESS_SIZES),
-        help="relative error sizes, fractions (default -0.4 ... 0.4 in steps of 0.1)",
+        "--scenario", nargs="+", default=[ROBUSTNESS_SCENARIO], metavar="KEY",
+        help=f"Section 4 scenario keys (default: {ROBUSTNESS_SCENARIO})",
     )  # fmt: skip
-    p.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS)
-    p.add_argument("--seeds", nargs="+", type=int, default=[0], help="seeds (grid)")
     p.add_argument(
-        "--sample", type=int, default=None, metavar="N",
-        help="N random specs (sizes uniform between min and max of --sizes) instead of the grid",
+        "--kinds", nargs="+", default=list(ROBUSTNESS_KINDS), choices=SWEEP_KINDS,
+        metavar="KIND",
+        help=f"error kinds, of {', '.join(SWEEP_KINDS)} (default: {' '.join(ROBUSTNESS_KINDS)})",
     )  # fmt: skip
-    p.add_argument("--seed", type=int, default=0, help="seed of --sample's generator")
-    p.add_argument("--duration", type=float, default=None, help="simulated time per run, s")
-    p.add_argument("--jobs", type=int, default=None, help="local worker processes (default: cores)")
+    p.add_argument(
+        "--sizes", nargs="+", type=float, default=list(ROBUSTNESS_SIZES), metavar="FRACTION",
+        help="relative error sizes, fractions (default: -0.4 ... 0.4 in steps of 0.1)",
+    )  # fmt: skip
+    p.add_argument(
+        "--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS,
+        help="controllers (default: nominal ipl)",
+    )  # fmt: skip
+    p.add_argument(
+        "--seeds", nargs="+", type=int, default=[0], help="seeds of the grid (default: 0)"
+    )
+    p.add_argument(
+        "--sample", type=positive_int, default=None, metavar="N",
+        help="N random specs (sizes uniform between min and max of --sizes) instead of the "
+        "grid (default: the grid)",
+    )  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="seed of --sample's generator (default: 0)")
+    p.add_argument(
+        "--duration", type=positive_float, default=None, metavar="SECONDS",
+        help="simulated time per run, s (default: the scenario's, 8 s)",
+    )  # fmt: skip
+    p.add_argument(
+        "--jobs", type=positive_int, default=None,
+        help="local worker processes, >= 1 (default: the number of cores)",
+    )  # fmt: skip
     p.add_argument(
         "--scheduler", default=None, metavar="ADDRESS",
-        help="run on a dask.distributed scheduler (tcp://host:8786), not local processes",
+        help="run on a dask.distributed scheduler (tcp://host:8786), not local processes "
+        "(default: local processes)",
     )  # fmt: skip
-    p.add_argument("--out", type=Path, default=Path("out/sweep"), help="output folder")
+    p.add_argument(
+        "--scheduler-timeout", type=positive_float, default=10.0, metavar="SECONDS",
+        help="how long to try to reach --scheduler, s (default: 10)",
+    )  # fmt: skip
+    p.add_argument(
+        "--out", type=Path, default=Path("out/sweep"),
+        help="output folder, created if missing (default: out/sweep)",
+    )  # fmt: skip
     p.add_argument("--no-figure", action="store_true", help="do not write robustness.png")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
 
@@ -426,12 +447,20 @@ def main(args) -> int:
         )
     if args.jobs is not None and args.jobs < 1:
         raise ParameterError("jobs", args.jobs, "must be >= 1")
+    if args.scheduler and args.jobs is not None:
+        raise ParameterError("jobs", args.jobs, "does not apply with --scheduler")
     t0 = time.perf_counter()
     progress = False if args.quiet else None
     if args.scheduler:
         from distributed import Client
 
-        with Client(args.scheduler) as client:
+        try:
+            client = Client(args.scheduler, timeout=args.scheduler_timeout)
+        except (OSError, ValueError, TypeError) as exc:
+            raise ParameterError(
+                "scheduler", args.scheduler, f"cannot be reached ({type(exc).__name__}: {exc})"
+            ) from None
+        with client:
             rows = sweep(specs, client.get_executor(), progress)
     elif args.jobs is not None:
         with ProcessPoolExecutor(max_workers=args.jobs) as pool:
