@@ -23,7 +23,8 @@ ERROR_HELP = (
     "a model error of the controller, KIND=VALUE (repeatable): mass, com, length, radius "
     "are relative (0.2 = +20%%); friction=X is absolute, N m s/rad, added to the "
     "controller's viscous friction (the paper's Fig. 5: friction=-0.01). Replaces the "
-    "scenario's own errors (Section 4: friction=-0.01)"
+    "scenario's own errors (default: the scenario's, friction=-0.01 in Section 4; with "
+    "--robot mass=0.2 and friction -50%%)"
 )
 
 

@@ -1,4 +1,4 @@
-"""What the long commands print (a progress bar only on a terminal) and write (--html)."""
+"""What the long commands print (one progress bar, only on a terminal) and write (--html)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import termios
 from pathlib import Path
 
 from sim.cli import main
-from sim.paper.reproduce import progress_bar
+from sim.view.progress import Progress
 
 
 class _Terminal(io.StringIO):
@@ -21,44 +21,67 @@ class _Terminal(io.StringIO):
         return True
 
 
-def test_progress_bar_draws_on_a_terminal_only():
-    for stream, quiet, expect_bar in (
-        (_Terminal(), False, True),
-        (_Terminal(), True, False),
-        (io.StringIO(), False, False),
+def test_progress_bar_draws_only_when_stdout_and_stderr_are_terminals(monkeypatch):
+    for err, out, quiet, expect_bar in (
+        (_Terminal(), _Terminal(), False, True),
+        (_Terminal(), _Terminal(), True, False),
+        (_Terminal(), io.StringIO(), False, False),  # stdout piped: silent
+        (io.StringIO(), _Terminal(), False, False),
     ):
-        with progress_bar(3, quiet=quiet, desc="runs", stream=stream) as bar:
-            for _ in range(3):
-                bar.update(1)
-        text = stream.getvalue()
-        assert ("3/3" in text) is expect_bar, (quiet, text)
+        monkeypatch.setattr(sys, "stdout", out)
+        with Progress(2, stream=err, quiet=quiet) as bar:
+            bar.set_stage("Section 4")
+            bar.update(2)
+            bar.add(1)
+            bar.set_stage("Section 5")
+            bar.update(1, failed=1)
+        text = err.getvalue()
+        assert ("3/3 runs" in text and "Section 5" in text and "1 failed" in text) is expect_bar
         if not expect_bar:
             assert text == ""
 
 
-def test_reproduce_shows_progress_on_a_tty_stderr(tmp_path):
-    """The real command, its stderr on a pseudo-terminal: the bar reaches 2/2 runs."""
-    leader, follower = pty.openpty()
-    # a terminal 100 columns wide (a fresh pty reports 0, and tqdm then draws nothing)
-    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))
-    cmd = [sys.executable, "-m", "sim.cli", "reproduce", "--only", "fig7/cd4", "--jobs", "1",
-           "--out", str(tmp_path)]  # fmt: skip
-    proc = subprocess.run(cmd, stderr=follower, stdout=subprocess.PIPE, timeout=120)
-    os.close(follower)
+def _read_all(fd: int) -> bytes:
     chunks = []
     while True:
         try:
-            data = os.read(leader, 65536)
+            data = os.read(fd, 65536)
         except OSError:
             break
         if not data:
             break
         chunks.append(data)
-    os.close(leader)
+    os.close(fd)
+    return b"".join(chunks)
+
+
+def _pty() -> tuple[int, int]:
+    leader, follower = pty.openpty()
+    # a terminal 100 columns wide (a fresh pty reports 0)
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))
+    return leader, follower
+
+
+def test_reproduce_shows_one_bar_over_sections_4_and_5_on_a_terminal(tmp_path):
+    """The real command on two pseudo-terminals: one bar counts Section 4's 2 runs and
+    Section 5's one scenario (3/3); with stdout piped it draws nothing."""
+    cmd = [sys.executable, "-m", "sim.cli", "reproduce", "--only", "fig7/cd4", "impact",
+           "--jobs", "1", "--out", str(tmp_path)]  # fmt: skip
+    err_leader, err_follower = _pty()
+    out_leader, out_follower = _pty()
+    proc = subprocess.run(cmd, stderr=err_follower, stdout=out_follower, timeout=180)
+    os.close(err_follower)
+    os.close(out_follower)
+    err = _read_all(err_leader).decode(errors="replace")
+    out = _read_all(out_leader).decode(errors="replace")
     assert proc.returncode == 0
-    err = b"".join(chunks).decode(errors="replace")
-    assert "2/2" in err and "runs" in err
-    assert b"2/2" not in proc.stdout  # the table goes to stdout, the bar does not
+    assert "3/3 runs" in err and "Section 4" in err and "Section 5" in err
+    assert "3/3" not in out and "wrote" in out  # the table goes to stdout, the bar does not
+    err_leader, err_follower = _pty()
+    proc = subprocess.run(cmd, stderr=err_follower, stdout=subprocess.PIPE, timeout=180)
+    os.close(err_follower)
+    assert proc.returncode == 0
+    assert _read_all(err_leader) == b""  # stdout is not a terminal: silent
 
 
 def test_run_html_writes_a_self_contained_page(tmp_path, capsys):

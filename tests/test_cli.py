@@ -1,0 +1,201 @@
+"""The CLI never surprises: one-line errors, no ignored flag, help with units and defaults."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import tomllib
+
+import maxwell_control
+from sim.cli import _parser, main
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run_cli(argv: list[str], capsys) -> tuple[int, str, str]:
+    """(exit status, stdout, stderr) of ``maxwell-sim argv``, argparse's exits included."""
+    try:
+        code = main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    cap = capsys.readouterr()
+    return code, cap.out, cap.err
+
+
+def assert_one_line_error(code: int, err: str, *words: str) -> None:
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("maxwell-sim") and "error:" in lines[0], err
+    assert "Traceback" not in err
+    for w in words:
+        assert w in lines[0], (w, err)
+
+
+def _read_only_folder(tmp_path: Path) -> Path:
+    """A folder nobody may write: chmod 555, or /proc where chmod does not bind (root)."""
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    folder.chmod(0o555)
+    try:
+        (folder / "probe").write_text("")
+    except OSError:
+        return folder
+    (folder / "probe").unlink()
+    return Path("/proc")
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["reproduce", "--only", "fig7/cd4"],
+        ["run", "--scenario", "fig7/cd4", "--duration", "0.05"],
+        ["sweep", "--sizes", "0.1", "--kinds", "mass", "--duration", "0.05"],
+    ],
+    ids=["reproduce", "run", "sweep"],
+)
+def test_a_bad_out_folder_is_one_line_and_names_the_folder(tmp_path, capsys, command):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("keep me")
+    for out in (a_file, a_file / "below", _read_only_folder(tmp_path)):
+        code, _, err = run_cli([*command, "--out", str(out)], capsys)
+        assert_one_line_error(code, err, "--out", str(out))
+    assert a_file.read_text() == "keep me"
+
+
+def test_the_real_command_prints_no_traceback(tmp_path):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    proc = subprocess.run(
+        [sys.executable, "-m", "sim.cli", "reproduce", "--out", str(a_file / "x")],
+        capture_output=True, text=True, timeout=120, cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )  # fmt: skip
+    assert_one_line_error(proc.returncode, proc.stderr, "--out")
+
+
+def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys):
+    for address in ("tcp://127.0.0.1:1", "no-port-here"):
+        argv = ["sweep", "--scheduler", address, "--scheduler-timeout", "1", "--sizes", "0.1",
+                "--kinds", "mass", "--duration", "0.05", "--out", str(tmp_path)]  # fmt: skip
+        code, _, err = run_cli(argv, capsys)
+        assert_one_line_error(code, err, "scheduler", address)
+
+
+def test_unknown_only_name_is_an_error_and_leaves_metrics_json_alone(tmp_path, capsys):
+    (tmp_path / "metrics.json").write_text("[1]")
+    code, _, err = run_cli(["reproduce", "--only", "fig7", "fig99", "--out", str(tmp_path)], capsys)
+    assert_one_line_error(code, err, "only", "fig99")
+    assert (tmp_path / "metrics.json").read_text() == "[1]"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.json"]
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["reproduce", "--jobs", "0"],
+        ["reproduce", "--jobs", "-2"],
+        ["sweep", "--jobs", "0"],
+        ["sweep", "--sample", "0"],
+        ["sweep", "--duration", "0"],
+        ["run", "--scenario", "fig5", "--duration", "0"],
+        ["run", "--scenario", "fig5", "--duration", "-1"],
+        ["run", "--scenario", "fig5", "--duration", "nan"],
+        ["run", "--scenario", "fig5", "--duration", "inf"],
+        ["run", "--scenario", "fig5", "--error", "mass"],
+        ["run", "--scenario", "fig5", "--error", "stiffness=0.1"],
+        ["run", "--scenario", "fig5", "--error", "mass=big"],
+        ["run", "--scenario", "fig99"],
+        ["run", "--scenario", "impact", "--duration", "1"],
+        ["run", "--scenario", "fig14", "--error", "mass=0.2"],
+        ["run", "--scenario", "fig12", "--controller", "ipl"],
+        ["run", "--scenario", "fig12", "--html"],
+        ["frobnicate"],
+    ],
+)
+def test_bad_values_are_rejected_in_one_line(argv, tmp_path, capsys):
+    code, out, err = run_cli([*argv, "--out", str(tmp_path)] if argv[0] != "frobnicate" else argv,
+                             capsys)  # fmt: skip
+    assert_one_line_error(code, err)
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_run_honours_error_and_duration(tmp_path, capsys):
+    """``run --scenario fig5 --error mass=0.2 --duration 0.3``: both flags change the run."""
+    recs = {}
+    for name, extra in (
+        ("default", []),
+        ("mass", ["--error", "mass=0.2", "--duration", "0.3"]),
+        ("friction", ["--error", "friction=-0.01", "--duration", "0.3"]),
+    ):
+        out = tmp_path / name
+        argv = [
+            "run",
+            "--scenario",
+            "fig5",
+            "--controller",
+            "nominal",
+            "--quiet",
+            "--out",
+            str(out),
+        ]
+        assert run_cli([*argv, *extra], capsys)[0] == 0
+        recs[name] = json.loads((out / "metrics.json").read_text())[0]
+    assert recs["default"]["duration_s"] == pytest.approx(8.0)
+    assert recs["mass"]["duration_s"] == pytest.approx(0.3)
+    assert recs["friction"]["duration_s"] == pytest.approx(0.3)
+    # a mass error in a horizontal plane is far smaller than the friction error
+    assert recs["mass"]["max_dev_mm"] < 0.5 * recs["friction"]["max_dev_mm"]
+
+
+def test_run_a_whole_figure_writes_it(tmp_path, capsys):
+    code, out, _ = run_cli(["run", "--scenario", "fig7", "--duration", "0.2", "--out",
+                            str(tmp_path)], capsys)  # fmt: skip
+    assert code == 0
+    recs = json.loads((tmp_path / "metrics.json").read_text())
+    assert {(r["case"], r["controller"]) for r in recs} == {
+        (c, k) for c in ("mdkd", "cd4") for k in ("nominal", "ipl")
+    }
+    assert (tmp_path / "fig7.png").stat().st_size > 10_000
+    assert "cd4" in out and "mdkd" in out
+
+
+def test_version_matches_the_package_and_pyproject(capsys):
+    code, out, _ = run_cli(["--version"], capsys)
+    pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert code == 0
+    assert out.strip() == f"maxwell-sim {maxwell_control.__version__}"
+    assert pyproject["project"]["version"] == maxwell_control.__version__
+
+
+def _subparsers(p: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    for action in p._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    return {}
+
+
+def test_help_has_no_rst_and_every_option_states_its_default():
+    top = _parser()
+    parsers = {"": top, **_subparsers(top)}
+    assert set(parsers) >= {"", "reproduce", "run", "list", "sweep"}
+    for name, p in parsers.items():
+        text = p.format_help()
+        assert "``" not in text and ":class:" not in text, name
+        for action in p._actions:
+            if not action.option_strings or action.nargs == 0:
+                continue  # positionals, flags (store_true, --help, --version)
+            if action.required or action.dest == "robot":
+                continue
+            assert "default" in (action.help or ""), (name, action.option_strings)
+    run_help = " ".join(parsers["run"].format_help().split())
+    assert "friction=X is absolute, N m s/rad" in run_help
+    assert "simulated time, s" in run_help
+    sweep_help = " ".join(parsers["sweep"].format_help().split())
+    assert "relative for every kind, friction included" in sweep_help
