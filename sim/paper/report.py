@@ -6,7 +6,9 @@ Writes ``report.md`` and ``report.html`` (with the figures beside it) and
 documented in ``docs/metrics.md`` (:mod:`sim.paper.metrics_schema`).
 
 ``python -m sim.paper.report OUT`` rewrites the report from ``OUT/metrics.json``;
-``--summary`` prints the README's results table.
+``--summary`` prints the README's results table; ``--update-docs`` rewrites the generated
+blocks of README.md and docs/reproduction.md (between ``<!-- NAME:start -->`` and
+``<!-- NAME:end -->``); ``tests/test_paper_claims.py`` checks they equal a fresh run's.
 """
 
 from __future__ import annotations
@@ -100,6 +102,61 @@ def count_line(verdicts: list[Verdict]) -> str:
     return f"{held} of {len(run)} claims hold"
 
 
+def section4_table(records: Iterable[dict[str, Any]]) -> str:
+    """Section 4 per case: nominal and IPL deviations, IPL end points (docs/reproduction.md)."""
+    by = {(r["scenario"], r["case"], r["controller"]): r for r in records}
+    head = (
+        "| figure | case | nominal max dev [mm] | IPL max dev [mm] | IPL max true dev [mm] "
+        "| IPL true end point [m] | C_d⁻¹∫F dt [m] |"
+    )
+    lines = [head, "| --- | --- | --- | --- | --- | --- | --- |"]
+    for (scenario, case, controller), ipl in by.items():
+        nom = by.get((scenario, case, "nominal"))
+        if controller != "ipl" or nom is None or "predicted_final_m" not in ipl:
+            continue
+        end = ", ".join(f"{v:.4f}" for v in ipl["final_true_m"])
+        pred = ", ".join(f"{v:.4f}" for v in ipl["predicted_final_m"])
+        lines.append(
+            f"| {scenario} | {case} | {nom['max_dev_mm']:.2f} | {ipl['max_dev_mm']:.2f} | "
+            f"{ipl['max_dev_true_mm']:.2f} | ({end}) | ({pred}) |"
+        )
+    return "\n".join(lines)
+
+
+#: Generated blocks in the docs: (file relative to the repository, marker, generator).
+DOC_BLOCKS = (
+    ("README.md", "results", lambda recs: _readme_results(recs)),
+    ("docs/reproduction.md", "section4-table", section4_table),
+)
+
+
+def _readme_results(records: list[dict[str, Any]]) -> str:
+    verdicts = evaluate(records)
+    return f"{count_line(verdicts)}:\n\n{summary_table(verdicts)}"
+
+
+def replace_block(text: str, marker: str, content: str) -> str:
+    """``text`` with the lines between ``<!-- marker:start -->`` and ``:end -->`` replaced."""
+    start, end = f"<!-- {marker}:start -->", f"<!-- {marker}:end -->"
+    i, j = text.index(start) + len(start), text.index(end)
+    return text[:i] + "\n" + content + "\n" + text[j:]
+
+
+def read_block(text: str, marker: str) -> str:
+    start, end = f"<!-- {marker}:start -->", f"<!-- {marker}:end -->"
+    return text[text.index(start) + len(start) : text.index(end)].strip("\n")
+
+
+def update_docs(records: list[dict[str, Any]], root: Path) -> list[Path]:
+    """Rewrite the generated blocks of README.md and docs/ from ``records``."""
+    paths = []
+    for rel, marker, make in DOC_BLOCKS:
+        path = Path(root) / rel
+        path.write_text(replace_block(path.read_text(), marker, make(records)))
+        paths.append(path)
+    return paths
+
+
 def report_markdown(records: list[dict[str, Any]], prov: dict[str, Any], folder: Path) -> str:
     verdicts = evaluate(records)
     lines = [
@@ -170,10 +227,19 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("out", type=Path, help="a folder written by maxwell-sim reproduce")
     p.add_argument("--summary", action="store_true", help="print the README's results table")
+    p.add_argument(
+        "--update-docs", action="store_true",
+        help="rewrite the generated tables in README.md and docs/reproduction.md",
+    )  # fmt: skip
     args = p.parse_args(argv)
     records = json.loads((args.out / "metrics.json").read_text())
     if args.summary:
-        print(summary_table(evaluate(records)))
+        print(_readme_results(records))
+        return 0
+    if args.update_docs:
+        root = Path(__file__).resolve().parent.parent.parent
+        for path in update_docs(records, root):
+            print(f"updated {path}")
         return 0
     prov_path = args.out / "provenance.json"
     prov = json.loads(prov_path.read_text()) if prov_path.exists() else provenance()
