@@ -20,7 +20,9 @@ FENCE = re.compile(r"^( *)```python\n(.*?)^\1```", re.M | re.S)
 def python_blocks(path: Path) -> list[str]:
     blocks = []
     for indent, body in FENCE.findall(path.read_text()):
-        lines = [line[len(indent) :] if line.startswith(indent) else line for line in body.splitlines()]
+        lines = [
+            line[len(indent) :] if line.startswith(indent) else line for line in body.splitlines()
+        ]
         blocks.append("\n".join(lines) + "\n")
     return blocks
 
@@ -39,9 +41,7 @@ def test_the_pages_have_python_blocks():
     assert sum(p.name == "README.md" for p, _, _ in BLOCKS) >= 3
 
 
-@pytest.mark.parametrize(
-    "path,index,code", BLOCKS, ids=[f"{p.name}-{i}" for p, i, _ in BLOCKS]
-)
+@pytest.mark.parametrize("path,index,code", BLOCKS, ids=[f"{p.name}-{i}" for p, i, _ in BLOCKS])
 def test_python_block_runs_from_a_temporary_folder(path, index, code, tmp_path):
     proc = _run([sys.executable, "-c", code], tmp_path)
     assert proc.returncode == 0, f"{path.name} block {index}:\n{code}\n{proc.stderr[-3000:]}"

@@ -1,6 +1,7 @@
 """The paper's Section 4, reproduced by `maxwell-sim reproduce` and checked record by record."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -109,3 +110,101 @@ def test_length_error_shows_as_a_scaling_of_the_true_endpoint(reproduced):
     assert r["max_dev_mm"] < 1.0 < r["max_dev_true_mm"]
     ratio = np.divide(r["final_true_m"], r["final_m"])
     assert np.all((ratio > 0.75) & (ratio < 0.95))  # the model's links are 20% longer
+
+
+# -- the report, the generated docs, provenance and the schema of metrics.json ---------------
+
+
+def test_report_md_and_html_list_every_claim_with_the_figures(reproduced):
+    from sim.paper.claims import CLAIMS, evaluate
+    from sim.paper.report import count_line
+
+    out, records, _ = reproduced
+    verdicts = evaluate(records)
+    assert len(verdicts) == len(CLAIMS) >= 20 and all(v.holds is not None for v in verdicts)
+    md, page = (out / "report.md").read_text(), (out / "report.html").read_text()
+    assert count_line(verdicts) in md and count_line(verdicts) in page
+    for v in verdicts:
+        assert v.claim.paper in md and v.measured in md
+    for name in FIGURES:
+        assert f"({name}.png)" in md and f"src='{name}.png'" in page
+
+
+def test_readme_and_reproduction_tables_are_the_generated_ones(reproduced):
+    from sim.paper.report import DOC_BLOCKS, read_block
+
+    _, records, _ = reproduced
+    root = Path(__file__).resolve().parent.parent
+    for rel, marker, make in DOC_BLOCKS:
+        assert read_block((root / rel).read_text(), marker) == make(records), (
+            f"{rel} is stale: python -m sim.paper.report OUT --update-docs"
+        )
+
+
+def test_provenance_names_versions_commit_command_and_date(reproduced):
+    import datetime
+    import platform
+
+    import pinocchio
+
+    import maxwell_control
+
+    out, _, _ = reproduced
+    prov = json.loads((out / "provenance.json").read_text())
+    assert prov["version"] == maxwell_control.__version__
+    assert prov["numpy"] == np.__version__ and prov["pinocchio"] == pinocchio.__version__
+    assert prov["python"] == platform.python_version()
+    assert prov["command"].startswith("maxwell-sim reproduce --out")
+    assert datetime.datetime.fromisoformat(prov["date_utc"]).tzinfo is not None
+    assert prov["git_commit"] is None or len(prov["git_commit"].split("+")[0]) == 40
+    assert prov["wall_time_s"] > 0
+
+
+def _is(type_: str, v) -> bool:
+    alts = type_.split("|")
+    if v is None:
+        return "null" in alts
+    ok = {
+        "string": lambda x: isinstance(x, str),
+        "boolean": lambda x: isinstance(x, bool),
+        "integer": lambda x: isinstance(x, int) and not isinstance(x, bool),
+        "number": lambda x: isinstance(x, int | float) and not isinstance(x, bool),
+        "pair": lambda x: (
+            isinstance(x, list)
+            and len(x) == 2
+            and all(e is None and "null" in alts or isinstance(e, int | float) for e in x)
+        ),
+    }
+    return any(ok[a](v) for a in alts if a != "null")
+
+
+def test_metrics_json_keys_are_exactly_the_documented_ones_with_their_types(reproduced):
+    from sim.paper.metrics_schema import KEYS, markdown
+
+    _, records, _ = reproduced
+    assert isinstance(records, list)
+    written = {k for r in records for k in r}
+    assert written == set(KEYS), (written - set(KEYS), set(KEYS) - written)
+    for r in records:
+        for k, v in r.items():
+            assert _is(KEYS[k].type, v), (r["scenario"], r["controller"], k, v)
+    docs = Path(__file__).resolve().parent.parent / "docs" / "metrics.md"
+    assert docs.read_text() == markdown(), "python -m sim.paper.metrics_schema > docs/metrics.md"
+
+
+def test_a_claim_fails_when_its_record_says_otherwise_and_is_not_run_without_it(reproduced):
+    from sim.paper.claims import evaluate
+
+    _, records, _ = reproduced
+    worse = [dict(r) for r in records]
+    for r in worse:
+        if (r["scenario"], r["controller"]) == ("fig5", "ipl"):
+            r["max_dev_mm"] = 5.0  # IPL no longer within 1 mm
+    before = {v.claim.paper: v.holds for v in evaluate(records)}
+    after = {v.claim.paper: v.holds for v in evaluate(worse)}
+    changed = [k for k in before if before[k] != after[k]]
+    assert len(changed) == 1 and "IPL tracks the desired trajectory" in changed[0]
+    assert after[changed[0]] is False
+    only_fig7 = [r for r in records if r["scenario"] == "fig7"]
+    verdicts = evaluate(only_fig7)
+    assert {v.claim.figure for v in verdicts if v.holds is not None} == {"Fig. 7"}

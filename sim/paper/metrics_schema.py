@@ -7,6 +7,8 @@ exactly :data:`KEYS`, that their values have the stated types, and that
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 INTRO = """\
 `metrics.json` (written by `maxwell-sim reproduce` and `maxwell-sim run`) is a JSON list
 of records, one per run. Every record has `scenario`, `case` and `controller`; the other
@@ -23,8 +25,6 @@ values); `null` means "did not happen" (a stop never reached) or "not measured b
 run" (a guarded run keeps no sensor log).
 """
 
-
-from dataclasses import dataclass
 
 S4 = "fig5-fig10"
 PUSH = "fig14, joint_limit"
