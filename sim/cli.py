@@ -64,6 +64,11 @@ def _add_output_options(p: argparse.ArgumentParser, default_out: str) -> None:
         "--out", type=Path, default=Path(default_out),
         help=f"output folder, created if missing (default: {default_out})",
     )  # fmt: skip
+    p.add_argument(
+        "--figure-format", nargs="+", choices=("png", "svg", "pdf"), default=["png"],
+        metavar="FORMAT",
+        help="figure files: png (160 dpi) and/or the vector formats svg, pdf (default: png)",
+    )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="print nothing (no table, no progress bar)")
 
 
@@ -200,7 +205,7 @@ def _run_section5(args: argparse.Namespace) -> int:
                 f"{flag}: not available for the Section 5 scenario {args.scenario} "
                 "(it runs its own set of controllers, errors and durations)"
             )
-    records, _ = reproduce_section5(args.out, [args.scenario], 1)
+    records, _ = reproduce_section5(args.out, [args.scenario], 1, formats=tuple(args.figure_format))
     (args.out / "metrics.json").write_text(json.dumps(records, indent=2))
     if not args.quiet:
         print(format_summary(records))
@@ -221,6 +226,8 @@ def _run_section4(args: argparse.Namespace) -> int:
     if args.duration is not None:
         scenarios = [replace(s, duration=args.duration) for s in scenarios]
     controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
+    if len(controllers) == 1 and args.figure_format != ["png"]:
+        raise CliError("--figure-format: a figure needs both controllers (--controller both)")
     results = {}
     with Progress(len(scenarios) * len(controllers), quiet=args.quiet) as bar:
         for s in scenarios:
@@ -232,7 +239,7 @@ def _run_section4(args: argparse.Namespace) -> int:
         res.save(args.out / f"{key.replace('/', '_')}_{c}.npz")
     (args.out / "metrics.json").write_text(json.dumps(records, indent=2))
     if len(controllers) == 2:
-        write_figures(results, scenarios, args.out)
+        write_figures(results, scenarios, args.out, tuple(args.figure_format))
     if args.html:
         paths = write_html(results, scenarios, args.out / "html", quiet=args.quiet)
         if not args.quiet:
@@ -245,6 +252,8 @@ def _run_section4(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     _check_out(args.out)
     if args.robot:
+        if args.figure_format != ["png"]:
+            raise CliError("--figure-format: not available with --robot (PNG only)")
         return _run_robot(args)
     from sim.paper.section5 import SCENARIOS as SECTION5
     from sim.paper.section5_report import FIGURE_SCENARIO
@@ -277,7 +286,10 @@ def _dispatch(args: argparse.Namespace, argv: list[str]) -> int:
         select_section4(args.only)  # an unknown name fails before the folder is touched
         _check_out(args.out)
         command = shlex.join(["maxwell-sim", *argv])
-        reproduce(args.out, args.only, args.jobs, args.quiet, args.save_results, args.html, command)
+        reproduce(
+            args.out, args.only, args.jobs, args.quiet, args.save_results, args.html, command,
+            tuple(args.figure_format),
+        )  # fmt: skip
         return 0
     if args.command == "sweep":
         from sim.studies.sweep import main as sweep_main
@@ -291,6 +303,9 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``maxwell-sim``; returns the exit status (0 ok, 1 failed sweep runs, 2 an error)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     args = _parser().parse_args(argv)
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only: never a window, also without a display
     try:
         return _dispatch(args, argv)
     except (MaxwellControlError, CliError) as exc:

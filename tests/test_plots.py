@@ -66,3 +66,84 @@ def test_case_colours_never_look_like_nominal_or_ipl(runs):
     # one legend for the figure, none per panel (Fig. 7 had six entries in each panel)
     assert len(fig.legends) == 1 and all(ax.get_legend() is None for ax in fig.axes)
     plots.plt.close(fig)
+
+
+@pytest.fixture(scope="module")
+def section4_figures():
+    """Every Section 4 figure of ``maxwell-sim reproduce``, from the paper's scenarios."""
+    from sim.paper.reproduce import make_figures, run_all
+    from sim.paper.section4 import section4_scenarios
+
+    scenarios = section4_scenarios()
+    figs = make_figures(run_all(scenarios, jobs=2), scenarios)
+    yield figs
+    for fig in figs.values():
+        plots.plt.close(fig)
+
+
+def _legend_boxes(fig):
+    fig.canvas.draw()
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    legends += list(fig.legends)
+    return [lg.get_window_extent() for lg in legends]
+
+
+def test_no_legend_box_covers_a_plotted_point_in_the_section4_figures(section4_figures):
+    assert set(section4_figures) == {
+        "fig5", "fig6", "overview", "fig7", "fig8", "fig9", "fig10"
+    }  # fmt: skip
+    covered = []
+    for name, fig in section4_figures.items():
+        boxes = _legend_boxes(fig)
+        assert boxes, name
+        for ax in fig.axes:
+            for line in ax.get_lines():
+                xy = line.get_xydata()
+                if len(xy) == 0 or not line.get_visible():
+                    continue
+                pts = ax.transData.transform(xy)
+                for box in boxes:
+                    inside = (
+                        (pts[:, 0] > box.x0) & (pts[:, 0] < box.x1)
+                        & (pts[:, 1] > box.y0) & (pts[:, 1] < box.y1)
+                    )  # fmt: skip
+                    if inside.any():
+                        covered.append((name, ax.get_title(), line.get_label()))
+    assert covered == [], covered
+
+
+def test_the_overlap_check_sees_a_legend_on_the_data(runs):
+    fig, ax = plots.plt.subplots()
+    ax.plot([0, 1], [0, 1], label="a line")
+    ax.plot([0, 1], [0.5, 0.5], label="another")
+    ax.legend(loc="center")
+    (box,) = _legend_boxes(fig)
+    pts = ax.transData.transform(ax.get_lines()[1].get_xydata())
+    mid = ax.transData.transform([[0.5, 0.5]])[0]
+    assert box.x0 < mid[0] < box.x1 and box.y0 < mid[1] < box.y1  # the check's premise
+    assert len(pts) == 2
+    plots.plt.close(fig)
+
+
+def test_fig6_shows_the_whole_run(section4_figures):
+    for ax in section4_figures["fig6"].axes:
+        assert ax.get_xlim()[1] == pytest.approx(8.0, abs=0.01)
+
+
+def test_fig10_says_the_length_case_is_in_the_controllers_frame(section4_figures):
+    title = section4_figures["fig10"].texts[0].get_text()
+    assert "controller's model" in title and "length" in title
+
+
+def test_png_at_150_dpi_or_more_and_vector_formats_on_request(runs, tmp_path):
+    from PIL import Image
+
+    fig = plots.trajectory_figure(runs, "t")
+    paths = plots.save_all(fig, tmp_path / "f", ("png", "svg", "pdf"))
+    assert [p.name for p in paths] == ["f.png", "f.svg", "f.pdf"]
+    dpi = Image.open(paths[0]).info["dpi"]
+    assert min(dpi) >= 150
+    assert paths[1].read_text().lstrip().startswith("<?xml") and "<svg" in paths[1].read_text()
+    assert paths[2].read_bytes().startswith(b"%PDF")
+    with pytest.raises(plots.ParameterError):
+        plots.save_all(plots.trajectory_figure(runs, "t"), tmp_path / "g", ("jpg",))

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from maxwell_control import ParameterError
 from sim.loop.metrics import deviation_metrics
@@ -111,27 +112,32 @@ def format_table(records: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def write_figures(
-    results: dict[tuple[str, str], SimulationResult], scenarios: list[Scenario], out: Path
-) -> list[Path]:
+def make_figures(
+    results: dict[tuple[str, str], SimulationResult],
+    scenarios: list[Scenario],
+    data: dict[str, np.ndarray] | None = None,
+) -> dict[str, Figure]:
+    """The Section 4 figures the results allow, by name (``fig5`` ... ``fig10``, ``overview``).
+
+    Live matplotlib figures (a notebook shows them inline); ``data``, when given, receives
+    ``fig6_q_desired`` (rad, the IK of r_c). :func:`write_figures` saves them.
+    """
     by_key = {s.key: s for s in scenarios}
 
     def runs(key: str) -> dict[str, SimulationResult]:
         return {c: results[(key, c)] for c in CONTROLLERS if (key, c) in results}
 
-    paths = []
+    figs: dict[str, Figure] = {}
     if "fig5/friction" in by_key:
         r = runs("fig5/friction")
-        paths.append(
-            plots.save(plots.trajectory_figure(r, "Fig. 5: friction error"), out / "fig5.png")
-        )
+        figs["fig5"] = plots.trajectory_figure(r, "Fig. 5: friction error")
         s = by_key["fig5/friction"]
         model = finger_model(apply_errors(s.true_params, s.errors))
         q_des = plots.desired_joint_path(model, np.array(s.q0), r["ipl"].r_c_world)
-        np.save(out / "fig6_q_desired.npy", q_des)
-        fig = plots.joint_figure(r, q_des, "Fig. 6: joint angles, friction error")
-        paths.append(plots.save(fig, out / "fig6.png"))
-        paths.append(plots.save(plots.overview_figure(r, q_des), out / "overview.png"))
+        if data is not None:
+            data["fig6_q_desired"] = q_des
+        figs["fig6"] = plots.joint_figure(r, q_des, "Fig. 6: joint angles, friction error")
+        figs["overview"] = plots.overview_figure(r, q_des)
     cases7 = [
         (k.split("/")[1], runs(k))
         for k in ("fig5/friction", "fig7/mdkd", "fig7/cd4")
@@ -141,24 +147,43 @@ def write_figures(
         names = {"friction": "Md=0.5, Kd=100, Cd=2", "mdkd": "Md=2, Kd=1000, Cd=2",
                  "cd4": "Md=2, Kd=1000, Cd=4"}  # fmt: skip
         cases7 = [(names[c], r) for c, r in cases7]
-        fig = plots.cases_figure(cases7, "Fig. 7: varying M_d, K_d, C_d")
-        paths.append(plots.save(fig, out / "fig7.png"))
+        figs["fig7"] = plots.cases_figure(cases7, "Fig. 7: varying M_d, K_d, C_d")
     if "fig8/sequential" in by_key:
         extra = (
             ("desired SIMUL.", results[("fig8/simultaneous", "ipl")])
             if "fig8/simultaneous" in by_key
             else None
         )
-        fig = plots.force_and_trajectory_figure(runs("fig8/sequential"), "Fig. 8: Y then X", extra)
-        paths.append(plots.save(fig, out / "fig8.png"))
+        figs["fig8"] = plots.force_and_trajectory_figure(
+            runs("fig8/sequential"), "Fig. 8: Y then X", extra
+        )
     if "fig9/circular" in by_key:
-        fig = plots.force_and_trajectory_figure(runs("fig9/circular"), "Fig. 9: turning force")
-        paths.append(plots.save(fig, out / "fig9.png"))
+        figs["fig9"] = plots.force_and_trajectory_figure(
+            runs("fig9/circular"), "Fig. 9: turning force"
+        )
     cases10 = [(k.split("/")[1], runs(k)) for k in by_key if k.startswith("fig10/")]
     if cases10:
-        fig = plots.cases_figure(cases10, "Fig. 10: 20% parameter errors", show_desired_each=False)
-        paths.append(plots.save(fig, out / "fig10.png"))
-    return paths
+        figs["fig10"] = plots.cases_figure(
+            cases10,
+            "Fig. 10: 20% parameter errors (endpoints through the controller's model: "
+            "the length case in its own, 20% longer frame)",
+            show_desired_each=False,
+        )
+    return figs
+
+
+def write_figures(
+    results: dict[tuple[str, str], SimulationResult],
+    scenarios: list[Scenario],
+    out: Path,
+    formats: tuple[str, ...] = ("png",),
+) -> list[Path]:
+    """Save :func:`make_figures` into ``out`` as ``NAME.png`` (and ``.svg`` / ``.pdf``)."""
+    data: dict[str, np.ndarray] = {}
+    figs = make_figures(results, scenarios, data)
+    if "fig6_q_desired" in data:
+        np.save(out / "fig6_q_desired.npy", data["fig6_q_desired"])
+    return [p for name, fig in figs.items() for p in plots.save_all(fig, out / name, formats)]
 
 
 #: Section 4 figure names that ``--only`` accepts besides the scenarios' names and keys.
@@ -201,13 +226,15 @@ def reproduce(
     save_results: bool = False,
     html: bool = False,
     command: str | None = None,
+    formats: tuple[str, ...] = ("png",),
 ) -> list[dict[str, Any]]:
     """Run Sections 4 and 5; write figures, ``metrics.json`` and the report to ``out``.
 
     ``only``: scenario or figure names (see :func:`known_names`); ``jobs``: worker
     processes (default: cores, at most 4); ``command``: the command line recorded in the
-    provenance (default: this call). With ``html``, also one self-contained meshcat
-    animation per scenario in ``out/html``. One progress bar covers every stage.
+    provenance (default: this call); ``formats``: figure files, ``png`` and any of ``svg``,
+    ``pdf``. With ``html``, also one self-contained meshcat animation per scenario in
+    ``out/html``. One progress bar covers every stage.
     """
     from sim.paper.report import provenance, write_report
     from sim.paper.section5_report import format_summary, reproduce_section5, select
@@ -227,13 +254,13 @@ def reproduce(
         records = [record(s, c, results[(s.key, c)]) for s in scenarios for c in CONTROLLERS]
         add_joint_deviation(records, results, scenarios)
         bar.set_stage("Section 4 figures")
-        write_figures(results, scenarios, out)
+        write_figures(results, scenarios, out, formats)
         if save_results:
             for (key, c), res in results.items():
                 res.save(out / f"{key.replace('/', '_')}_{c}.npz")
         bar.set_stage("Section 5")
         records5, _ = reproduce_section5(
-            out, only, jobs, save_results, progress=lambda name: bar.update(1)
+            out, only, jobs, save_results, progress=lambda name: bar.update(1), formats=formats
         )
         all_records = records + records5
         (out / "metrics.json").write_text(json.dumps(all_records, indent=2))

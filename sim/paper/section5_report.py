@@ -107,7 +107,7 @@ def fig12(runs: dict[str, SimulationResult]):
             if r is not None:
                 a.plot(1e3 * r.r_e_model_world[:, 0], 1e3 * r.r_e_model_world[:, 1], **st)
         plots._xy_axes(a, "(a) endpoint displacement")
-        a.legend(loc="best", fontsize=8)
+        plots.legend_below(a, ncol=2, fontsize=7)
         qd = runs["joint"].q_ref
         for j, ls in ((0, "-"), (1, "--")):
             b.plot(ref.t, np.degrees(qd[:, j]), color="black", linestyle=ls, linewidth=1.0,
@@ -158,8 +158,10 @@ def _xy_time(ax, r: SimulationResult, key: str, title: str) -> None:
     _pad(ax, r)
     for j, name in ((0, "x"), (1, "y")):
         ls = "-" if j == 0 else "-."
-        ax.plot(r.t, 1e3 * r.r_c_world[:, j], color="black", linestyle="--", linewidth=1.0,
-                label=f"desired {name}")  # fmt: skip
+        # desired x dashed, desired y dash-dot-dot: both black, unlike the grey dotted pad
+        desired = {"linestyle": "--" if j == 0 else (0, (6, 2, 1, 2, 1, 2)), "color": "black"}
+        ax.plot(r.t, 1e3 * r.r_c_world[:, j], linewidth=1.2, label=f"desired {name}",
+                **desired)  # fmt: skip
         st = _style(key)
         st.update(linestyle=ls, label=f"{st['label']} {name}")
         ax.plot(r.t, 1e3 * r.r_e_true_world[:, j], **st)
@@ -194,10 +196,11 @@ def fig15(runs):
 
 
 def fig16(runs):
+    """Fig. 16 (b): joint angles under IPL. Its panel (a), the endpoint, is Fig. 14 (b)."""
     r = runs["ipl"]
     with plt.rc_context(RC):
-        fig, (a, b) = _fig(2, "Fig. 16: proposed control, joint 2 reaches its stop")
-        _xy_time(a, r, "ipl", "(a) endpoint")
+        fig, (b,) = _fig(1, "Fig. 16: proposed control, joint 2 reaches its stop "
+                         "(endpoint: Fig. 14 (b))", width=6.4)  # fmt: skip
         for j, ls in ((0, "-"), (1, "-.")):
             st = _style("ipl")
             st.update(linestyle=ls, label=f"joint {j + 1}")
@@ -207,7 +210,7 @@ def fig16(runs):
         b.set_xlabel("time [s]")
         b.set_ylabel("joint angle [deg]")
         b.set_title("(b) joint angles")
-        b.legend(loc="best", fontsize=8)
+        plots.legend_below(b, ncol=3, fontsize=8)
         fig.tight_layout()
     return fig
 
@@ -317,7 +320,7 @@ def voigt_vs_maxwell(runs):
             ax.axvline(env.t_hold_start, color="grey", linestyle=":", linewidth=0.8)
             ax.axvline(env.t_release, color="grey", linestyle="--", linewidth=0.8)
             ax.set_xlabel("time [s] (dotted: hold starts)")
-            ax.legend(loc="best", fontsize=6)
+            plots.legend_below(ax, ncol=2, fontsize=7)
         fig.tight_layout()
     return fig
 
@@ -383,29 +386,35 @@ def run_section5(
     return {n: done[n] for n in names}
 
 
-def write_figures(results: dict[str, tuple[dict, list]], out: Path) -> list[Path]:
-    out = Path(out)
-    paths = []
+def make_figures(results: dict[str, tuple[dict, list]]) -> dict[str, Any]:
+    """The Section 5 figures the results allow, by name, as live matplotlib figures."""
+    figs: dict[str, Any] = {}
     if "fig12" in results:
-        paths.append(plots.save(fig12(results["fig12"][0]), out / "fig12.png"))
+        figs["fig12"] = fig12(results["fig12"][0])
     if "fig14" in results:
         runs = results["fig14"][0]
-        figures = (("fig14", fig14), ("fig15", fig15), ("fig16", fig16),
-                   ("fig14_nominal", fig14_nominal))  # fmt: skip
-        for name, fn in figures:
-            paths.append(plots.save(fn(runs), out / f"{name}.png"))
+        for name, fn in (("fig14", fig14), ("fig15", fig15), ("fig16", fig16),
+                         ("fig14_nominal", fig14_nominal)):  # fmt: skip
+            figs[name] = fn(runs)
     if "singularity" in results:
-        paths.append(plots.save(singularity(results["singularity"][0]), out / "singularity.png"))
+        figs["singularity"] = singularity(results["singularity"][0])
     if "joint_limit" in results:
         no_wall = results["fig14"][0]["ipl"] if "fig14" in results else None
-        fig = joint_limit(results["joint_limit"][0], no_wall)
-        paths.append(plots.save(fig, out / "joint_limit.png"))
+        figs["joint_limit"] = joint_limit(results["joint_limit"][0], no_wall)
     if "voigt_vs_maxwell" in results:
-        fig = voigt_vs_maxwell(results["voigt_vs_maxwell"][0])
-        paths.append(plots.save(fig, out / "voigt_vs_maxwell.png"))
+        figs["voigt_vs_maxwell"] = voigt_vs_maxwell(results["voigt_vs_maxwell"][0])
     if "impact" in results:
-        paths.append(plots.save(impact(results["impact"][0]), out / "impact.png"))
-    return paths
+        figs["impact"] = impact(results["impact"][0])
+    return figs
+
+
+def write_figures(
+    results: dict[str, tuple[dict, list]], out: Path, formats: tuple[str, ...] = ("png",)
+) -> list[Path]:
+    """Save :func:`make_figures` into ``out`` as ``NAME.png`` (and ``.svg`` / ``.pdf``)."""
+    out = Path(out)
+    figs = make_figures(results)
+    return [p for name, fig in figs.items() for p in plots.save_all(fig, out / name, formats)]
 
 
 SUMMARY_KEYS = (
@@ -436,6 +445,7 @@ def reproduce_section5(
     jobs: int,
     save_results: bool = False,
     progress: Callable[[str], None] | None = None,
+    formats: tuple[str, ...] = ("png",),
 ) -> tuple[list[dict[str, Any]], float]:
     """Run Section 5 and the future-work scenarios; write their figures. (records, seconds).
 
@@ -445,7 +455,7 @@ def reproduce_section5(
     names = select(only)
     results = run_section5(names, jobs, progress)
     records = [rec for n in names for rec in results[n][1]]
-    write_figures(results, out)
+    write_figures(results, out, formats)
     if save_results:
         for n, (runs, _) in results.items():
             for c, res in runs.items():

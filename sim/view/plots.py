@@ -6,7 +6,13 @@ panel (Figs. 7, 10) take their colours from ``CASE_COLORS``, which holds neither
 blue, and share one legend under the panels; forces are green (x) and purple (y).
 Axes are labelled with units; displacements are shown in millimetres. Every figure is
 drawn inside ``plt.rc_context(RC)``; other modules that plot (notebooks, later figures)
-use ``STYLE`` and ``RC`` from here rather than their own.
+use ``STYLE`` and ``RC`` from here rather than their own. Legends sit outside the data
+when a panel is dense (below the axes), and ``tests/test_plots.py`` checks that no legend
+box covers a plotted point in the Section 4 figures.
+
+No backend is chosen here: a notebook shows the figures inline, a script on a machine
+without a display gets matplotlib's headless default (Agg), and ``maxwell-sim`` selects
+Agg itself. PNGs are written at :data:`PNG_DPI`; :func:`save_all` adds SVG or PDF.
 """
 
 from __future__ import annotations
@@ -14,16 +20,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+import pinocchio as pin
+from matplotlib.lines import Line2D
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-
-from maxwell_control import RobotModel  # noqa: E402
-from sim.loop.runner import SimulationResult  # noqa: E402
+from maxwell_control import ParameterError, RobotModel
+from sim.loop.runner import SimulationResult
 
 STYLE = {
     "desired": {"color": "black", "linestyle": "--", "linewidth": 1.6, "label": "desired",
@@ -35,9 +38,13 @@ STYLE = {
 }  # fmt: skip
 #: Colours for cases within one panel: no red and no blue (those mean nominal and IPL).
 CASE_COLORS = ["#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#17becf", "#e377c2", "#7f7f7f"]
+#: Resolution of every saved PNG, dots per inch (print quality).
+PNG_DPI = 160
+#: The vector formats :func:`save_all` writes besides PNG.
+FORMATS = ("png", "svg", "pdf")
 RC = {
-    "figure.dpi": 110,
-    "savefig.dpi": 130,
+    "figure.dpi": 100,
+    "savefig.dpi": PNG_DPI,
     "savefig.bbox": "tight",
     "font.size": 10,
     "axes.titlesize": 11,
@@ -54,6 +61,11 @@ RC = {
 
 def _xy(ax, xy_m: np.ndarray, **kw) -> None:
     ax.plot(1e3 * xy_m[:, 0], 1e3 * xy_m[:, 1], **kw)
+
+
+def legend_below(ax, ncol: int = 3, **kw) -> None:
+    """The axes' legend under its x label, off the data."""
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=ncol, **kw)
 
 
 def _xy_axes(ax, title: str) -> None:
@@ -114,7 +126,7 @@ def joint_figure(runs: dict[str, SimulationResult], q_desired: np.ndarray, title
             ax.set_xlabel("time [s]")
             ax.set_ylabel(f"joint {j + 1} angle [deg]")
             ax.set_title(f"({chr(97 + j)}) joint {j + 1}")
-            ax.set_xlim(0, min(t[-1], 2.0))
+            ax.set_xlim(0, t[-1])  # the whole run: the convergence the paper stresses
         np.atleast_1d(axes)[0].legend(loc="best")
         fig.suptitle(title)
         fig.tight_layout()
@@ -170,7 +182,7 @@ def force_and_trajectory_figure(
         ax_f.set_xlabel("time [s]")
         ax_f.set_ylabel("force [N]")
         ax_f.set_title("(a) applied force")
-        ax_f.legend(loc="best")
+        legend_below(ax_f, ncol=2)
         _xy(ax_xy, ref.r_c_world, **STYLE["desired"])
         for c in ("nominal", "ipl"):
             _xy(ax_xy, runs[c].r_e_model_world, **STYLE[c])
@@ -178,7 +190,7 @@ def force_and_trajectory_figure(
             label, res = extra
             _xy(ax_xy, res.r_c_world, color="grey", linestyle=":", linewidth=1.6, label=label)
         _xy_axes(ax_xy, "(b) endpoint trajectory")
-        ax_xy.legend(loc="best", fontsize=8)
+        legend_below(ax_xy, ncol=2, fontsize=8)
         fig.suptitle(title)
         fig.tight_layout()
     return fig
@@ -199,7 +211,7 @@ def overview_figure(runs: dict[str, SimulationResult], q_desired: np.ndarray):
         for c in ("nominal", "ipl"):
             _xy(ax_xy, runs[c].r_e_model_world, **STYLE[c])
         _xy_axes(ax_xy, "(a) fingertip path, 0.2 N in x and y for 0.5 s")
-        ax_xy.legend(loc="upper left")
+        legend_below(ax_xy, ncol=3)
         end = min(ref.t[-1], 2.0)
         ax_q.plot(ref.t, np.degrees(q_desired[:, 1]), **STYLE["desired"])
         for c in ("nominal", "ipl"):
@@ -217,6 +229,22 @@ def overview_figure(runs: dict[str, SimulationResult], q_desired: np.ndarray):
 
 
 def save(fig, path: Path) -> Path:
-    fig.savefig(path)
+    """Write ``fig`` to ``path`` (its suffix names the format; PNG at :data:`PNG_DPI`), close it."""
+    fig.savefig(path, dpi=PNG_DPI)
     plt.close(fig)
     return path
+
+
+def save_all(fig, stem: Path, formats: Sequence[str] = ("png",)) -> list[Path]:
+    """Write ``fig`` as ``stem.png`` and any of ``svg``, ``pdf``; close it. Returns the paths."""
+    bad = [f for f in formats if f not in FORMATS]
+    if bad or not formats:
+        raise ParameterError("formats", list(formats), f"must be some of {FORMATS}")
+    stem = Path(stem)
+    paths = []
+    for f in dict.fromkeys(formats):
+        path = stem.with_name(f"{stem.name}.{f}")
+        fig.savefig(path, dpi=PNG_DPI)
+        paths.append(path)
+    plt.close(fig)
+    return paths
