@@ -456,3 +456,19 @@ def test_the_per_joint_gains_stand_quantised_encoder_readings():
         ideal["joint_max_dev_before_limit_mm"], rel=0.05
     )
     assert np.all(np.less(coarse["joint_max_torque_step_nm"], 0.25 * LIMITS_NM))
+
+
+def test_fig14_draws_desired_x_and_y_in_two_styles_and_fig16_only_the_joints():
+    from sim.paper import section5_report
+
+    runs = results("fig14")[0]
+    fig = section5_report.fig14(runs)
+    for ax in fig.axes:
+        # the dash pattern as drawn (matplotlib has no public getter for it)
+        dash = {ln.get_label(): ln._dash_pattern for ln in ax.get_lines()}
+        assert dash["desired x"] != dash["desired y"] != dash["human pad surface"], dash
+    section5_report.plt.close(fig)
+    fig = section5_report.fig16(runs)
+    (ax,) = fig.axes  # panel (a) would repeat Fig. 14 (b)
+    assert "joint" in ax.get_ylabel()
+    section5_report.plt.close(fig)
