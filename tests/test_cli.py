@@ -10,7 +10,6 @@ import sys
 from pathlib import Path
 
 import pytest
-import tomllib
 
 import maxwell_control
 from sim.cli import _parser, main
@@ -168,10 +167,10 @@ def test_run_a_whole_figure_writes_it(tmp_path, capsys):
 
 def test_version_matches_the_package_and_pyproject(capsys):
     code, out, _ = run_cli(["--version"], capsys)
-    pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())
     assert code == 0
-    assert out.strip() == f"maxwell-sim {maxwell_control.__version__}"
-    assert pyproject["project"]["version"] == maxwell_control.__version__
+    assert (
+        out.strip() == f"maxwell-sim {maxwell_control.__version__}"
+    )  # = pyproject's (test_package)
 
 
 def _subparsers(p: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:

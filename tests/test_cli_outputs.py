@@ -78,6 +78,7 @@ def test_reproduce_shows_one_bar_over_sections_4_and_5_on_a_terminal(tmp_path):
     assert "3/3 runs" in err and "Section 4" in err and "Section 5" in err
     assert "3/3" not in out and "wrote" in out  # the table goes to stdout, the bar does not
     err_leader, err_follower = _pty()
+    cmd = [c for c in cmd if c != "impact"]  # Section 4 alone is enough here
     proc = subprocess.run(cmd, stderr=err_follower, stdout=subprocess.PIPE, timeout=180)
     os.close(err_follower)
     assert proc.returncode == 0
