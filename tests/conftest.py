@@ -17,3 +17,13 @@ def finger():
 @pytest.fixture
 def q_initial():
     return Q_INITIAL.copy()
+
+
+#: The longest files first, so that with ``-n 2 --dist loadfile`` (the README's command)
+#: they start at once on the two workers and the short files fill in around them.
+LONGEST_FIRST = ("test_section5.py", "test_notebooks.py", "test_paper_claims.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
