@@ -31,7 +31,7 @@ BLOCKS = [(p, i, b) for p in PAGES for i, b in enumerate(python_blocks(p))]
 
 
 def _run(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # no backend chosen: the headless default
     return subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
 
 

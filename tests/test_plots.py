@@ -125,6 +125,15 @@ def test_the_overlap_check_sees_a_legend_on_the_data(runs):
     plots.plt.close(fig)
 
 
+def test_every_text_of_the_section4_figures_fits_on_the_figure(section4_figures):
+    for name, fig in section4_figures.items():
+        fig.canvas.draw()
+        width = fig.bbox.width
+        for text in fig.texts + [t for ax in fig.axes for t in (ax.title, ax.xaxis.label)]:
+            box = text.get_window_extent()
+            assert box.x0 >= 0 and box.x1 <= width, (name, text.get_text())
+
+
 def test_fig6_shows_the_whole_run(section4_figures):
     for ax in section4_figures["fig6"].axes:
         assert ax.get_xlim()[1] == pytest.approx(8.0, abs=0.01)

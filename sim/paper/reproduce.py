@@ -165,7 +165,7 @@ def make_figures(
     if cases10:
         figs["fig10"] = plots.cases_figure(
             cases10,
-            "Fig. 10: 20% parameter errors (endpoints through the controller's model: "
+            "Fig. 10: 20% parameter errors\n(endpoints through the controller's model: "
             "the length case in its own, 20% longer frame)",
             show_desired_each=False,
         )
