@@ -205,7 +205,14 @@ def _run_section5(args: argparse.Namespace) -> int:
                 f"{flag}: not available for the Section 5 scenario {args.scenario} "
                 "(it runs its own set of controllers, errors and durations)"
             )
-    records, _ = reproduce_section5(args.out, [args.scenario], 1, formats=tuple(args.figure_format))
+    from sim.view.progress import Progress
+
+    with Progress(1, quiet=args.quiet) as bar:
+        bar.set_stage(args.scenario)
+        records, _ = reproduce_section5(
+            args.out, [args.scenario], 1, progress=lambda name: bar.update(1),
+            formats=tuple(args.figure_format),
+        )  # fmt: skip
     (args.out / "metrics.json").write_text(json.dumps(records, indent=2))
     if not args.quiet:
         print(format_summary(records))
