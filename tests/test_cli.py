@@ -198,3 +198,12 @@ def test_help_has_no_rst_and_every_option_states_its_default():
     assert "simulated time, s" in run_help
     sweep_help = " ".join(parsers["sweep"].format_help().split())
     assert "relative for every kind, friction included" in sweep_help
+
+
+def test_run_a_section5_scenario_by_name_writes_its_records_and_figure(tmp_path, capsys):
+    code, out, _ = run_cli(["run", "--scenario", "impact", "--out", str(tmp_path)], capsys)
+    assert code == 0
+    recs = json.loads((tmp_path / "metrics.json").read_text())
+    assert {r["scenario"] for r in recs} == {"impact"} and len(recs) == 4
+    assert (tmp_path / "impact.png").stat().st_size > 10_000
+    assert "maxwell_ipl" in out
