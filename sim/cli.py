@@ -20,7 +20,8 @@ from sim.paper.section4 import CONTROLLERS, get_scenario, section4_scenarios
 from sim.studies.sweep import add_parser as add_sweep_parser
 
 ERROR_HELP = (
-    "a model error of the controller, KIND=VALUE (repeatable): mass, com, length, radius "
+    "a model error of the controller, KIND=VALUE (repeatable): mass, com, length and radius "
+    "(the finger) or inertia (--robot) "
     "are relative (0.2 = +20%%); friction=X is absolute, N m s/rad, added to the "
     "controller's viscous friction (the paper's Fig. 5: friction=-0.01). Replaces the "
     "scenario's own errors (default: the scenario's, friction=-0.01 in Section 4; with "
