@@ -432,7 +432,8 @@ class RobotModel:
         """Task-row displacement of a frame pose from ``placement_0``, world axes.
 
         Position rows: ``p - p_0`` (m). Rotation rows: the world rotation vector
-        ``log3(R R_0^T)`` (rad), the rows of ``rx, ry, rz`` that are controlled.
+        ``log3(R R_0^T)`` (rad, |phi| <= pi: not unwrapped; the controller's coordinate is
+        :meth:`task_coordinates`), the rows of ``rx, ry, rz`` that are controlled.
         Returned in the order of ``task_rows``.
         """
         six = np.zeros(6)
