@@ -48,7 +48,8 @@ from .robot_model import RobotModel, _read_urdf, armature_from_transmissions, lo
 
 ERD_DISTRIBUTION = "example-robot-data"
 _ERD_SUBDIR = ("share", "example-robot-data", "robots")
-FINGER_URDF = Path(__file__).resolve().parent.parent / "urdf" / "finger.urdf"
+#: The finger's URDF, shipped as package data (``maxwell_control/data/finger.urdf``).
+FINGER_URDF = Path(__file__).resolve().parent / "data" / "finger.urdf"
 
 
 def example_robot_data_dir() -> Path:
@@ -143,8 +144,9 @@ def _finger_urdf() -> Path:
     if not FINGER_URDF.is_file():
         raise ModelError(
             str(FINGER_URDF),
-            "the finger URDF ships with the source checkout (urdf/finger.urdf); "
-            "regenerate it with sim.physics.finger.write_finger_urdf()",
+            "the finger URDF is package data of maxwell_control (data/finger.urdf) and is "
+            "missing from this install; reinstall the package, or in a checkout regenerate "
+            "it with sim.physics.finger.write_finger_urdf(maxwell_control.robots.FINGER_URDF)",
         )
     return FINGER_URDF
 

@@ -50,8 +50,8 @@ from meshcat.servers.tree import SceneTree, find_node, walk
 from pinocchio.visualize import MeshcatVisualizer
 
 from maxwell_control import ParameterError, PlasticDeformationController
+from maxwell_control.robots import FINGER_URDF as FINGER_URDF_PATH
 from sim.loop.runner import SimulationResult, simulate
-from sim.physics.finger import FINGER_URDF_PATH
 from sim.physics.plant import Plant
 from sim.world.forces import ForceProfile
 
