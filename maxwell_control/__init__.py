@@ -19,8 +19,10 @@ from .exceptions import (
     FrameNotFoundError,
     MaxwellControlError,
     ModelError,
+    ModelWarning,
     NumericalError,
     ParameterError,
+    SimulationDivergedError,
 )
 from .robot_model import TASK_PRESETS, RobotModel, armature_from_transmissions, lock_joints
 from .robots import (
@@ -43,6 +45,8 @@ __all__ = [
     "MaxwellControlError",
     "MaxwellModel",
     "ModelError",
+    "ModelWarning",
+    "SimulationDivergedError",
     "NumericalError",
     "ParameterError",
     "PlasticDeformationController",

@@ -32,31 +32,82 @@ class ParameterError(MaxwellControlError, ValueError):
 
 
 class ModelError(MaxwellControlError):
-    """A robot description cannot be loaded or is not usable (file, XML, physics)."""
+    """A robot description cannot be loaded or is not usable (file, XML, physics).
 
-    def __init__(self, source: str, problem: str) -> None:
+    Attributes:
+        source: The file (or ``"<urdf string>"``, or the model's name).
+        problem: What is wrong.
+        element: The URDF element at fault (e.g. ``"link 'wrist'"``), when known.
+        value: The rejected value, when there is one.
+    """
+
+    def __init__(
+        self, source: str, problem: str, element: str | None = None, value: Any = None
+    ) -> None:
         self.source = source
         self.problem = problem
+        self.element = element
+        self.value = value
         super().__init__(f"{source}: {problem}")
 
 
 class FrameNotFoundError(ModelError, KeyError):
-    """A frame name does not exist in the robot model.
+    """A frame name does not exist in the robot model, or names several frames.
 
     Attributes:
         frame: The name that was asked for.
-        available: The frame names the model has.
+        available: The frame names the model has (each once).
+        candidates: When the name is ambiguous, one ``(name, type, parent joint)`` per
+            frame of that name (type: Pinocchio's ``BODY``, ``JOINT``, ``FIXED_JOINT``,
+            ``OP_FRAME`` or ``SENSOR``); empty when the name does not exist.
     """
 
-    def __init__(self, frame: str, available: list[str], source: str = "robot model") -> None:
+    def __init__(
+        self,
+        frame: str,
+        available: list[str],
+        source: str = "robot model",
+        candidates: list[tuple[str, str, str]] | None = None,
+    ) -> None:
         self.frame = frame
-        self.available = list(available)
-        super().__init__(source, f"no frame named {frame!r}; frames: {self.available}")
+        self.available = list(dict.fromkeys(available))
+        self.candidates = list(candidates or ())
+        if self.candidates:
+            listed = "; ".join(
+                f"{n!r} of type {t} on joint {j!r} (choose it with ee_frame={n + ':' + t!r})"
+                for n, t, j in self.candidates
+            )
+            problem = f"{len(self.candidates)} frames are named {frame!r}: {listed}"
+        else:
+            problem = f"no frame named {frame!r}; frames: {self.available}"
+        super().__init__(source, problem)
 
     def __str__(self) -> str:  # KeyError would otherwise quote the message
         return f"{self.source}: {self.problem}"
 
 
+class ModelWarning(UserWarning):
+    """A robot description is physically doubtful but simulable (e.g. an inertia that
+    violates the triangle inequality)."""
+
+
 class NumericalError(MaxwellControlError, ArithmeticError):
     """A computation produced a non-finite value from finite inputs, or cannot be done
     (an exactly singular Jacobian without damping); its result is never emitted."""
+
+
+class SimulationDivergedError(NumericalError):
+    """A simulation's state became non-finite or left every physical bound.
+
+    Attributes:
+        t: Simulated time of the step that diverged, s.
+        joint: Name of the first joint whose position or velocity diverged.
+        value: Its velocity (rad/s or m/s) or position at that step.
+    """
+
+    def __init__(self, t: float, joint: str, value: float, hint: str = "") -> None:
+        self.t = float(t)
+        self.joint = joint
+        self.value = float(value)
+        msg = f"the simulation diverged at t = {self.t:.6g} s: joint {joint!r} reached {value!r}"
+        super().__init__(msg + (f"; {hint}" if hint else ""))

@@ -1,26 +1,34 @@
 """Physics checks of a robot description, and the RK4 stability check of a model.
 
 Pinocchio's URDF parser accepts descriptions no robot can have, some silently: a negative
-mass, an inertia that violates the triangle inequality, and a mass of ``nan`` or ``abc``
-(urdfdom prints an error on stderr and Pinocchio builds the link with zero mass). A
-controller built on such a model computes garbage (a singular M_q gives non-finite
-torques). :func:`check_urdf_physics` rejects them with a :class:`ModelError` naming the
-file, the link or joint and the problem:
+mass, a zero joint axis, and a mass of ``nan`` or ``abc`` (urdfdom prints an error on
+stderr and Pinocchio builds the link with zero mass). A controller built on such a model
+computes garbage (a singular M_q gives non-finite torques). :func:`check_urdf_physics` is
+the one set of robot-file checks: :meth:`RobotModel.from_urdf`, ``load_robot``, every
+``RobotSpec`` and every arm scenario run it. It checks only what moves in the built model:
+the links carried by a moving joint that is not locked (a link fixed to the world, or a
+base that never moves, may carry any placeholder inertia). Errors are a
+:class:`ModelError` naming the file, the element (``link 'x'``, ``joint 'y'``) and the
+value:
 
-- every ``<inertial>``: mass and the six inertia entries are numbers, finite; mass >= 0;
-  the inertia matrix about the COM is positive semi-definite and its principal moments
-  satisfy the triangle inequality ``I_a + I_b >= I_c`` (a rigid body's do);
-- every moving joint: it moves some mass (the links it carries, through fixed joints and
-  further joints, weigh > 0) and its limits are ordered (lower <= upper, effort and
-  velocity >= 0);
+- every moving link's ``<inertial>``: mass and the six inertia entries are numbers and
+  finite; mass >= 0; the inertia about the COM is positive semi-definite; no inertia
+  without mass;
+- every moving joint: a non-zero, numeric axis; it moves some mass (the links it
+  carries weigh > 0); its limits are numbers and ordered (lower <= upper, effort and
+  velocity >= 0); ``<dynamics damping friction>`` are numbers >= 0;
+- every ``<transmission>`` of a joint in the model: ``<mechanicalReduction>`` and
+  ``<rotorInertia>`` are numbers, the rotor inertia >= 0;
 - the joint-space inertia ``M_q`` (CRBA with the armature) at the neutral configuration is
   positive definite (smallest eigenvalue > 1e-12 times the largest).
 
-:meth:`RobotModel.from_urdf` runs these checks. Of the 68 URDFs that example-robot-data
-6.x ships and Pinocchio builds, 50 pass (Panda, UR3/5/10, Kinova, xArm7, Z1, Talos,
-Solo, ...); 18 fail, mostly on the triangle inequality (Allegro, PR2, Romeo, ANYmal's
-base). To use such a file knowingly, build the ``pin.Model`` yourself and pass it to
-``RobotModel(model, ee_frame)``, which does not run them.
+Physically doubtful but simulable values are a :class:`ModelWarning`: principal moments
+that violate the triangle inequality ``I_a + I_b >= I_c`` (a rigid body's satisfy it; the
+Allegro hand's 10 g links do not).
+
+The one opt-out, named in every error message: ``check_physics=False`` (on
+``RobotModel.from_urdf``, ``load_robot``, ``RobotSpec`` and ``ArmScenario``;
+``maxwell-sim run --no-physics-checks``) loads the file unchecked.
 
 :func:`check_rk4_stability` checks that the reference model integrated by RK4 at the
 control period does not blow up, :func:`check_velocity_loop` that the sampled endpoint
@@ -32,13 +40,15 @@ where each matters.
 
 from __future__ import annotations
 
+import warnings
 import xml.etree.ElementTree as ET
+from collections.abc import Iterable
 
 import numpy as np
 import pinocchio as pin
 
 from .deformation import DeformationModel
-from .exceptions import ModelError, ParameterError
+from .exceptions import ModelError, ModelWarning, ParameterError
 
 INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 MOVING_JOINTS = ("revolute", "continuous", "prismatic", "planar", "floating")
@@ -46,27 +56,37 @@ MOVING_JOINTS = ("revolute", "continuous", "prismatic", "planar", "floating")
 INERTIA_RTOL = 1e-6
 #: Moments below this are zero (kg m^2): round-off in files (1e-22, 1e-35) is not an error.
 INERTIA_ATOL = 1e-12
+#: The opt-out, appended to every error of :func:`check_urdf_physics`.
+OPT_OUT = (
+    "to load the file unchecked pass check_physics=False (RobotModel.from_urdf, load_robot, "
+    "RobotSpec, ArmScenario) or `maxwell-sim run --no-physics-checks`"
+)
+
+
+def _fail(source: str, where: str, problem: str, value=None) -> ModelError:
+    return ModelError(source, f"{where}: {problem} ({OPT_OUT})", element=where, value=value)
 
 
 def _number(source: str, where: str, what: str, text: str | None) -> float:
     if text is None:
-        raise ModelError(source, f"{where}: {what} is missing")
+        raise _fail(source, where, f"{what} is missing")
     try:
         x = float(text)
     except ValueError:
-        raise ModelError(source, f"{where}: {what} {text!r} is not a number") from None
+        raise _fail(source, where, f"{what} {text!r} is not a number", text) from None
     if not np.isfinite(x):
-        raise ModelError(source, f"{where}: {what} {text!r} is not finite")
+        raise _fail(source, where, f"{what} {text!r} is not finite", text)
     return x
 
 
 def check_inertial(source: str, link: str, inertial: ET.Element) -> float:
-    """Check one ``<inertial>`` element; return its mass, kg."""
+    """Check one ``<inertial>`` element; return its mass, kg (warns on the triangle
+    inequality, raises :class:`ModelError` on the rest)."""
     where = f"link {link!r}"
     mass_el = inertial.find("mass")
     mass = _number(source, where, "mass", None if mass_el is None else mass_el.get("value"))
     if mass < 0.0:
-        raise ModelError(source, f"{where}: mass {mass} kg is negative")
+        raise _fail(source, where, f"mass {mass} kg is negative", mass)
     inertia_el = inertial.find("inertia")
     if inertia_el is None:
         return mass
@@ -81,53 +101,108 @@ def check_inertial(source: str, link: str, inertial: ET.Element) -> float:
     moments = np.linalg.eigvalsh(matrix)
     tol = INERTIA_RTOL * float(np.abs(moments).max()) + INERTIA_ATOL
     if moments[0] < -tol:
-        raise ModelError(
+        raise _fail(
             source,
-            f"{where}: inertia is not positive semi-definite (principal moments "
-            f"{moments.tolist()} kg m^2)",
+            where,
+            f"inertia is not positive semi-definite (principal moments {moments.tolist()} kg m^2)",
+            moments.tolist(),
         )
     a, b, c = moments
     if a + b < c - tol:
-        raise ModelError(
-            source,
-            f"{where}: inertia violates the triangle inequality (principal moments "
-            f"{moments.tolist()} kg m^2: {a:.6g} + {b:.6g} < {c:.6g})",
+        warnings.warn(
+            ModelWarning(
+                f"{source}: {where}: inertia violates the triangle inequality (principal "
+                f"moments {moments.tolist()} kg m^2: {a:.6g} + {b:.6g} < {c:.6g}); "
+                "simulated as given"
+            ),
+            stacklevel=3,
         )
     if mass == 0.0 and moments[-1] > tol:
-        raise ModelError(source, f"{where}: zero mass with a non-zero inertia")
+        raise _fail(source, where, "zero mass with a non-zero inertia", v)
     return mass
 
 
-def check_urdf_physics(xml_text: str, model: pin.Model, source: str = "urdf") -> None:
-    """Reject a URDF whose links or joints are not physical (see the module docstring).
+def _check_transmissions(root: ET.Element, model: pin.Model, source: str) -> None:
+    for trans in root.iter("transmission"):
+        joint = trans.find("joint")
+        name = None if joint is None else joint.get("name")
+        if name is None or not model.existJointName(name):
+            continue
+        where = f"transmission of joint {name!r}"
+        for el in (trans, trans.find("actuator")):
+            if el is None:
+                continue
+            red = el.findtext("mechanicalReduction")
+            if red is not None:
+                _number(source, where, "mechanicalReduction", red.strip())
+            rotor = el.findtext("rotorInertia")
+            if rotor is not None:
+                val = _number(source, where, "rotorInertia", rotor.strip())
+                if val < 0.0:
+                    raise _fail(source, where, f"rotorInertia {val} kg m^2 is negative", val)
+
+
+def check_urdf_physics(
+    xml_text: str,
+    model: pin.Model | None,
+    source: str = "urdf",
+    locked_joints: Iterable[str] = (),
+) -> None:
+    """Reject a URDF whose moving links or joints are not physical (see the module).
 
     Args:
         xml_text: The URDF text (already known to be well-formed XML).
-        model: The Pinocchio model built from it (with its armature set).
+        model: The Pinocchio model built from it (with its armature set), before locking;
+            None when Pinocchio could not build it (the XML checks then say why).
         source: File name (or ``"<urdf string>"``) for the error messages.
+        locked_joints: Joints that will be locked (they do not make their links move).
 
     Raises:
-        ModelError: naming ``source``, the link or joint, and the problem.
+        ModelError: naming ``source``, the link or joint, the value and the opt-out.
+
+    Warns:
+        ModelWarning: an inertia violates the triangle inequality.
     """
     try:
         root = ET.fromstring(xml_text)
     except ET.ParseError as exc:
         raise ModelError(source, f"malformed XML: {exc}") from exc
-    masses: dict[str, float] = {}
-    for link in root.iter("link"):
-        name = link.get("name", "?")
-        inertial = link.find("inertial")
-        masses[name] = 0.0 if inertial is None else check_inertial(source, name, inertial)
+    locked = set(locked_joints)
+    links = {link.get("name", "?"): link for link in root.iter("link")}
     children: dict[str, list[str]] = {}
+    parent_joint: dict[str, ET.Element] = {}
+    parent_link: dict[str, str] = {}
     moving: list[tuple[str, str, ET.Element]] = []
     for joint in root.iter("joint"):
         name = joint.get("name", "?")
         parent, child = joint.find("parent"), joint.find("child")
         if parent is None or child is None:
             continue
-        children.setdefault(parent.get("link", ""), []).append(child.get("link", ""))
-        if joint.get("type") in MOVING_JOINTS:
-            moving.append((name, child.get("link", ""), joint))
+        p, c = parent.get("link", ""), child.get("link", "")
+        children.setdefault(p, []).append(c)
+        parent_joint[c], parent_link[c] = joint, p
+        if joint.get("type") in MOVING_JOINTS and name not in locked:
+            moving.append((name, c, joint))
+    moving_names = {m[0] for m in moving}
+
+    def moves(link: str) -> bool:
+        seen: set[str] = set()
+        while link in parent_joint and link not in seen:
+            seen.add(link)
+            if parent_joint[link].get("name") in moving_names:
+                return True
+            link = parent_link[link]
+        return False
+
+    masses: dict[str, float] = {}
+    for name, link in links.items():
+        inertial = link.find("inertial")
+        if inertial is None:
+            masses[name] = 0.0
+        elif moves(name):
+            masses[name] = check_inertial(source, name, inertial)
+        else:
+            masses[name] = 0.0  # never moves: its inertia does not enter the dynamics
 
     def carried(link: str, seen: set[str]) -> float:
         if link in seen:  # a loop: Pinocchio would not build it; do not recurse forever
@@ -137,11 +212,29 @@ def check_urdf_physics(xml_text: str, model: pin.Model, source: str = "urdf") ->
 
     for name, child, joint in moving:
         where = f"joint {name!r}"
+        if joint.get("type") in ("revolute", "continuous", "prismatic"):
+            axis_el = joint.find("axis")
+            text = "1 0 0" if axis_el is None else axis_el.get("xyz", "1 0 0")
+            parts = text.split()
+            axis = [_number(source, where, "axis component", t) for t in parts]
+            if len(axis) != 3:
+                raise _fail(source, where, f"axis {text!r} needs three numbers", text)
+            if np.linalg.norm(axis) <= 1e-12:
+                raise _fail(source, where, f"axis {text!r} is zero", text)
+        dyn = joint.find("dynamics")
+        if dyn is not None:
+            for key in ("damping", "friction"):
+                if dyn.get(key) is not None:
+                    val = _number(source, where, f"dynamics {key}", dyn.get(key))
+                    if val < 0.0:
+                        raise _fail(source, where, f"dynamics {key} {val} is negative", val)
         if carried(child, set()) <= 0.0:
-            raise ModelError(
+            raise _fail(
                 source,
-                f"{where} moves link {child!r} and what it carries, which have zero mass "
+                where,
+                f"moves link {child!r} and what it carries, which have zero mass "
                 "(a moving link needs a mass > 0)",
+                0.0,
             )
         limit = joint.find("limit")
         if limit is not None:
@@ -150,24 +243,43 @@ def check_urdf_physics(xml_text: str, model: pin.Model, source: str = "urdf") ->
                 lo_v = _number(source, where, "lower limit", lo)
                 hi_v = _number(source, where, "upper limit", hi)
                 if lo_v > hi_v:
-                    raise ModelError(source, f"{where}: lower limit {lo_v} > upper limit {hi_v}")
+                    raise _fail(
+                        source, where, f"lower limit {lo_v} > upper limit {hi_v}", (lo_v, hi_v)
+                    )
             for key in ("effort", "velocity"):
                 if limit.get(key) is not None:
                     val = _number(source, where, f"{key} limit", limit.get(key))
                     if val < 0.0:
-                        raise ModelError(source, f"{where}: {key} limit {val} is negative")
+                        raise _fail(source, where, f"{key} limit {val} is negative", val)
+    if model is None:
+        return
+    _check_transmissions(root, model, source)
     if model.nv:
         data = model.createData()
         M = pin.crba(model, data, pin.neutral(model))
         M = np.triu(M) + np.triu(M, 1).T
-        eig = np.linalg.eigvalsh(M)
+        keep = _unlocked_indices(model, locked)
+        M = M[np.ix_(keep, keep)]
+        eig = np.linalg.eigvalsh(M) if len(keep) else np.ones(1)
         smallest = float(eig[0])
         if not np.isfinite(smallest) or smallest <= M_Q_RCOND * float(eig[-1]):
-            raise ModelError(
+            raise _fail(
                 source,
+                "M_q",
                 f"the joint-space inertia M_q at the neutral pose is singular (smallest "
                 f"eigenvalue {smallest:.3g} kg m^2): a joint moves no inertia about its axis",
+                smallest,
             )
+
+
+def _unlocked_indices(model: pin.Model, locked: set[str]) -> list[int]:
+    out: list[int] = []
+    for j in range(1, model.njoints):
+        if model.names[j] in locked:
+            continue
+        jm = model.joints[j]
+        out.extend(range(jm.idx_v, jm.idx_v + jm.nv))
+    return out
 
 
 def rk4_spectral_radius(model: DeformationModel, dt: float) -> float:

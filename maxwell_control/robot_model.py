@@ -86,11 +86,24 @@ def armature_from_transmissions(
         rotor = actuator.findtext("rotorInertia")
         if rotor is None or name is None or not model.existJointName(name):
             continue
-        n = float(reduction) if reduction is not None else 1.0
+        where = f"transmission of joint {name!r}"
+        n = _urdf_number(source, where, "mechanicalReduction", reduction, 1.0)
+        i_r = _urdf_number(source, where, "rotorInertia", rotor, 0.0)
         jid = model.getJointId(name)
         idx = model.joints[jid].idx_v
-        armature[idx : idx + model.joints[jid].nv] = n * n * float(rotor)
+        armature[idx : idx + model.joints[jid].nv] = n * n * i_r
     return armature
+
+
+def _urdf_number(source: str, where: str, what: str, text: str | None, default: float) -> float:
+    if text is None:
+        return default
+    try:
+        return float(text)
+    except ValueError:
+        raise ModelError(
+            source, f"{where}: {what} {text!r} is not a number", element=where, value=text
+        ) from None
 
 
 def parse_task_rows(task_rows: str | Sequence[str | int]) -> np.ndarray:
@@ -139,7 +152,9 @@ class RobotModel:
 
     Raises:
         FrameNotFoundError: ``ee_frame`` is not a frame of the model (the error lists
-            the frames the model has).
+            the frames the model has), or names several (a link and a joint of the same
+            name): the error lists each with its type; ``ee_frame="NAME:TYPE"`` (e.g.
+            ``"gripper:BODY"``) chooses one.
         ParameterError: ``task_rows`` is empty, repeated or unknown, or has more rows
             than the robot has joints.
     """
@@ -157,10 +172,8 @@ class RobotModel:
         self.data = self.model.createData()
         self._fk_data = self.model.createData()
         self.source = source
-        if not isinstance(ee_frame, str) or not self.model.existFrame(ee_frame):
-            raise FrameNotFoundError(str(ee_frame), [f.name for f in self.model.frames], source)
+        self.frame_id = find_frame(self.model, ee_frame, source)
         self.ee_frame = ee_frame
-        self.frame_id = self.model.getFrameId(ee_frame)
         self.task_rows = parse_task_rows(task_rows)
         self.task_dim = len(self.task_rows)
         self.nq, self.nv = self.model.nq, self.model.nv
@@ -208,6 +221,7 @@ class RobotModel:
         armature: Sequence[float] | None = None,
         locked_joints: Sequence[str] = (),
         locked_positions: Sequence[float] | None = None,
+        check_physics: bool = True,
     ) -> RobotModel:
         """Load a URDF (a path or the XML text) into Pinocchio.
 
@@ -221,14 +235,28 @@ class RobotModel:
                 ``buildReducedModel``), e.g. the Panda's two finger joints.
             locked_positions: Positions (rad or m) the locked joints are held at, one per
                 locked joint; the model's neutral positions by default.
+            check_physics: Run the robot-file checks of
+                :func:`maxwell_control.model_checks.check_urdf_physics` on the links that
+                move (``False``: the documented opt-out, load unchecked).
+
+        Raises:
+            ModelError: the file is missing, malformed or fails the checks (naming the
+                file, the element and the value).
+            FrameNotFoundError: ``ee_frame`` is missing or ambiguous.
         """
         xml_text, source = _read_urdf(urdf)
-        model = build_model_from_xml(xml_text, source)
+        try:
+            model = build_model_from_xml(xml_text, source)
+        except ModelError:
+            if check_physics:  # a clearer message when a check names the bad value
+                check_urdf_physics(xml_text, None, source, locked_joints)
+            raise
         if armature is None:
             model.armature = armature_from_transmissions(xml_text, model, source)
         else:
             model.armature = as_finite_vector("armature", armature, model.nv)
-        check_urdf_physics(xml_text, model, source)
+        if check_physics:
+            check_urdf_physics(xml_text, model, source, locked_joints)
         model = lock_joints(model, locked_joints, locked_positions, source)
         return cls(model, ee_frame, task_rows, source=source)
 
@@ -333,6 +361,48 @@ class RobotModel:
         )
 
 
+FRAME_TYPES = {
+    "OP_FRAME": pin.FrameType.OP_FRAME,
+    "JOINT": pin.FrameType.JOINT,
+    "FIXED_JOINT": pin.FrameType.FIXED_JOINT,
+    "BODY": pin.FrameType.BODY,
+    "SENSOR": pin.FrameType.SENSOR,
+}
+
+
+def _type_name(frame_type) -> str:
+    return next(k for k, v in FRAME_TYPES.items() if v == frame_type)
+
+
+def find_frame(model: pin.Model, ee_frame: str, source: str = "pinocchio model") -> int:
+    """The index of the frame ``ee_frame`` (``"NAME"`` or ``"NAME:TYPE"``) in ``model``.
+
+    Raises:
+        FrameNotFoundError: no such frame, or ``NAME`` names several frames and no
+            ``TYPE`` (``BODY``, ``JOINT``, ``FIXED_JOINT``, ``OP_FRAME``, ``SENSOR``) picks one.
+    """
+    names = [f.name for f in model.frames]
+    if not isinstance(ee_frame, str):
+        raise FrameNotFoundError(str(ee_frame), names, source)
+    name, sep, type_name = ee_frame.rpartition(":")
+    if not sep or type_name not in FRAME_TYPES:
+        name, type_name = ee_frame, ""
+    hits = [
+        k
+        for k, f in enumerate(model.frames)
+        if f.name == name and (not type_name or f.type == FRAME_TYPES[type_name])
+    ]
+    if len(hits) == 1:
+        return hits[0]
+    if not hits:
+        raise FrameNotFoundError(ee_frame, names, source)
+    cands = [
+        (name, _type_name(model.frames[k].type), model.names[model.frames[k].parentJoint])
+        for k in hits
+    ]
+    raise FrameNotFoundError(ee_frame, names, source, candidates=cands)
+
+
 def lock_joints(
     model: pin.Model,
     locked_joints: Sequence[str],
@@ -364,8 +434,25 @@ def lock_joints(
     armature = np.delete(
         model.armature, [model.joints[j].idx_v + k for j in ids for k in range(model.joints[j].nv)]
     )
-    reduced = pin.buildReducedModel(model, ids, q_ref)
+    # buildReducedModel looks joints up by frame name and fails when a link shares a
+    # joint's name (so100's "gripper"): such links are renamed for the call only.
+    joint_names = set(model.names)
+    work = pin.Model(model)
+    renamed: dict[str, str] = {}
+    for k in range(len(work.frames)):
+        fr = work.frames[k]
+        if fr.name in joint_names and fr.type != pin.FrameType.JOINT:
+            tmp = pin.Frame(fr)
+            tmp.name = f"{fr.name}__link{k}"
+            renamed[tmp.name] = fr.name
+            work.frames[k] = tmp
+    reduced = pin.buildReducedModel(work, ids, q_ref)
+    for k in [k for k in range(len(reduced.frames)) if reduced.frames[k].name in renamed]:
+        fr = pin.Frame(reduced.frames[k])
+        fr.name = renamed[fr.name]
+        reduced.frames[k] = fr
     reduced.armature = armature
+    reduced.name = model.name
     return reduced
 
 

@@ -37,16 +37,33 @@ import os
 import re
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from .exceptions import MaxwellControlError, ModelError, ParameterError
-from .robot_model import RobotModel, _read_urdf, armature_from_transmissions, lock_joints
+from .model_checks import check_urdf_physics
+from .robot_model import (
+    FRAME_TYPES,
+    RobotModel,
+    _read_urdf,
+    armature_from_transmissions,
+    find_frame,
+    lock_joints,
+)
 
 ERD_DISTRIBUTION = "example-robot-data"
+#: Moving joints whose name matches this (case-insensitive) are gripper or finger joints
+#: and are locked (see :func:`spec_from_urdf`).
+GRIPPER_PATTERN = re.compile(r"finger|gripper|jaw|knuckle|thumb|claw|hand", re.IGNORECASE)
+#: Tool-frame name tiers, best first (name tokens split at non-alphanumerics).
+TOOL_FRAME_TIERS = (("tcp",), ("tool0",), ("tool", "flange"), ("ee", "eef", "endeffector"))
+#: An arm has at least this many moving joints after locking.
+MIN_ARM_DOF = 2
+#: Candidates of the default-posture rule (seeded: ``numpy.random.default_rng(0)``).
+Q0_CANDIDATES = 64
 _ERD_SUBDIR = ("share", "example-robot-data", "robots")
 #: The finger's URDF, shipped as package data (``maxwell_control/data/finger.urdf``).
 FINGER_URDF = Path(__file__).resolve().parent / "data" / "finger.urdf"
@@ -134,6 +151,14 @@ class RobotSpec:
     extra_frames: tuple[tuple[str, str, tuple[float, float, float]], ...] = ()
     description: str = ""
     notes: dict[str, str] = field(default_factory=dict)
+    check_physics: bool = True
+    origin: str = "registered"
+    nv: int | None = None
+
+    @property
+    def dof(self) -> int:
+        """Joint velocities the robot moves (locked joints removed)."""
+        return len(self.q0) if self.nv is None else self.nv
 
 
 def _erd(*rel: str) -> Callable[[], Path]:
@@ -167,6 +192,7 @@ for _spec in (
     RobotSpec(
         "finger", _finger_urdf, "fingertip", "planar", (-np.pi / 2, np.pi / 2),
         description="the paper's two-joint high-speed finger (horizontal plane)",
+        origin="project",
     ),
     RobotSpec(
         "double_pendulum",
@@ -175,11 +201,13 @@ for _spec in (
         effort_limit=5.0, position_limits=(-np.pi, np.pi),
         extra_frames=(("tip", "link2", (0.0, 0.0, 0.2)),),
         description="two links in the vertical y-z plane, in gravity",
+        origin="curated",
     ),
     RobotSpec(
         "ur5", _erd("ur_description", "urdf", "ur5_robot.urdf"), "tool0", "position",
         (0.0, -1.0, 1.5, -2.07, -1.57, 0.0),
         description="Universal Robots UR5, 6 joints; 3-D position task (redundant by 3)",
+        origin="curated",
     ),
     RobotSpec(
         "panda", _erd("panda_description", "urdf", "panda.urdf"), "panda_hand_tcp", "pose",
@@ -187,33 +215,59 @@ for _spec in (
         locked_joints=("panda_finger_joint1", "panda_finger_joint2"),
         locked_positions=(0.04, 0.04),
         description="Franka Emika Panda, 7 joints (fingers locked); 6-D pose task",
+        origin="curated",
     ),
 ):  # fmt: skip
     register_robot(_spec)
 
 
 def robot_names() -> list[str]:
-    """Names ``load_robot`` accepts."""
+    """Names ``load_robot`` accepts: registered, curated and discovered robots."""
+    _discover()
     return sorted(_REGISTRY)
 
 
 def robot_spec(name: str) -> RobotSpec:
-    """The :class:`RobotSpec` of a registered robot."""
+    """The :class:`RobotSpec` of a robot by name (an alias such as ``ur5_robot`` -> ``ur5``)."""
+    if name in _REGISTRY:
+        return _REGISTRY[name]
+    _discover()
+    name = _ALIASES.get(name, name)
     try:
         return _REGISTRY[name]
     except KeyError:
         raise ParameterError("name", name, f"unknown robot; known: {robot_names()}") from None
 
 
-def build_robot_pin_model(spec: RobotSpec) -> pin.Model:
-    """The Pinocchio model of ``spec`` (locked joints removed, overrides and frames applied)."""
+def resolve_robot(name: str | os.PathLike, check_physics: bool | None = None) -> RobotSpec:
+    """The spec of a robot name, or of a URDF path (``*.urdf``, by :func:`spec_from_urdf`)."""
+    text = os.fspath(name)
+    if isinstance(name, os.PathLike) or text.endswith(".urdf") or os.sep in text:
+        if text not in _REGISTRY:
+            return spec_from_urdf(
+                Path(text), check_physics=True if check_physics is None else check_physics
+            )
+    return robot_spec(text)
+
+
+def build_robot_pin_model(spec: RobotSpec, check_physics: bool | None = None) -> pin.Model:
+    """The Pinocchio model of ``spec`` (locked joints removed, overrides and frames applied).
+
+    The robot-file checks (:func:`~maxwell_control.model_checks.check_urdf_physics`) run
+    unless ``check_physics`` (default: ``spec.check_physics``) is False.
+    """
     path = spec.urdf()
     xml_text, source = _read_urdf(path)
+    check = spec.check_physics if check_physics is None else check_physics
     try:
         model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as exc:
+        if check:
+            check_urdf_physics(xml_text, None, source, spec.locked_joints)
         raise ModelError(source, f"Pinocchio could not build the model: {exc}") from exc
     model.armature = armature_from_transmissions(xml_text, model, source)
+    if check:
+        check_urdf_physics(xml_text, model, source, spec.locked_joints)
     model = lock_joints(model, spec.locked_joints, spec.locked_positions, source)
     if spec.effort_limit is not None:
         model.effortLimit = np.full(model.nv, float(spec.effort_limit))
@@ -232,26 +286,311 @@ def build_robot_pin_model(spec: RobotSpec) -> pin.Model:
 
 
 def load_robot(
-    name: str,
+    name: str | os.PathLike,
     task_rows: str | Sequence[str | int] | None = None,
     ee_frame: str | None = None,
+    check_physics: bool | None = None,
 ) -> RobotModel:
-    """A registered robot as a :class:`RobotModel` (defaults from its :class:`RobotSpec`).
+    """A robot by name, or any URDF file, as a :class:`RobotModel`.
 
     Args:
-        name: One of :func:`robot_names` (``finger``, ``double_pendulum``, ``ur5``,
-            ``panda``, or a registered one).
+        name: One of :func:`robot_names` (the project's ``finger``, the curated
+            ``double_pendulum``, ``ur5``, ``panda``, every serial arm discovered in
+            example-robot-data by its URDF stem, or a registered one), or a path to a
+            ``.urdf`` file (read by the rules of :func:`spec_from_urdf`).
         task_rows: Override the task (e.g. ``"position"`` for the Panda).
-        ee_frame: Override the end-effector frame.
+        ee_frame: Override the end-effector frame (``"NAME"`` or ``"NAME:TYPE"``).
+        check_physics: Run the robot-file checks (default: the spec's, True); False is
+            the documented opt-out.
+
+    Attributes:
+        (none) -- see :func:`list_robots` for every name with its DoF, frame and task.
     """
-    spec = robot_spec(name)
-    model = build_robot_pin_model(spec)
+    spec = resolve_robot(name, check_physics=check_physics)
+    model = build_robot_pin_model(spec, check_physics)
     return RobotModel(
         model,
         ee_frame or spec.ee_frame,
         spec.task_rows if task_rows is None else task_rows,
         source=str(spec.urdf()),
     )
+
+
+# -- robots discovered by rule -----------------------------------------------------------
+class NotAnArmError(ModelError):
+    """A robot file is not a serial arm (branched, too few joints, or multi-DoF joints)."""
+
+
+def _tokens(name: str) -> list[str]:
+    low = name.lower().replace("end_effector", "endeffector").replace("end-effector", "x")
+    return [t for t in re.split(r"[^a-z0-9]+", low) if t]
+
+
+def gripper_joints(model: pin.Model, xml_text: str = "") -> list[str]:
+    """The joints the gripper/finger rule locks (see :func:`spec_from_urdf`)."""
+    mimic = set()
+    if xml_text:
+        for joint in ET.fromstring(xml_text).iter("joint"):
+            if joint.find("mimic") is not None:
+                mimic.add(joint.get("name", ""))
+    names = list(model.names)[1:]
+    hits = [n for n in names if GRIPPER_PATTERN.search(n) or n in mimic]
+    if len(names) - len(hits) < MIN_ARM_DOF:
+        hits = [n for n in hits if n in mimic]  # an arm of "finger" joints: keep them
+    return hits
+
+
+def _locked_position(model: pin.Model, name: str) -> float:
+    jid = model.getJointId(name)
+    iq = model.joints[jid].idx_q
+    lo, hi = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
+    return float(np.clip(0.0, lo, hi)) if lo <= hi else 0.0
+
+
+def is_serial(model: pin.Model) -> bool:
+    """Every joint is the child of the one before, with one velocity (revolute,
+    continuous or prismatic), and there are at least :data:`MIN_ARM_DOF` of them."""
+    return (
+        model.njoints - 1 >= MIN_ARM_DOF
+        and all(model.parents[j] == j - 1 for j in range(1, model.njoints))
+        and all(model.joints[j].nv == 1 for j in range(1, model.njoints))
+    )
+
+
+def default_ee_frame(model: pin.Model) -> str:
+    """The end-effector rule: on the last joint of the chain, the first tier of
+    :data:`TOOL_FRAME_TIERS` that names a frame (``tcp``; ``tool0``; ``tool``/``flange``;
+    ``ee``/``eef``/``end_effector``), else any frame there; among several, the one
+    farthest from the joint (the last on a tie). ``NAME:TYPE`` when the name is shared."""
+    last = model.njoints - 1
+    frames = [
+        k
+        for k in range(len(model.frames))
+        if model.frames[k].parentJoint == last and model.frames[k].type != pin.FrameType.JOINT
+    ]
+    if not frames:
+        frames = [k for k in range(len(model.frames)) if model.frames[k].parentJoint == last]
+    chosen = frames
+    for tier in TOOL_FRAME_TIERS:
+        hit = [k for k in frames if set(_tokens(model.frames[k].name)) & set(tier)]
+        if hit:
+            chosen = hit
+            break
+    dist = [float(np.linalg.norm(model.frames[k].placement.translation)) for k in chosen]
+    best = max(range(len(chosen)), key=lambda i: (round(dist[i], 9), i))
+    fr = model.frames[chosen[best]]
+    if sum(f.name == fr.name for f in model.frames) > 1:
+        return f"{fr.name}:{next(k for k, v in FRAME_TYPES.items() if v == fr.type)}"
+    return fr.name
+
+
+def _tangent_box(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.full(model.nv, -np.pi)
+    hi = np.full(model.nv, np.pi)
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        if jm.nq == jm.nv:  # revolute or prismatic: the URDF limits (clipped to +-pi)
+            a = model.lowerPositionLimit[jm.idx_q]
+            b = model.upperPositionLimit[jm.idx_q]
+            lo[jm.idx_v] = max(a, -np.pi) if np.isfinite(a) else -np.pi
+            hi[jm.idx_v] = min(b, np.pi) if np.isfinite(b) else np.pi
+    return lo, hi
+
+
+def default_task(model: pin.Model, frame_id: int, q0: np.ndarray) -> str | tuple[str, ...]:
+    """The task rule: 6+ joints ``pose``; 3-5 ``position``; 2 the two world position axes
+    along which the frame moves most at q0 (largest Jacobian rows)."""
+    if model.nv >= 6:
+        return "pose"
+    if model.nv >= 3:
+        return "position"
+    data = model.createData()
+    J = pin.computeFrameJacobian(model, data, q0, frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+    rows = sorted(np.argsort(-np.linalg.norm(J, axis=1), kind="stable")[:2].tolist())
+    return tuple("xyz"[r] for r in rows)
+
+
+def default_q0(model: pin.Model, frame_id: int, rows: np.ndarray) -> np.ndarray:
+    """The posture rule: of the limits' midpoint and :data:`Q0_CANDIDATES` - 1 seeded draws
+    in the central half of each joint's range (clipped to +-pi), the one where the gravity
+    torque is at most half the effort limit on every joint and the task Jacobian (position
+    rows divided by the frame's distance from the first joint) has the largest smallest
+    singular value; if none meets the torque bound, the one nearest to it."""
+    lo, hi = _tangent_box(model)
+    mid, half = 0.5 * (lo + hi), 0.25 * (hi - lo)
+    rng = np.random.default_rng(0)
+    cands = [mid, *rng.uniform(mid - half, mid + half, size=(Q0_CANDIDATES - 1, model.nv))]
+    data = model.createData()
+    effort = np.where(model.effortLimit > 0, model.effortLimit, np.inf)
+    best, best_key = None, None
+    for x in cands:
+        q = pin.integrate(model, pin.neutral(model), x)
+        g = pin.computeGeneralizedGravity(model, data, q)
+        load = float(np.max(np.abs(g) / effort))
+        J = pin.computeFrameJacobian(model, data, q, frame_id, pin.LOCAL_WORLD_ALIGNED)
+        reach = max(
+            float(np.linalg.norm(data.oMf[frame_id].translation - data.oMi[1].translation)), 1e-3
+        )
+        J = J.copy()
+        J[:3] /= reach
+        sv = float(np.linalg.svd(J[rows], compute_uv=False).min())
+        key = (load <= 0.5, sv if load <= 0.5 else -load)
+        if best_key is None or key > best_key:
+            best, best_key = q, key
+    return np.asarray(best, dtype=float)
+
+
+def spec_from_urdf(
+    path: Path,
+    name: str | None = None,
+    ee_frame: str | None = None,
+    task_rows: str | tuple[str, ...] | None = None,
+    check_physics: bool = True,
+    origin: str = "file",
+) -> RobotSpec:
+    """A :class:`RobotSpec` for any serial-arm URDF, by the documented rules.
+
+    - name: the file's stem;
+    - locked joints: every moving joint whose name matches :data:`GRIPPER_PATTERN`
+      (``finger``, ``gripper``, ``jaw``, ``knuckle``, ``thumb``, ``claw``, ``hand``) or that
+      mimics another, unless fewer than :data:`MIN_ARM_DOF` joints would remain (then only
+      mimic joints); held at 0 clipped into their limits;
+    - serial: after locking, every joint is the child of the previous one, 1-DoF
+      (else :class:`NotAnArmError`);
+    - end-effector frame: :func:`default_ee_frame`; task: :func:`default_task`;
+      posture q0: :func:`default_q0`;
+    - a URDF effort limit of 0 reads as "none given": the limit becomes unbounded (inf).
+
+    Raises:
+        ModelError: the file cannot be built; NotAnArmError: not a serial arm.
+    """
+    path = Path(path)
+    xml_text, source = _read_urdf(path)
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as exc:
+        raise ModelError(source, f"Pinocchio could not build the model: {exc}") from exc
+    locked = gripper_joints(model, xml_text)
+    positions = tuple(_locked_position(model, n) for n in locked)
+    reduced = lock_joints(model, locked, positions, source)
+    if not is_serial(reduced):
+        raise NotAnArmError(
+            source,
+            f"not a serial arm: {reduced.njoints - 1} moving joints after locking "
+            f"{locked}, parents {list(reduced.parents)[1:]}",
+        )
+    effort = None
+    if np.any(reduced.effortLimit <= 0.0):
+        effort = float("inf")
+        reduced.effortLimit = np.where(reduced.effortLimit > 0, reduced.effortLimit, np.inf)
+    frame = ee_frame or default_ee_frame(reduced)
+    fid = find_frame(reduced, frame, source)
+    pos_rows = np.arange(3)
+    if task_rows is None:
+        q_try = default_q0(reduced, fid, pos_rows if reduced.nv < 6 else np.arange(6))
+        task = default_task(reduced, fid, q_try)
+    else:
+        task = task_rows
+    from .robot_model import parse_task_rows
+
+    q0 = default_q0(reduced, fid, parse_task_rows(task))
+    resolved = path.resolve()
+    return RobotSpec(
+        name or path.stem,
+        lambda: resolved,
+        frame,
+        task,
+        tuple(float(x) for x in q0),
+        locked_joints=tuple(locked),
+        locked_positions=positions if locked else None,
+        effort_limit=effort if effort is None else None,
+        description=f"{path.name}, {reduced.nv} joints" + (f", locked {locked}" if locked else ""),
+        check_physics=check_physics,
+        origin=origin,
+        nv=reduced.nv,
+        notes={"effort_zero_is_unbounded": "yes"} if effort is not None else {},
+    )
+
+
+_ALIASES: dict[str, str] = {}
+#: Files of example-robot-data that are not discovered as arms, with the reason.
+SKIPPED: dict[str, str] = {}
+_DISCOVERED = False
+
+
+def _discover() -> None:
+    global _DISCOVERED
+    if _DISCOVERED:
+        return
+    _DISCOVERED = True
+    try:
+        root = example_robot_data_dir()
+    except ModelError as exc:
+        SKIPPED["example-robot-data"] = str(exc)
+        return
+    curated = {}
+    for n, sp in _REGISTRY.items():
+        try:
+            curated[str(Path(sp.urdf()).resolve())] = n
+        except ModelError:
+            continue
+    found: dict[str, list[tuple[Path, RobotSpec | None]]] = {}
+    for path in sorted(root.rglob("*.urdf")):
+        rel = str(path.relative_to(root))
+        if str(path.resolve()) in curated:
+            found.setdefault(path.stem, []).append((path, None))
+            continue
+        try:
+            spec = spec_from_urdf(path, origin="example-robot-data")
+        except ModelError as exc:
+            SKIPPED[rel] = exc.problem
+            continue
+        found.setdefault(path.stem, []).append((path, spec))
+    for stem, entries in found.items():
+        for path, spec in entries:
+            name = stem if len(entries) == 1 else f"{path.relative_to(root).parts[0]}/{stem}"
+            if spec is None:
+                alias_of = curated[str(path.resolve())]
+                if name != alias_of:
+                    _ALIASES[name] = alias_of
+                continue
+            if name in _REGISTRY:
+                SKIPPED[str(path.relative_to(root))] = f"name {name!r} is taken"
+                continue
+            _REGISTRY[name] = replace(spec, name=name)
+
+
+def list_robots() -> list[dict]:
+    """One row per robot ``load_robot`` knows: name, DoF, frame, task, origin, file."""
+    rows = []
+    for name in robot_names():
+        sp = _REGISTRY[name]
+        task = sp.task_rows if isinstance(sp.task_rows, str) else ",".join(sp.task_rows)
+        try:
+            where = str(sp.urdf())
+        except ModelError as exc:
+            where = f"(missing: {exc.problem})"
+        aliases = sorted(a for a, t in _ALIASES.items() if t == name)
+        rows.append(
+            {
+                "name": name, "dof": sp.dof, "frame": sp.ee_frame, "task": task,
+                "origin": sp.origin, "urdf": where, "aliases": aliases,
+                "locked": list(sp.locked_joints),
+            }
+        )  # fmt: skip
+    return rows
+
+
+def format_robot_list(rows: list[dict] | None = None) -> str:
+    """:func:`list_robots` as aligned text (what ``maxwell-sim list --robots`` prints)."""
+    rows = list_robots() if rows is None else rows
+    lines = [f"{'name':34s} {'dof':>3s}  {'frame':28s} {'task':9s} origin"]
+    for r in rows:
+        alias = f"  (also {', '.join(r['aliases'])})" if r["aliases"] else ""
+        lines.append(
+            f"{r['name']:34s} {r['dof']:3d}  {r['frame']:28s} {r['task']:9s} {r['origin']}{alias}"
+        )
+    return "\n".join(lines)
 
 
 @dataclass

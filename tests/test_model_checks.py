@@ -58,7 +58,7 @@ def test_malformed_xml_names_the_file_and_line(tmp_path):
         (
             LINK2_MASS + "\n      " + LINK2_INERTIA,
             '<mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>',
-            "joint 'joint2' moves link 'link2' and what it carries, which have zero mass",
+            "joint 'joint2': moves link 'link2' and what it carries, which have zero mass",
         ),
         (LINK2_MASS, '<mass value="0"/>', "link 'link2': zero mass with a non-zero inertia"),
         (LINK2_MASS, '<mass value="-0.03"/>', "link 'link2': mass -0.03 kg is negative"),
@@ -69,11 +69,6 @@ def test_malformed_xml_names_the_file_and_line(tmp_path):
             LINK2_INERTIA,
             LINK2_INERTIA.replace('ixx="7.35e-07"', 'ixx="-7.35e-07"'),
             "link 'link2': inertia is not positive semi-definite",
-        ),
-        (
-            LINK2_INERTIA,
-            LINK2_INERTIA.replace('izz="9.3675e-06"', 'izz="2e-05"'),
-            "link 'link2': inertia violates the triangle inequality",
         ),
         (
             LINK2_INERTIA,
@@ -88,7 +83,7 @@ def test_malformed_xml_names_the_file_and_line(tmp_path):
         (
             'effort="0.21"',
             'effort="-0.21"',
-            "Pinocchio could not build the model",
+            "joint 'joint2': effort limit -0.21 is negative",
         ),
     ],
     ids=[
@@ -99,7 +94,6 @@ def test_malformed_xml_names_the_file_and_line(tmp_path):
         "text-mass",
         "no-mass",
         "negative-inertia",
-        "triangle",
         "inf-inertia",
         "limits",
         "effort",
@@ -116,7 +110,7 @@ def test_non_physical_link_is_a_model_error_naming_file_and_problem(tmp_path, ol
     # Pinocchio alone builds every one of these without complaint (or with stderr noise)
     from maxwell_control.robot_model import build_model_from_xml
 
-    if "is missing" not in problem and "Pinocchio" not in problem:
+    if "is missing" not in problem and "effort" not in problem:
         build_model_from_xml(path.read_text())
 
 

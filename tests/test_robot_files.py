@@ -1,0 +1,97 @@
+"""One set of robot-file checks: errors name file, element, value and the opt-out; the
+triangle inequality warns; links that never move are not checked."""
+
+import warnings
+
+import pytest
+
+from maxwell_control import ModelError, ModelWarning, RobotModel
+from maxwell_control.model_checks import OPT_OUT
+from maxwell_control.robots import load_robot, register_robot, spec_from_urdf
+from sim.physics.finger import TIP_FRAME, finger_urdf
+
+LINK2_INERTIA = (
+    '<inertia ixx="7.35e-07" ixy="0" ixz="0" iyy="9.3675e-06" iyz="0" izz="9.3675e-06"/>'
+)
+AXIS = '<axis xyz="0 0 1"/>'
+DAMPING = '<dynamics damping="0.05" friction="0"/>'
+
+
+def _write(tmp_path, text):
+    path = tmp_path / "robot.urdf"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "element", "value"),
+    [
+        (AXIS, '<axis xyz="0 0 0"/>', "joint 'joint1'", "0 0 0"),
+        (AXIS, '<axis xyz="0 zero 1"/>', "joint 'joint1'", "zero"),
+        (DAMPING, '<dynamics damping="-0.05" friction="0"/>', "joint 'joint1'", -0.05),
+        (DAMPING, '<dynamics damping="slow" friction="0"/>', "joint 'joint1'", "slow"),
+        ("<rotorInertia>4e-08", "<rotorInertia>-4e-08", "transmission of joint 'joint1'", -4e-08),
+        ('<mass value="0.03"/>', '<mass value="-0.6"/>', "link 'link2'", -0.6),
+    ],
+    ids=["zero-axis", "text-axis", "negative-damping", "text-damping", "negative-rotor",
+         "negative-mass"],
+)  # fmt: skip
+def test_bad_values_are_model_errors_naming_file_element_value_and_opt_out(
+    tmp_path, old, new, element, value
+):
+    text = finger_urdf()
+    assert old in text
+    path = _write(tmp_path, text.replace(old, new, 1))
+    with pytest.raises(ModelError) as info:
+        RobotModel.from_urdf(path, TIP_FRAME)
+    err = info.value
+    assert err.source == str(path) and err.element == element and err.value == value
+    assert OPT_OUT in str(err) and "check_physics=False" in str(err)
+
+
+def test_non_numeric_rotor_inertia_names_the_file(tmp_path):
+    path = _write(tmp_path, finger_urdf().replace("<rotorInertia>4e-08", "<rotorInertia>heavy"))
+    with pytest.raises(ModelError) as info:
+        RobotModel.from_urdf(path, TIP_FRAME)
+    assert info.value.source == str(path) and "rotorInertia 'heavy'" in str(info.value)
+
+
+def test_the_opt_out_loads_a_file_the_checks_reject(tmp_path):
+    path = _write(tmp_path, finger_urdf().replace(DAMPING, DAMPING.replace("0.05", "-0.05"), 1))
+    with pytest.raises(ModelError):
+        RobotModel.from_urdf(path, TIP_FRAME)
+    robot = RobotModel.from_urdf(path, TIP_FRAME, check_physics=False)
+    assert robot.viscous_friction[0] == pytest.approx(-0.05)
+
+
+def test_triangle_inequality_is_a_warning_and_the_file_loads(tmp_path):
+    bad = LINK2_INERTIA.replace('izz="9.3675e-06"', 'izz="2e-05"')
+    path = _write(tmp_path, finger_urdf().replace(LINK2_INERTIA, bad))
+    with pytest.warns(ModelWarning, match="link 'link2': inertia violates the triangle"):
+        robot = RobotModel.from_urdf(path, TIP_FRAME)
+    assert robot.nv == 2
+
+
+def test_a_link_that_never_moves_is_not_checked(tmp_path):
+    # base_link is fixed to the world: a placeholder inertia there is harmless
+    text = finger_urdf().replace(
+        '<link name="base_link">',
+        '<link name="base_link"><inertial><mass value="-1"/>'
+        '<inertia ixx="-1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>',
+        1,
+    )
+    path = _write(tmp_path, text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        RobotModel.from_urdf(path, TIP_FRAME)
+
+
+def test_load_robot_and_specs_run_the_checks(tmp_path):
+    path = _write(tmp_path, finger_urdf().replace('<mass value="0.03"/>', '<mass value="-0.6"/>'))
+    with pytest.raises(ModelError, match="mass -0.6 kg is negative"):
+        load_robot(path)
+    spec = spec_from_urdf(path, name="negative_finger_test")
+    register_robot(spec, replace=True)
+    with pytest.raises(ModelError, match="mass -0.6 kg is negative"):
+        load_robot("negative_finger_test")
+    assert load_robot("negative_finger_test", check_physics=False).nv == 2
