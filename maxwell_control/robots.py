@@ -459,7 +459,7 @@ def spec_from_urdf(
       (else :class:`NotAnArmError`);
     - end-effector frame: :func:`default_ee_frame`; task: :func:`default_task`;
       posture q0: :func:`default_q0`;
-    - a URDF effort limit of 0 reads as "none given": the limit becomes unbounded (inf).
+    - URDF effort limits that are all 0 read as "none given": unbounded (inf).
 
     Raises:
         ModelError: the file cannot be built; NotAnArmError: not a serial arm.
@@ -480,9 +480,9 @@ def spec_from_urdf(
             f"{locked}, parents {list(reduced.parents)[1:]}",
         )
     effort = None
-    if np.any(reduced.effortLimit <= 0.0):
+    if np.all(reduced.effortLimit <= 0.0):
         effort = float("inf")
-        reduced.effortLimit = np.where(reduced.effortLimit > 0, reduced.effortLimit, np.inf)
+        reduced.effortLimit = np.full(reduced.nv, np.inf)
     frame = ee_frame or default_ee_frame(reduced)
     fid = find_frame(reduced, frame, source)
     pos_rows = np.arange(3)
@@ -503,7 +503,7 @@ def spec_from_urdf(
         tuple(float(x) for x in q0),
         locked_joints=tuple(locked),
         locked_positions=positions if locked else None,
-        effort_limit=effort if effort is None else None,
+        effort_limit=effort,
         description=f"{path.name}, {reduced.nv} joints" + (f", locked {locked}" if locked else ""),
         check_physics=check_physics,
         origin=origin,

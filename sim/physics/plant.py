@@ -45,6 +45,29 @@ state: ``F = environment.force_world(t, r_tip, dr_tip)``, after which the enviro
 advances its own state (a moving finger, a free body) by the sub-step under ``F``.
 Without dry friction, stops or environment the sub-step is the viscous-only one of
 Section 4, unchanged.
+
+``integrator="rk4"`` (the arms' plant: viscous friction, joint stops and a held force or
+wrench) integrates the whole state ``(q, dq)`` by the classical fourth-order Runge-Kutta
+method on ``ddq = ABA(q, dq, tau - B dq + J^T F + tau_lim)``, every stage at its own
+``(q, dq)`` (positions by ``pin.integrate``, so continuous joints work), the command held.
+RK4 is stable for a friction decay rate ``lambda = lambda_max(M^-1 B)`` up to 2.78 / h;
+the plant measures lambda at :meth:`reset` (generalised eigenvalues of (B, M_q(q0))) and,
+where ``h lambda > RK4_STIFF_LIMIT`` (0.5: a margin of 5 for M_q shrinking over the run),
+switches to the *stiff* scheme: semi-implicit Euler with the friction implicit (backward
+Euler, L-stable at any B/M: decay 1 / (1 + h lambda) per step)
+
+    (M + h B) (dq+ - dq) / h = tau - B dq + J^T F + tau_lim - h(q, dq)
+    q+ = integrate(q, h dq+)
+
+where ``(M + h B)^-1 (...)`` is ABA on a copy of the model with the armature raised by
+``h B`` (as the trapezoidal scheme does with h B / 2). The stiff scheme is first order;
+:attr:`Plant.scheme` says which one runs. The joint stops of
+:meth:`sim.physics.friction.JointLimit.from_model` are tuned to each joint's inertia
+(100 rad/s) and so are never stiff; they enter every stage explicitly.
+
+Every scheme checks the state after each control period: a non-finite position or
+velocity, or a speed above :data:`DIVERGED_SPEED`, raises
+:class:`~maxwell_control.SimulationDivergedError` naming the time and the joint.
 """
 
 from __future__ import annotations
@@ -54,7 +77,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from maxwell_control import ParameterError, RobotModel
+from maxwell_control import ParameterError, RobotModel, SimulationDivergedError
 from maxwell_control.validation import as_finite_vector, as_positive_scalar
 from sim.physics.friction import JointFriction, JointLimit
 
@@ -62,7 +85,11 @@ _F64 = np.dtype(float)
 _LWA = pin.LOCAL_WORLD_ALIGNED
 _WORLD = pin.Convention.WORLD
 #: time-stepping schemes of :class:`Plant` (see the module docstring)
-INTEGRATORS = ("euler", "trapezoidal")
+INTEGRATORS = ("euler", "trapezoidal", "rk4")
+#: h lambda_max(M^-1 B) above which the "rk4" plant uses its stiff (implicit) scheme.
+RK4_STIFF_LIMIT = 0.5
+#: A joint speed above this (rad/s or m/s) means the simulation diverged.
+DIVERGED_SPEED = 1e6
 
 
 class Plant:
@@ -114,6 +141,17 @@ class Plant:
             raise ParameterError("integrator", integrator, f"must be one of {INTEGRATORS}")
         self.integrator = integrator
         self._trapezoidal = integrator == "trapezoidal"
+        self._rk4 = integrator == "rk4"
+        self._rk4_weights = self.dt_sub / 6.0 * np.array([1.0, 2.0, 2.0, 1.0])
+        self._rk4_v = np.zeros((4, nv))
+        self._rk4_a = np.zeros((4, nv))
+        if self._rk4 and self.friction is not None:
+            raise ParameterError(
+                "integrator", integrator, "'rk4' covers viscous friction and stops; dry friction "
+                "needs 'euler'",
+            )  # fmt: skip
+        #: The scheme that runs: "euler", "trapezoidal", "rk4" or "rk4-stiff" (see reset).
+        self.scheme = integrator
         if self._trapezoidal:
             if self.friction is not None or limits is not None:
                 raise ParameterError(
@@ -154,6 +192,14 @@ class Plant:
         self.t = 0.0
         if self.friction is not None:
             self.friction.unconverged_solves = 0
+        if self._rk4:
+            self.friction_rate = friction_rate(self.model, self.q, self.damping)
+            stiff = self.dt_sub * self.friction_rate > RK4_STIFF_LIMIT
+            self.scheme = "rk4-stiff" if stiff else "rk4"
+            if stiff:
+                self._aba_model = pin.Model(self.model)
+                self._aba_model.armature = self.model.armature + self.dt_sub * self.damping
+                self._aba_data = self._aba_model.createData()
 
     def tip_position_world(self) -> np.ndarray:
         """The true fingertip position, m, world frame."""
@@ -219,6 +265,15 @@ class Plant:
         else:
             self.tau_applied[:] = tau
         tau = self.tau_applied
+        if self._rk4:
+            if environment is not None:
+                raise ParameterError(
+                    "environment", environment, "the 'rk4' plant takes a held force only"
+                )
+            self._step_rk4(tau, force_world, n)
+            self.t += dt
+            self._check_diverged()
+            return saturated
         if self._trapezoidal and environment is None:
             self._step_trapezoidal(tau, force_world, n)
         elif environment is None and self.friction is None and self.limits is None:
@@ -231,7 +286,117 @@ class Plant:
             self.tip_start_world[:] = self.tip_position_world()
             self._step_general(tau, force_world, n, environment)
         self.t += dt
+        self._check_diverged()
         return saturated
+
+    def _check_diverged(self) -> None:
+        """Raise SimulationDivergedError when the state is non-finite or too fast."""
+        speeds = self.dq.tolist()
+        total = sum(speeds) + sum(self.q.tolist())
+        if math.isfinite(total) and max(map(abs, speeds), default=0.0) <= DIVERGED_SPEED:
+            return
+        bad_v = ~np.isfinite(self.dq) | (np.abs(self.dq) > DIVERGED_SPEED)
+        idx = int(np.flatnonzero(bad_v)[0]) if bad_v.any() else 0
+        value = float(self.dq[idx]) if bad_v.any() else float("nan")
+        joint = _joint_of_velocity(self.model, idx)
+        raise SimulationDivergedError(
+            self.t,
+            joint,
+            value,
+            f"integrator {self.scheme!r}, dt_sub = {self.dt_sub} s; a smaller dt_sub, or the "
+            "'rk4' plant (implicit friction where stiff), may hold",
+        )
+
+    def _step_rk4(self, tau: np.ndarray, force_world, n: int) -> None:
+        """RK4, or the stiff implicit-friction scheme (see the module docstring; hot path).
+
+        ABA runs in Pinocchio's world convention (the same accelerations as the local one
+        to 1e-15, and faster; it also places the joints, so the start's tip position
+        costs one frame update). The stops enter a sub-step's stages only when some
+        joint is within ``2 h (max|dq| + h max|ddq_1|)`` of a stop at the sub-step's
+        start (farther, no stage reaches one); their torque is zero inside the limits.
+        """
+        model, data, fid, h = self.model, self.data, self.robot.frame_id, self.dt_sub
+        F = force_world
+        if not (type(F) is np.ndarray and F.dtype is _F64):
+            F = np.asarray(force_world, dtype=float)
+        apply_force = any(F.tolist()) if F.ndim == 1 else bool(np.any(F != 0.0))
+        rows = slice(0, 6) if F.shape == (6,) else slice(0, 3)
+        limits, B = self.limits, self.damping
+        has_b = bool(np.any(B))
+        aba, integrate, jac = pin.aba, pin.integrate, pin.computeFrameJacobian
+        peak = self.tau_limit_peak
+        peak[:] = 0.0
+        stops = False
+        world = _WORLD
+
+        def torque(q, v):
+            tot = tau - B * v if has_b else tau
+            if apply_force:
+                tot = tot + jac(model, data, q, fid, _LWA)[rows].T @ F
+            if stops and limits.engaged(q):
+                tl = limits.torque(q, v)
+                tot = tot + tl
+                np.maximum(peak, np.abs(tl), out=peak)
+            return tot
+
+        q, v = self.q, self.dq
+        if self.scheme == "rk4-stiff":
+            self.tip_start_world[:] = self.tip_position_world()
+            m2, d2 = self._aba_model, self._aba_data
+            stops = limits is not None
+            for _ in range(n):
+                v = v + h * aba(m2, d2, q, v, torque(q, v))
+                q = integrate(model, q, h * v)
+            self.q, self.dq = q, v
+            return
+        hh = 0.5 * h
+        w = self._rk4_weights
+        V, A = self._rk4_v, self._rk4_a
+        simple = not apply_force and limits is None
+        lo = hi = None
+        if limits is not None:
+            lo, hi = limits.lower, limits.upper
+        for i in range(n):
+            if lo is not None:
+                gap = float(np.minimum(q - lo, hi - q).min())
+                stops = gap <= 0.0  # past a stop already
+            a1 = aba(model, data, q, v, torque(q, v), world)
+            if i == 0:  # world-convention ABA (or the Jacobian) placed the joints at q
+                self.tip_start_world[:] = pin.updateFramePlacement(model, data, fid).translation
+            if lo is not None and not stops:
+                reach = 2.0 * h * (float(np.abs(v).max()) + h * float(np.abs(a1).max()))
+                if gap <= reach:
+                    stops = True
+                    a1 = aba(model, data, q, v, torque(q, v), world)
+            V[0] = v
+            A[0] = a1
+            v2 = v + hh * a1
+            q2 = integrate(model, q, hh * v)
+            V[1] = v2
+            if simple:
+                A[1] = a2 = aba(model, data, q2, v2, tau - B * v2, world)
+                v3 = v + hh * a2
+                q3 = integrate(model, q, hh * v2)
+                V[2] = v3
+                A[2] = a3 = aba(model, data, q3, v3, tau - B * v3, world)
+                v4 = v + h * a3
+                q4 = integrate(model, q, h * v3)
+                V[3] = v4
+                A[3] = aba(model, data, q4, v4, tau - B * v4, world)
+            else:
+                A[1] = a2 = aba(model, data, q2, v2, torque(q2, v2), world)
+                v3 = v + hh * a2
+                q3 = integrate(model, q, hh * v2)
+                V[2] = v3
+                A[2] = a3 = aba(model, data, q3, v3, torque(q3, v3), world)
+                v4 = v + h * a3
+                q4 = integrate(model, q, h * v3)
+                V[3] = v4
+                A[3] = aba(model, data, q4, v4, torque(q4, v4), world)
+            q = integrate(model, q, w @ V)
+            v = v + w @ A
+        self.q, self.dq = q, v
 
     def _step_viscous(self, tau: np.ndarray, force_world, n: int) -> None:
         """The Section 4 sub-step: viscous friction and a held force only (hot path).
@@ -343,3 +508,24 @@ class Plant:
                 environment.advance(t, h, F)
             t += h
         self.q, self.dq = q, dq
+
+
+def friction_rate(model: pin.Model, q: np.ndarray, damping: np.ndarray) -> float:
+    """lambda_max(M_q(q)^-1 B), 1/s: the fastest decay rate of the viscous friction B
+    (N m s/rad, diagonal) on the joint-space inertia at q (rad)."""
+    if not np.any(damping):
+        return 0.0
+    M = pin.crba(model, model.createData(), q)
+    M = np.triu(M) + np.triu(M, 1).T
+    L = np.linalg.cholesky(M)
+    Li = np.linalg.inv(L)
+    S = Li @ np.diag(damping) @ Li.T
+    return float(np.linalg.eigvalsh(0.5 * (S + S.T))[-1])
+
+
+def _joint_of_velocity(model: pin.Model, idx: int) -> str:
+    for j in range(1, model.njoints):
+        jm = model.joints[j]
+        if jm.idx_v <= idx < jm.idx_v + jm.nv:
+            return model.names[j]
+    return f"velocity {idx}"
