@@ -55,7 +55,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _run_robot(args: argparse.Namespace) -> int:
-    from sim.physics.arm_errors import parse_error
+    from sim.physics.errors import parse_error
     from sim.studies.arms import ArmScenario, format_arm_table, run_arm
 
     scenario = ArmScenario(

@@ -25,7 +25,7 @@ from maxwell_control.robots import (
     robot_names,
     robot_spec,
 )
-from sim.physics.arm_errors import ArmError, apply_model_errors, parse_error
+from sim.physics.errors import ArmError, apply_model_errors, parse_error
 
 LIN, ROT = (2.0, 2000.0, 50.0), (0.05, 250.0, 2.5)
 

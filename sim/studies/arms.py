@@ -35,7 +35,7 @@ from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationCont
 from maxwell_control.robot_model import RobotModel
 from maxwell_control.robots import build_robot_pin_model, robot_spec
 from sim.loop.runner import SimulationResult, simulate
-from sim.physics.arm_errors import ArmError, apply_model_errors
+from sim.physics.errors import ArmError, apply_model_errors
 from sim.physics.friction import JointLimit
 from sim.physics.plant import Plant
 from sim.world.forces import ForceProfile
