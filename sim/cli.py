@@ -27,14 +27,25 @@ def _parser() -> argparse.ArgumentParser:
         "--html", action="store_true", help="also write a meshcat HTML animation per scenario"
     )
     u = sub.add_parser("run", help="run one scenario with one or both controllers")
-    u.add_argument("--scenario", required=True, help="e.g. fig5 or fig7/cd4 (see `list`)")
+    u.add_argument(
+        "--scenario",
+        help="e.g. fig5 or fig7/cd4 (see `list`); with --robot: push|twist|planar (default push)",
+    )
     u.add_argument("--controller", choices=(*CONTROLLERS, "both"), default="both")
     u.add_argument("--out", type=Path, default=Path("out"), help="output folder")
     u.add_argument("--quiet", action="store_true")
     u.add_argument(
         "--robot",
-        help="a named robot (finger, double_pendulum, ur5, panda): runs the arm scenario "
-        "--scenario push|twist (see sim.studies.arms)",
+        metavar="NAME|PATH.urdf",
+        help="a robot by name (see `list --robots`) or any serial-arm URDF file: runs the arm "
+        "scenario --scenario push|twist|planar (see sim.studies.arms)",
+    )
+    u.add_argument("--frame", help="with --robot: the end-effector frame (NAME or NAME:TYPE)")
+    u.add_argument("--task", help="with --robot: position | pose | planar | rows such as x,z")
+    u.add_argument(
+        "--no-physics-checks",
+        action="store_true",
+        help="with --robot: load the robot file without the robot-file checks (the opt-out)",
     )
     u.add_argument(
         "--error",
@@ -47,33 +58,35 @@ def _parser() -> argparse.ArgumentParser:
     u.add_argument(
         "--html",
         action="store_true",
-        help="also write a meshcat HTML animation (Section 4 scenarios)",
+        help="also write a meshcat HTML animation (Section 4 scenarios and --robot runs)",
     )
-    sub.add_parser("list", help="list the scenarios")
+    ls = sub.add_parser("list", help="list the scenarios (--robots: the robots)")
+    ls.add_argument(
+        "--robots", action="store_true", help="list every robot by name: DoF, frame, task"
+    )
     add_sweep_parser(sub)
     return p
 
 
 def _run_robot(args: argparse.Namespace) -> int:
-    from sim.physics.errors import parse_error
-    from sim.studies.arms import ArmScenario, format_arm_table, run_arm
+    from sim.studies.arms import run_from_cli
 
-    scenario = ArmScenario(
-        args.robot,
-        args.scenario,
-        errors=None if args.error is None else tuple(parse_error(e) for e in args.error),
-        duration=args.duration or 3.0,
-    )
     controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
-    records = run_arm(scenario, controllers, args.out)
-    if not args.quiet:
-        print(format_arm_table(records))
-    return 0
+    return run_from_cli(
+        args.robot, args.scenario or "push", controllers, args.out, frame=args.frame,
+        task=args.task, errors=args.error, duration=args.duration, html=args.html,
+        check_physics=not args.no_physics_checks, quiet=args.quiet,
+    )  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
+        if args.command == "list" and args.robots:
+            from maxwell_control.robots import format_robot_list
+
+            print(format_robot_list())
+            return 0
         if args.command == "list":
             for s in section4_scenarios():
                 print(f"{s.key:20s} {s.title}")
@@ -99,6 +112,12 @@ def main(argv: list[str] | None = None) -> int:
             return _run_robot(args)
         if args.command == "run":
             from sim.paper.reproduce import format_table, record, write_figures
+
+            if args.scenario is None:
+                print(
+                    "maxwell-sim run: error: --scenario (or --robot) is required", file=sys.stderr
+                )
+                return 2
 
             scenario = get_scenario(args.scenario)
             controllers = CONTROLLERS if args.controller == "both" else (args.controller,)

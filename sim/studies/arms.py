@@ -1,28 +1,44 @@
-"""Scenarios for any named robot (``maxwell_control.robots``): a push, a twist.
+"""Scenarios for any robot (a name of ``maxwell_control.robots`` or a URDF path): a push,
+a twist, a planar push.
 
-The true robot is the robot's model with an assumed viscous friction (``true_friction``,
-N m s/rad: the URDFs give none or almost none); the controller's model carries the
-scenario's errors (``sim.physics.arm_errors``). Gravity acts on both (Pinocchio's default,
--9.81 m/s^2 along world z): the controller's h includes it, the plant's ABA applies it.
+The true robot is the robot's model with its true viscous friction (:func:`true_friction`):
+for the curated robots an assumed value (:data:`TRUE_FRICTION`, N m s/rad: their URDFs
+give none or almost none); for any other robot the URDF's ``<dynamics damping>`` per
+joint, and where that is 0 the documented default ``DEFAULT_FRICTION_RATE * M_q[i, i](q0)``
+(10 1/s times the joint's own inertia: a 0.1 s friction time constant), which the CLI
+prints; never silently 0. The controller's model carries the scenario's errors
+(:mod:`sim.physics.errors`); by default mass +20% on every link and a viscous friction
+error of -50% of the true friction on every joint. Gravity acts on both (Pinocchio's
+default, -9.81 m/s^2 along world z): the controller's h includes it, the plant's ABA
+applies it. The plant is ``Plant(integrator="rk4")`` at one 1 ms sub-step per control
+period (implicit friction where stiff, see :mod:`sim.physics.plant`) with the URDF's
+joint limits as stops (revolute and prismatic joints; none on continuous joints).
 
 Scenarios (the force acts at the end-effector frame, world axes, from ``t_start`` to
 ``t_end``; ``tool z`` is the end-effector frame's z axis at the start):
 
-- ``push``: a force along tool z (UR5, Panda: 5 N for 0.5 s) or, on the planar robots,
-  the paper's 0.2 N on each task axis for 0.5 s.
-- ``twist`` (pose tasks only): a torque about tool z (Panda: 1 N m for 0.5 s).
+- ``push``: a force along tool z, projected on the task's position rows and renormalised
+  (5 N for 0.5 s), or, on a two-row position task, the paper's 0.2 N on each task axis.
+- ``twist`` (tasks with rotation rows): a torque about tool z (1 N m for 0.5 s).
+- ``planar``: the paper's 0.2 N on each of two position task rows (the robot's if it has
+  two, else ``x, z``) with the paper's planar model.
+
+The push scaling rule: where the default push needs more than :data:`PUSH_EFFORT_SHARE`
+(20%) of some joint's effort headroom (effort limit minus the gravity torque at q0) as
+``|J(q0)^T F|``, the pulse is scaled down to exactly that share; the factor is recorded
+(``push_scale``), never applied in silence.
 
 Target models (diagonals; *assumptions* chosen for a well-damped reference that
 settles in well under a second): translational M_d = 2 kg, K_d = 2000 N/m, C_d = 50 N s/m
 (a 5 N, 0.5 s push leaves 0.05 m); rotational M_d = 0.05 kg m^2, K_d = 250 N m/rad,
-C_d = 2.5 N m s/rad (a 1 N m, 0.5 s twist leaves 0.2 rad); the planar robots use the
+C_d = 2.5 N m s/rad (a 1 N m, 0.5 s twist leaves 0.2 rad); the planar tasks use the
 paper's 0.5 kg, 100 N/m, 2 N s/m. IPL gains: the paper's G_p = 10000 1/s^2, G_v = 1000
-1/s. Default errors: mass +20% on every link and a viscous friction error of -50% of
-the true friction.
+1/s.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -32,15 +48,24 @@ import numpy as np
 import pinocchio as pin
 
 from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationController
-from maxwell_control.robot_model import RobotModel
-from maxwell_control.robots import build_robot_pin_model, robot_spec
+from maxwell_control.robot_model import RobotModel, parse_task_rows
+from maxwell_control.robots import (
+    RobotSpec,
+    build_robot_pin_model,
+    default_q0,
+    resolve_robot,
+)
 from sim.loop.runner import SimulationResult, simulate
-from sim.physics.errors import ArmError, apply_model_errors
+from sim.physics.errors import ArmError, InjectedError, apply_model_errors
 from sim.physics.friction import JointLimit
 from sim.physics.plant import Plant
 from sim.world.forces import ForceProfile
 
-ARM_SCENARIOS = ("push", "twist")
+ARM_SCENARIOS = ("push", "twist", "planar")
+#: The default friction of a joint whose URDF gives none: this rate (1/s) times M_q[i, i](q0).
+DEFAULT_FRICTION_RATE = 10.0
+#: The push uses at most this share of each joint's effort headroom (see the module).
+PUSH_EFFORT_SHARE = 0.2
 CONTROLLERS = ("nominal", "ipl")
 
 #: Assumed true viscous friction per robot, N m s/rad (URDFs give ~0).
@@ -67,20 +92,29 @@ class WrenchPulse(ForceProfile):
         return self.wrench_world if self.t_start <= t < self.t_end else self._zero
 
 
+@functools.lru_cache(maxsize=64)
+def _spec(robot: str, check_physics: bool) -> RobotSpec:
+    return resolve_robot(robot, check_physics=check_physics)
+
+
 @dataclass(frozen=True)
 class ArmScenario:
-    """One run of a named robot under a force pulse.
+    """One run of a robot (name or URDF path) under a force pulse.
 
     Attributes:
-        robot: Robot name (``maxwell_control.robots.robot_names()``).
-        name: ``push`` or ``twist``.
-        magnitude: Force (N) or torque (N m) of the pulse.
+        robot: Robot name (``maxwell_control.robots.robot_names()``) or a ``.urdf`` path.
+        name: ``push``, ``twist`` or ``planar``.
+        magnitude: Force (N) or torque (N m) of the pulse (None: the scenario's default,
+            scaled by the push rule).
         t_start, t_end: Pulse, s. duration: simulated time, s.
-        errors: Errors of the controller's model.
-        true_friction: The true robot's viscous friction, N m s/rad (None: the URDF's).
-        task_rows: Override the robot's default task.
+        errors: Errors of the controller's model (None: mass +20%, friction -50%).
+        true_friction: The true robot's viscous friction, N m s/rad, every joint (None:
+            :func:`true_friction`).
+        task_rows: Override the robot's default task (e.g. ``"position"``, ``("x", "z")``).
+        ee_frame: Override the robot's end-effector frame.
         G_p, G_v: IPL gains (scalars), 1/s^2, 1/s.
         nullspace_damping, nullspace_stiffness: null-space term, N m s/rad, N m/rad.
+        check_physics: Run the robot-file checks (False: the documented opt-out).
     """
 
     robot: str
@@ -89,44 +123,89 @@ class ArmScenario:
     t_start: float = 0.0
     t_end: float = 0.5
     duration: float = 3.0
-    errors: tuple[ArmError, ...] | None = None
+    errors: tuple[InjectedError, ...] | None = None
     true_friction: float | None = None
     task_rows: str | tuple[str, ...] | None = None
+    ee_frame: str | None = None
     G_p: float = 10000.0
     G_v: float = 1000.0
     nullspace_damping: float = 5.0
     nullspace_stiffness: float = 20.0
     dt: float = 1e-3
-    dt_sub: float = 5e-4
+    dt_sub: float = 1e-3
+    check_physics: bool = True
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.name not in ARM_SCENARIOS:
             raise ParameterError("scenario", self.name, f"must be one of {ARM_SCENARIOS}")
-        robot_spec(self.robot)  # raises for an unknown robot
+        object.__setattr__(self, "robot", str(self.robot))
+        self.spec  # noqa: B018 -- raises for an unknown robot or a file that is not an arm
+
+    @property
+    def spec(self) -> RobotSpec:
+        return _spec(self.robot, self.check_physics)
 
     @property
     def key(self) -> str:
-        return f"{self.robot}/{self.name}"
+        return f"{self.spec.name}/{self.name}"
 
-    def friction(self) -> float:
-        f = TRUE_FRICTION.get(self.robot, 0.0)
-        return f if self.true_friction is None else float(self.true_friction)
+    def rows(self) -> str | tuple[str, ...]:
+        """The task: the override, else planar's two position rows, else the robot's."""
+        if self.task_rows is not None:
+            return self.task_rows
+        if self.name == "planar":
+            rows = parse_task_rows(self.spec.task_rows)
+            if len(rows) == 2 and np.all(rows < 3):
+                return self.spec.task_rows
+            return ("x", "z")
+        return self.spec.task_rows
 
-    def model_errors(self) -> tuple[ArmError, ...]:
-        if self.errors is not None:
-            return tuple(self.errors)
-        return (ArmError("mass", 0.2), ArmError("friction", -0.5 * self.friction()))
-
-    def true_model(self) -> RobotModel:
-        spec = robot_spec(self.robot)
-        model = build_robot_pin_model(spec)
-        model.damping = np.full(model.nv, self.friction())
-        rows = spec.task_rows if self.task_rows is None else self.task_rows
-        return RobotModel(model, spec.ee_frame, rows, source=spec.name)
+    def _pin_model(self) -> pin.Model:
+        return _pin_model_cached(self.robot, self.check_physics)
 
     def q0(self) -> np.ndarray:
-        return np.array(robot_spec(self.robot).q0, dtype=float)
+        """The spec's posture, or (an overridden task or frame on a non-curated robot) the
+        posture rule of :func:`maxwell_control.robots.default_q0` for that task."""
+        spec = self.spec
+        custom = self.ee_frame is not None or self.rows() != spec.task_rows
+        if not custom or spec.origin in ("curated", "project"):
+            return np.array(spec.q0, dtype=float)
+        model = self._pin_model()
+        robot = RobotModel(model, self.ee_frame or spec.ee_frame, self.rows())
+        return default_q0(model, robot.frame_id, robot.task_rows)
+
+    def friction(self) -> np.ndarray:
+        """The true viscous friction per joint velocity, N m s/rad (:func:`true_friction`)."""
+        if self.true_friction is not None:
+            return np.full(self.spec.dof, float(self.true_friction))
+        return true_friction(self.spec, self._pin_model(), self.q0())[0]
+
+    def friction_source(self) -> str:
+        if self.true_friction is not None:
+            return "given"
+        return true_friction(self.spec, self._pin_model(), self.q0())[1]
+
+    def model_errors(self) -> tuple[InjectedError, ...]:
+        if self.errors is not None:
+            return tuple(self.errors)
+        model = self._pin_model()
+        names = list(model.names)[1:]
+        b = self.friction()
+        fr = [
+            ArmError("friction", -0.5 * float(b[model.joints[j].idx_v]), (names[j - 1],))
+            for j in range(1, model.njoints)
+        ]
+        if len({e.value for e in fr}) == 1:  # one value: one error on every joint
+            fr = [ArmError("friction", fr[0].value)]
+        return (ArmError("mass", 0.2), *fr)
+
+    def true_model(self) -> RobotModel:
+        model = pin.Model(self._pin_model())
+        model.damping = self.friction()
+        return RobotModel(
+            model, self.ee_frame or self.spec.ee_frame, self.rows(), source=self.spec.name
+        )
 
     def deformation(self, robot: RobotModel) -> MaxwellModel:
         rows = robot.task_rows
@@ -135,20 +214,48 @@ class ArmScenario:
         diag = np.array([lin if r < 3 else ANGULAR for r in rows]).T
         return MaxwellModel(diag[0], diag[1], diag[2], dim=robot.task_dim)
 
-    def wrench_world(self, robot: RobotModel) -> np.ndarray:
-        """The pulse's wrench, world axes: tool z at q0, or per-axis on planar robots."""
+    def default_wrench_world(self, robot: RobotModel) -> np.ndarray:
+        """The pulse before the push scaling rule (see the module)."""
         R = robot.frame_placement_world(self.q0()).rotation
         w = np.zeros(6)
+        rows = robot.task_rows
         planar = robot.task_dim <= 2 and not robot.has_rotation
         if self.name == "twist":
             if not robot.has_rotation:
                 raise ParameterError("scenario", self.name, "needs a task with rotation rows")
             w[3:] = (1.0 if self.magnitude is None else self.magnitude) * R[:, 2]
-        elif planar:
-            w[robot.task_rows] = 0.2 if self.magnitude is None else self.magnitude
+        elif planar or self.name == "planar":
+            pos = rows[rows < 3]
+            w[pos] = 0.2 if self.magnitude is None else self.magnitude
         else:
-            w[:3] = (5.0 if self.magnitude is None else self.magnitude) * R[:, 2]
+            pos = rows[rows < 3]
+            d = np.zeros(3)
+            d[pos] = R[pos, 2]
+            if np.linalg.norm(d) < 1e-6:
+                d[pos[0]] = 1.0
+            w[:3] = (5.0 if self.magnitude is None else self.magnitude) * d / np.linalg.norm(d)
         return w
+
+    def push_scale(self, robot: RobotModel) -> float:
+        """The factor of the push scaling rule (1 when the effort limits allow the push)."""
+        if self.magnitude is not None:
+            return 1.0
+        q0 = self.q0()
+        w = self.default_wrench_world(robot)
+        J = pin.computeFrameJacobian(
+            robot.model, robot.model.createData(), q0, robot.frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        need = np.abs(J.T @ w)
+        g = pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q0)
+        headroom = np.maximum(robot.effort_limit - np.abs(g), 0.0)
+        allowed = PUSH_EFFORT_SHARE * headroom
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(need > 0, allowed / need, np.inf)
+        return float(min(1.0, ratio.min()))
+
+    def wrench_world(self, robot: RobotModel) -> np.ndarray:
+        """The pulse's wrench, world axes: the default, times :meth:`push_scale`."""
+        return self.push_scale(robot) * self.default_wrench_world(robot)
 
     def build(self, controller: str) -> tuple[PlasticDeformationController, Plant, WrenchPulse]:
         if controller not in CONTROLLERS:
@@ -158,7 +265,7 @@ class ArmScenario:
             apply_model_errors(true.model, self.model_errors()),
             true.ee_frame,
             true.task_rows.tolist(),
-            source=f"{self.robot} (with errors)",
+            source=f"{self.spec.name} (with errors)",
         )
         ctrl = PlasticDeformationController(
             believed,
@@ -171,13 +278,16 @@ class ArmScenario:
             nullspace_stiffness=self.nullspace_stiffness,
         )
         # the URDF's joint limits as stiff one-sided stops (sim.physics.friction.JointLimit)
-        plant = Plant(true, dt_sub=self.dt_sub, limits=JointLimit.from_model(true.model, self.q0()))
+        limits = JointLimit.from_model(true.model, self.q0()) if true.nq == true.nv else None
+        plant = Plant(true, dt_sub=self.dt_sub, limits=limits, integrator="rk4")
         return ctrl, plant, WrenchPulse(self.wrench_world(true), self.t_start, self.t_end)
 
     def run(self, controller: str) -> SimulationResult:
         ctrl, plant, force = self.build(controller)
         meta = {
-            "robot": self.robot,
+            "robot": self.spec.name,
+            "urdf": str(self.spec.urdf()),
+            "ee_frame": ctrl.robot.ee_frame,
             "scenario": self.name,
             "controller": controller,
             "task_rows": ctrl.robot.task_rows.tolist(),
@@ -187,12 +297,40 @@ class ArmScenario:
             "G_p": self.G_p,
             "G_v": self.G_v,
             "errors": [e.label() for e in self.model_errors()],
-            "true_friction": self.friction(),
+            "true_friction": self.friction().tolist(),
+            "true_friction_source": self.friction_source(),
+            "push_scale": self.push_scale(plant.robot),
+            "plant_scheme": None,
             "wrench_world": force.wrench_world.tolist(),
             "t_end_force": self.t_end,
         }
         meta.update(self.meta)
-        return simulate(ctrl, plant, force, self.duration, self.q0(), meta=meta)
+        result = simulate(ctrl, plant, force, self.duration, self.q0(), meta=meta)
+        result.meta["plant_scheme"] = plant.scheme
+        return result
+
+
+@functools.lru_cache(maxsize=64)
+def _pin_model_cached(robot: str, check_physics: bool) -> pin.Model:
+    return build_robot_pin_model(_spec(robot, check_physics), check_physics)
+
+
+def true_friction(spec: RobotSpec, model: pin.Model, q0: np.ndarray) -> tuple[np.ndarray, str]:
+    """The true viscous friction per joint, N m s/rad, and where it comes from.
+
+    Curated robots: :data:`TRUE_FRICTION`. Otherwise the URDF's damping; a joint with 0
+    gets ``DEFAULT_FRICTION_RATE * M_q[i, i](q0)`` (the source then says so).
+    """
+    if spec.name in TRUE_FRICTION and spec.origin in ("curated", "project"):
+        return np.full(model.nv, TRUE_FRICTION[spec.name]), "assumed (TRUE_FRICTION)"
+    b = model.damping.copy()
+    zero = b <= 0.0
+    if not zero.any():
+        return b, "URDF damping"
+    M = pin.crba(model, model.createData(), q0)
+    b[zero] = DEFAULT_FRICTION_RATE * np.diag(M)[zero]
+    src = "default 10 1/s x M_q[i,i](q0)" + (" (URDF damping elsewhere)" if not zero.all() else "")
+    return b, src
 
 
 def true_task_displacement(robot: RobotModel, q: np.ndarray) -> np.ndarray:
@@ -246,7 +384,7 @@ def arm_metrics(scenario: ArmScenario, result: SimulationResult, settle: float =
     lo, hi = true.position_limits
     margin = np.minimum(result.q - lo, hi - result.q).min()
     rec: dict[str, Any] = {
-        "robot": scenario.robot,
+        "robot": result.meta["robot"],
         "scenario": scenario.name,
         "controller": result.meta["controller"],
         "errors": result.meta["errors"],
@@ -261,6 +399,10 @@ def arm_metrics(scenario: ArmScenario, result: SimulationResult, settle: float =
         "limit_violation": bool(margin < 0.0),
         "limit_margin_rad": float(margin),
         "saturated_fraction": result.saturated_fraction,
+        "finite": bool(np.all(np.isfinite(result.q))),
+        "push_scale": result.meta.get("push_scale", 1.0),
+        "true_friction_source": result.meta.get("true_friction_source", ""),
+        "plant_scheme": result.meta.get("plant_scheme", ""),
         "duration_s": float(result.t[-1] + dt),
     }
     if true.has_rotation:
@@ -304,7 +446,7 @@ def arm_figure(scenario: ArmScenario, results: dict[str, SimulationResult]):
                 ax.annotate(names[rows[i]], (ref.t[-1], scale * ref.r_c_world[-1, i]))
             ax.set_xlabel("time [s]")
             ax.set_ylabel(f"true tool {label} from start [{unit}]")
-            ax.set_title(f"{scenario.robot} {scenario.name}: {label}")
+            ax.set_title(f"{scenario.spec.name} {scenario.name}: {label}")
             ax.legend(loc="best")
         fig.tight_layout()
     return fig
@@ -321,7 +463,7 @@ def run_arm(
 
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        stem = f"{scenario.robot}_{scenario.name}"
+        stem = f"{scenario.spec.name.replace('/', '_')}_{scenario.name}"
         for c, r in results.items():
             r.save(out / f"{stem}_{c}.npz")
         (out / "metrics.json").write_text(json.dumps(records, indent=2))
@@ -340,3 +482,63 @@ def format_arm_table(records: list[dict]) -> str:
 
 def with_errors(scenario: ArmScenario, errors: list[ArmError]) -> ArmScenario:
     return replace(scenario, errors=tuple(errors))
+
+
+def parse_task(text: str | None) -> str | tuple[str, ...] | None:
+    """``"position"``/``"pose"``/``"planar"`` or comma-separated rows (``"x,z"``)."""
+    if text is None:
+        return None
+    if "," not in text:
+        return text
+    return tuple(t.strip() for t in text.split(",") if t.strip())
+
+
+def run_from_cli(
+    robot: str,
+    scenario: str,
+    controllers: tuple[str, ...],
+    out: Path,
+    frame: str | None = None,
+    task: str | None = None,
+    errors: list[str] | None = None,
+    duration: float | None = None,
+    html: bool = False,
+    check_physics: bool = True,
+    quiet: bool = False,
+) -> int:
+    """``maxwell-sim run --robot ...``: run, write metrics.json, a figure (and a page)."""
+    from sim.physics.errors import parse_error
+
+    sc = ArmScenario(
+        robot,
+        scenario,
+        errors=None if errors is None else tuple(parse_error(e) for e in errors),
+        duration=3.0 if duration is None else float(duration),
+        task_rows=parse_task(task),
+        ee_frame=frame,
+        check_physics=check_physics,
+    )
+    if not quiet:
+        b = ", ".join(f"{x:.4g}" for x in sc.friction())
+        print(f"robot {sc.spec.name}: {sc.spec.urdf()}")
+        print(f"true viscous friction [{b}] N m s/rad ({sc.friction_source()})")
+    results = {c: sc.run(c) for c in controllers}
+    records = [arm_metrics(sc, r) for r in results.values()]
+    from sim.view.plots import save
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"{sc.spec.name.replace('/', '_')}_{sc.name}"
+    for c, r in results.items():
+        r.save(out / f"{stem}_{c}.npz")
+    (out / "metrics.json").write_text(json.dumps(records, indent=2))
+    save(arm_figure(sc, results), out / f"{stem}.png")
+    if html:
+        from sim.view.viewer import write_arm_html
+
+        page = write_arm_html(sc, results, out / "html" / f"{stem}.html")
+        if not quiet:
+            print(f"wrote {page}")
+    if not quiet:
+        print(format_arm_table(records))
+    return 0

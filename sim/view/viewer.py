@@ -321,6 +321,8 @@ class RobotDrawing:
         urdf: str | os.PathLike,
         package_dirs: Sequence[str | os.PathLike] = (),
         offset_world: Sequence[float] = (0.0, 0.0, 0.0),
+        locked_joints: Sequence[str] = (),
+        locked_positions: Sequence[float] | None = None,
     ) -> None:
         xml = _read_urdf_text(urdf)
         self.name = name
@@ -335,6 +337,19 @@ class RobotDrawing:
             )
         else:
             self.visual_model = pin.buildGeomFromUrdfString(self.model, xml, pin.VISUAL)
+        if locked_joints:  # drawn at their locked positions; q is the reduced model's
+            q_ref = pin.neutral(self.model)
+            ids = []
+            for k, jn in enumerate(locked_joints):
+                if not self.model.existJointName(jn):
+                    raise ParameterError("locked_joints", locked_joints, f"no joint {jn!r}")
+                jid = self.model.getJointId(jn)
+                ids.append(jid)
+                if locked_positions is not None:
+                    q_ref[self.model.joints[jid].idx_q] = float(locked_positions[k])
+            self.model, self.visual_model = _reduce_with_geometry(
+                self.model, self.visual_model, ids, q_ref
+            )
         self.data = self.model.createData()
         self.visual_data = pin.GeometryData(self.visual_model)
         self._viz = MeshcatVisualizer(self.model, None, self.visual_model)
@@ -358,12 +373,146 @@ class RobotDrawing:
             )
         ]
 
+    def bounding_points(self, q) -> np.ndarray:
+        """Points that bound the drawing at ``q`` (m, world, offset included): every joint
+        and frame origin and the corners of every visual's box (meshes: their vertices'
+        box when loaded, else their origin)."""
+        pts = []
+        for _, T, _scale in self.placements(q):
+            pts.append(T[:3, 3])
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        pts += [f.translation for f in self.data.oMf]
+        for i, g in enumerate(self.visual_model.geometryObjects):
+            T = self.visual_data.oMg[i]
+            box = _geometry_box(g)
+            if box is not None:
+                for c in box:
+                    pts.append(T.act(c))
+        return np.asarray(pts) + self.offset_world
+
     def display(self, q) -> None:
         """Put the robot at joint positions ``q`` (rad) now."""
         for name, T, scale in self.placements(q):
             S = T.copy()
             S[:3, :3] = S[:3, :3] * scale
             self._vis[name].set_transform(S)
+
+
+def _geometry_box(g) -> list[np.ndarray] | None:
+    """The 8 corners (m, geometry frame) of a visual's box, where it is known."""
+    geo = g.geometry
+    half = None
+    kind = type(geo).__name__
+    if kind == "Cylinder":
+        half = np.array([geo.radius, geo.radius, geo.halfLength])
+    elif kind == "Sphere":
+        half = np.full(3, geo.radius)
+    elif kind == "Box":
+        half = (
+            0.5
+            * np.asarray(geo.halfSide if hasattr(geo, "halfSide") else geo.side)
+            * (2.0 if hasattr(geo, "halfSide") else 1.0)
+        )
+    else:
+        try:
+            geo.computeLocalAABB()
+            aabb = geo.aabb_local
+            lo, hi = np.asarray(aabb.min_) * g.meshScale, np.asarray(aabb.max_) * g.meshScale
+            return [np.array([x, y, z]) for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                    for z in (lo[2], hi[2])]  # fmt: skip
+        except Exception:
+            return None
+    return [np.array([x, y, z]) * half for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]
+
+
+def _reduce_with_geometry(model: pin.Model, geom: pin.GeometryModel, ids, q_ref):
+    """buildReducedModel with the geometry; links named like joints are renamed for the
+    call (Pinocchio looks joints up by frame name) and back."""
+    joint_names = set(model.names)
+    work = pin.Model(model)
+    renamed = {}
+    for k in range(len(work.frames)):
+        fr = work.frames[k]
+        if fr.name in joint_names and fr.type != pin.FrameType.JOINT:
+            tmp = pin.Frame(fr)
+            tmp.name = f"{fr.name}__link{k}"
+            renamed[tmp.name] = fr.name
+            work.frames[k] = tmp
+    reduced, rgeom = pin.buildReducedModel(work, geom, list(ids), q_ref)
+    for k in [k for k in range(len(reduced.frames)) if reduced.frames[k].name in renamed]:
+        fr = pin.Frame(reduced.frames[k])
+        fr.name = renamed[fr.name]
+        reduced.frames[k] = fr
+    return reduced, rgeom
+
+
+def _robot_source(robot) -> dict:
+    """URDF path, package folders and locked joints of a robot given by name, path, spec
+    or :class:`~maxwell_control.RobotModel` (see :meth:`MeshcatScene.add_robot`)."""
+    from maxwell_control import RobotModel
+    from maxwell_control.robots import (
+        RobotSpec,
+        _locked_position,
+        package_dirs,
+        resolve_robot,
+        robot_names,
+    )
+
+    try:
+        dirs = [str(d) for d in package_dirs()]
+    except Exception:  # example-robot-data missing: only robots with local meshes draw
+        dirs = []
+    if isinstance(robot, RobotModel):
+        path = Path(robot.source)
+        if not path.is_file():
+            raise ParameterError("robot", robot, "its source is not a URDF file to draw from")
+        full = pin.buildModelFromUrdf(str(path))
+        keep = set(robot.model.names)
+        locked = [n for n in list(full.names)[1:] if n not in keep]
+        spec = next(
+            (
+                resolve_robot(n)
+                for n in robot_names()
+                if _same_file(resolve_robot(n), path) and resolve_robot(n).locked_joints
+            ),
+            None,
+        )
+        if spec is not None and set(spec.locked_joints) == set(locked):
+            pos = list(spec.locked_positions or [0.0] * len(locked))
+            locked = list(spec.locked_joints)
+        else:
+            pos = [_locked_position(full, n) for n in locked]
+        return {"urdf": path, "dirs": dirs + [str(p) for p in path.parents][:5],
+                "locked": locked, "positions": pos, "finger": False}  # fmt: skip
+    spec = robot if isinstance(robot, RobotSpec) else resolve_robot(robot)
+    path = Path(spec.urdf())
+    return {
+        "urdf": path, "dirs": dirs + [str(p) for p in path.parents][:5],
+        "locked": list(spec.locked_joints),
+        "positions": list(spec.locked_positions) if spec.locked_positions else None,
+        "finger": spec.name == "finger", "extra": spec.extra_frames,
+    }  # fmt: skip
+
+
+def _same_file(spec, path: Path) -> bool:
+    try:
+        return Path(spec.urdf()).resolve() == path.resolve()
+    except Exception:
+        return False
+
+
+def camera_for_points(points_world, fov_deg: float = MESHCAT_FOV_DEG, fill: float = 0.7) -> Camera:
+    """A camera that sees every point (m, world): it looks at the centre of their bounding
+    box from the front-right, above (direction (1, -1.3, 0.8)), at the distance where the
+    box's bounding sphere spans ``fill`` of the vertical field of view."""
+    pts = np.asarray(points_world, dtype=float).reshape(-1, 3)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 0.02)
+    dist = radius / np.tan(np.radians(fov_deg) * fill / 2.0)
+    d = np.array([1.0, -1.3, 0.8])
+    d /= np.linalg.norm(d)
+    return Camera(tuple(centre), tuple(centre + dist * d))
 
 
 @dataclass
@@ -395,7 +544,8 @@ class _Arrow:
     def poses(tail_world: np.ndarray, force_world: np.ndarray, scale: float):
         """(position, quaternion xyzw, scale) of shaft and head for one force sample."""
         f = np.zeros(3)
-        f[: len(force_world)] = force_world
+        fw = np.asarray(force_world, dtype=float)[:3]  # a wrench's force part
+        f[: len(fw)] = fw
         length = scale * float(np.linalg.norm(f))
         if not np.isfinite(length) or length < 1e-6:
             hidden = (list(map(float, tail_world)), [0.0, 0.0, 0.0, 1.0], [_HIDDEN_SCALE] * 3)
@@ -424,11 +574,29 @@ def _lift(points: np.ndarray, lift: float) -> np.ndarray:
     return out
 
 
-def _task_to_world(r_tip0_world: np.ndarray, r_task: np.ndarray) -> np.ndarray:
-    """r_0 + r for task rows x, y(, z) (the runner's convention), m (N, 3)."""
+def _task_to_world(
+    r_tip0_world: np.ndarray, r_task: np.ndarray, task_rows: Sequence[int] | None = None
+) -> np.ndarray:
+    """r_0 + r, m (N, 3): the position rows of the task (``task_rows``, indices into
+    x, y, z, rx, ry, rz; default the first columns as x, y(, z)); rotation rows are not
+    positions and are left out (a 6-D pose run draws its position part)."""
     out = np.repeat(r_tip0_world[None, :], len(r_task), axis=0)
-    out[:, : r_task.shape[1]] += r_task
+    m = r_task.shape[1]
+    rows = np.arange(min(m, 3)) if task_rows is None else np.asarray(task_rows, dtype=int)
+    for col, row in enumerate(rows[:m]):
+        if row < 3:
+            out[:, row] += r_task[:, col]
     return out
+
+
+def _rows(result: SimulationResult):
+    rows = result.meta.get("task_rows")
+    return None if rows is None else [int(r) for r in rows]
+
+
+def _force3(result: SimulationResult, k: int) -> np.ndarray:
+    """The measured force at sample k as a world 3-vector, N (task rows mapped)."""
+    return _task_to_world(np.zeros(3), result.force_world[k : k + 1], _rows(result))[0]
 
 
 class MeshcatScene:
@@ -521,21 +689,71 @@ class MeshcatScene:
     def add_robot(
         self,
         name: str = "finger",
-        urdf: str | os.PathLike = FINGER_URDF_PATH,
+        urdf: str | os.PathLike | None = None,
         package_dirs: Sequence[str | os.PathLike] = (),
         offset_world: Sequence[float] = (0.0, 0.0, 0.0),
         q=None,
+        robot=None,
+        frame_camera: bool | None = None,
     ) -> RobotDrawing:
-        """Draw a robot from its URDF (a path or the XML text) at ``q`` (rad; neutral if None).
+        """Draw a robot at ``q`` (rad, the robot's own joints; its default posture, or
+        neutral, if None) under the scene name ``name``.
 
-        ``package_dirs`` are where ``package://`` mesh paths are looked up.
+        What is drawn: ``robot`` if given (a robot name, a ``.urdf`` path, a
+        ``RobotSpec`` or a :class:`~maxwell_control.RobotModel`: its URDF, with the
+        locked joints -- e.g. the Panda's fingers -- drawn at their locked positions);
+        else ``urdf`` (a path or the XML text, every joint free); else the robot that
+        ``name`` names (``"ur5"``, ``"panda"``, any of ``list_robots()``); else (a label
+        such as ``"nominal"``) the finger. ``package_dirs`` are where ``package://`` mesh
+        paths are looked up (example-robot-data's folders are added for named robots).
+
+        The camera is framed on the robot's bounding box (:func:`camera_for_points`)
+        when ``frame_camera`` is True, and by default for every robot but the finger
+        (whose scene keeps :data:`FINGER_CAMERA`).
         """
         if name in self._robots:
             raise ParameterError("name", name, "a robot of that name is already in the scene")
-        robot = RobotDrawing(self.vis, name, urdf, package_dirs, offset_world)
-        robot.display(pin.neutral(robot.model) if q is None else q)
-        self._robots[name] = robot
-        return robot
+        locked, positions, finger = (), None, urdf is None and robot is None
+        dirs = list(package_dirs)
+        q0 = None
+        if robot is None and urdf is None and name != "finger":
+            from maxwell_control.robots import robot_names
+
+            if name in robot_names() or str(name).endswith(".urdf"):
+                robot = name
+        if robot is not None:
+            src = _robot_source(robot)
+            urdf, locked, positions, finger = (
+                src["urdf"], src["locked"], src["positions"], src["finger"],
+            )  # fmt: skip
+            dirs = dirs + src["dirs"]
+            if not isinstance(robot, str | os.PathLike) or str(robot).endswith(".urdf"):
+                pass
+            else:
+                from maxwell_control.robots import resolve_robot
+
+                q0 = np.array(resolve_robot(robot).q0, dtype=float)
+        elif urdf is None:
+            urdf = FINGER_URDF_PATH
+        drawing = RobotDrawing(
+            self.vis, name, urdf, dirs, offset_world, locked_joints=locked,
+            locked_positions=positions,
+        )  # fmt: skip
+        if q is None:
+            q = q0 if q0 is not None and len(q0) == drawing.model.nq else None
+        q = pin.neutral(drawing.model) if q is None else np.asarray(q, dtype=float)
+        drawing.display(q)
+        self._robots[name] = drawing
+        if frame_camera or (frame_camera is None and not finger):
+            pts = np.vstack([r.bounding_points(q) for r in self._robots.values()])
+            self.camera = camera_for_points(pts)
+            self.camera.apply(self.vis)
+            self._draw_grid(
+                half_size=float(np.ceil(np.abs(pts[:, :2]).max() * 10 + 1) / 10),
+                step=0.1 if np.ptp(pts) > 0.3 else 0.01,
+                z=float(pts[:, 2].min()) - 0.002,
+            )
+        return drawing
 
     def draw_line(self, name: str, points_world, rgb: Sequence[float]) -> None:
         """A polyline through ``points_world`` (N, 3), m."""
@@ -590,7 +808,7 @@ class MeshcatScene:
         prefix = f"runs/{robot.name}"
         off = robot.offset_world
         tip = result.r_tip_true_world + off
-        ref = _task_to_world(tip[0], result.r_c_world)
+        ref = _task_to_world(tip[0], result.r_c_world, _rows(result))
         stride = max(1, len(tip) // 2000)
         controller = str(result.meta.get("controller", "ipl"))
         rgb = path_rgb or CONTROLLER_RGB.get(controller, CONTROLLER_RGB["ipl"])
@@ -609,13 +827,15 @@ class MeshcatScene:
         r = run.result
         run.robot.display(r.q[k])
         tip = r.r_tip_true_world[k] + run.robot.offset_world
-        ref = _task_to_world(r.r_tip_true_world[0] + run.robot.offset_world, r.r_c_world[k : k + 1])
+        ref = _task_to_world(
+            r.r_tip_true_world[0] + run.robot.offset_world, r.r_c_world[k : k + 1], _rows(r)
+        )
         self.vis[f"{run.prefix}/reference_point"].set_transform(
             _translation(_lift(ref, self.path_lift)[0])
         )
         arrow = _Arrow(f"{run.prefix}/force")
         for node, pose in zip(
-            (arrow.shaft, arrow.head), _Arrow.poses(tip, r.force_world[k], run.force_scale),
+            (arrow.shaft, arrow.head), _Arrow.poses(tip, _force3(r, k), run.force_scale),
             strict=True,
         ):  # fmt: skip
             self.vis[node].set_transform(_pose_matrix(*pose))
@@ -662,14 +882,14 @@ class MeshcatScene:
             if not np.allclose(scale, 1.0):
                 node.set_property("scale", "vector3", [float(v) for v in scale])
         off = run.robot.offset_world
-        ref = _task_to_world(r.r_tip_true_world[0] + off, r.r_c_world[k : k + 1])
+        ref = _task_to_world(r.r_tip_true_world[0] + off, r.r_c_world[k : k + 1], _rows(r))
         frame[f"{run.prefix}/reference_point"].set_property(
             "position", "vector3", [float(v) for v in _lift(ref, self.path_lift)[0]]
         )
         arrow = _Arrow(f"{run.prefix}/force")
         tip = r.r_tip_true_world[k] + off
         for node, (p, q, s) in zip(
-            (arrow.shaft, arrow.head), _Arrow.poses(tip, r.force_world[k], run.force_scale),
+            (arrow.shaft, arrow.head), _Arrow.poses(tip, _force3(r, k), run.force_scale),
             strict=True,
         ):  # fmt: skip
             frame[node].set_property("position", "vector3", p)
@@ -806,6 +1026,40 @@ def scene_for_runs(
     return scene
 
 
+def write_arm_html(scenario, results: dict[str, SimulationResult], path, speed: float = 1.0,
+                   fps: float = 25.0) -> Path:  # fmt: skip
+    """One self-contained page of an arm run (:class:`sim.studies.arms.ArmScenario`): one
+    robot per controller, side by side along y, spaced by the robot's size; the camera
+    framed on them all; locked joints drawn at their locked values; the runs animated."""
+    if not results:
+        raise ParameterError("results", results, "must hold at least one run")
+    spec = scenario.spec
+    labels = list(results)
+    caption = (
+        f"{spec.name} {scenario.name} (frame {spec.ee_frame})\nleft to right: "
+        + ", ".join(labels)
+        + "\nblack: desired path r_0 + r_c (position rows); red / blue: true tool path "
+        "(nominal / IPL); magenta arrow: measured force\n"
+        "Open Controls > Animations: play, pause, time slider"
+    )
+    scene = MeshcatScene(caption=caption)
+    probe = scene.add_robot("__probe__", robot=spec, q=scenario.q0(), frame_camera=False)
+    size = np.ptp(probe.bounding_points(scenario.q0()), axis=0)
+    scene.vis[probe.name].delete()
+    del scene._robots[probe.name]
+    spacing = 1.2 * max(float(size[0]), float(size[1]), 0.05)
+    for i, label in enumerate(labels):
+        scene.add_robot(
+            label, robot=spec, q=results[label].q[0], offset_world=(0.0, i * spacing, 0.0),
+            frame_camera=i == len(labels) - 1,
+        )  # fmt: skip
+        res = results[label]
+        scale = 0.1 / max(float(np.abs(res.force_world).max()), 1e-9)  # 10 cm at the peak
+        scene.add_run(res, label, force_scale=scale)
+    scene.play(speed=speed, fps=fps)
+    return scene.save_html(path)
+
+
 def html_caption(title: str, labels: Sequence[str]) -> str:
     """The caption of an exported page: what is where and what each colour means."""
     names = {"nominal": "nominal (eq. 9)", "ipl": "proposed, IPL (eq. 12)"}
@@ -856,6 +1110,8 @@ __all__ = [
     "RobotDrawing",
     "SphereTrack",
     "html_caption",
+    "camera_for_points",
     "scene_for_runs",
+    "write_arm_html",
     "write_scenario_html",
 ]
