@@ -605,7 +605,8 @@ class MeshcatScene:
     Args:
         live: Start a meshcat server bound to 127.0.0.1 (its page: :attr:`url`); when
             False nothing is started and :meth:`static_html` writes the page.
-        camera: Where the camera looks (default: framed for the 12 cm finger).
+        camera: Where the camera looks (default: framed for the 12 cm finger, and
+            re-framed on each robot but the finger that :meth:`add_robot` draws).
         caption: Text shown in the corner of the exported HTML page.
         path_lift: Height of lines and markers above the plane of motion, m.
     """
@@ -613,7 +614,7 @@ class MeshcatScene:
     def __init__(
         self,
         live: bool = False,
-        camera: Camera = FINGER_CAMERA,
+        camera: Camera | None = None,
         caption: str = "",
         path_lift: float = PATH_LIFT,
     ) -> None:
@@ -625,7 +626,9 @@ class MeshcatScene:
         else:
             self._url = None
             self.vis = meshcat.Visualizer(window=_RecordingWindow(caption))
-        self.camera = camera
+        #: False once a camera is given: add_robot then keeps it unless told to frame.
+        self._auto_camera = camera is None
+        self.camera = FINGER_CAMERA if camera is None else camera
         self.path_lift = float(path_lift)
         self._runs: list[_Run] = []
         self._spheres: list[SphereTrack] = []
@@ -707,9 +710,10 @@ class MeshcatScene:
         such as ``"nominal"``) the finger. ``package_dirs`` are where ``package://`` mesh
         paths are looked up (example-robot-data's folders are added for named robots).
 
-        The camera is framed on the robot's bounding box (:func:`camera_for_points`)
-        when ``frame_camera`` is True, and by default for every robot but the finger
-        (whose scene keeps :data:`FINGER_CAMERA`).
+        The camera is framed on the bounding box of the scene's robots
+        (:func:`camera_for_points`) when ``frame_camera`` is True, and by default for
+        every robot but the finger (whose scene keeps :data:`FINGER_CAMERA`) unless the
+        scene was given a camera.
         """
         if name in self._robots:
             raise ParameterError("name", name, "a robot of that name is already in the scene")
@@ -744,7 +748,7 @@ class MeshcatScene:
         q = pin.neutral(drawing.model) if q is None else np.asarray(q, dtype=float)
         drawing.display(q)
         self._robots[name] = drawing
-        if frame_camera or (frame_camera is None and not finger):
+        if frame_camera or (frame_camera is None and not finger and self._auto_camera):
             pts = np.vstack([r.bounding_points(q) for r in self._robots.values()])
             self.camera = camera_for_points(pts)
             self.camera.apply(self.vis)
