@@ -276,11 +276,9 @@ def build_robot_pin_model(spec: RobotSpec, check_physics: bool | None = None) ->
         model.lowerPositionLimit = np.full(model.nq, float(lo))
         model.upperPositionLimit = np.full(model.nq, float(hi))
     for fname, parent, xyz in spec.extra_frames:
-        if not model.existFrame(parent):
+        if not model.existFrame(parent.rpartition(":")[0] or parent):
             raise ModelError(source, f"no frame {parent!r} to attach {fname!r} to")
-        pf = model.frames[model.getFrameId(parent)]
-        placement = pf.placement * pin.SE3(np.eye(3), np.array(xyz, dtype=float))
-        model.addFrame(pin.Frame(fname, pf.parentJoint, placement, pin.FrameType.OP_FRAME))
+        model.addFrame(_extra_frame(model, fname, parent, xyz))
     model.name = spec.name
     return model
 
@@ -357,11 +355,12 @@ def is_serial(model: pin.Model) -> bool:
     )
 
 
-def default_ee_frame(model: pin.Model) -> str:
+def default_ee_frame(model: pin.Model, with_tier: bool = False):
     """The end-effector rule: on the last joint of the chain, the first tier of
     :data:`TOOL_FRAME_TIERS` that names a frame (``tcp``; ``tool0``; ``tool``/``flange``;
     ``ee``/``eef``/``end_effector``), else any frame there; among several, the one
-    farthest from the joint (the last on a tie). ``NAME:TYPE`` when the name is shared."""
+    farthest from the joint (the last on a tie). ``NAME:TYPE`` when the name is shared.
+    ``with_tier``: return (frame, whether a tool tier named it)."""
     last = model.njoints - 1
     frames = [
         k
@@ -371,17 +370,45 @@ def default_ee_frame(model: pin.Model) -> str:
     if not frames:
         frames = [k for k in range(len(model.frames)) if model.frames[k].parentJoint == last]
     chosen = frames
+    named = False
     for tier in TOOL_FRAME_TIERS:
         hit = [k for k in frames if set(_tokens(model.frames[k].name)) & set(tier)]
         if hit:
-            chosen = hit
+            chosen, named = hit, True
             break
     dist = [float(np.linalg.norm(model.frames[k].placement.translation)) for k in chosen]
     best = max(range(len(chosen)), key=lambda i: (round(dist[i], 9), i))
     fr = model.frames[chosen[best]]
+    if with_tier:
+        return _frame_spelling(model, fr), named
+    return _frame_spelling(model, fr)
+
+
+def _frame_spelling(model: pin.Model, fr) -> str:
     if sum(f.name == fr.name for f in model.frames) > 1:
         return f"{fr.name}:{next(k for k, v in FRAME_TYPES.items() if v == fr.type)}"
     return fr.name
+
+
+def _tip_frame(model: pin.Model, frame: str) -> tuple | None:
+    """``("tip", parent, xyz)`` when ``frame`` is at the last joint's origin (see
+    :func:`spec_from_urdf`), else None."""
+    fid = find_frame(model, frame)
+    last = model.njoints - 1
+    fr = model.frames[fid]
+    if fr.parentJoint != last or np.linalg.norm(fr.placement.translation) > 1e-9:
+        return None
+    lever = model.inertias[last].lever
+    if np.linalg.norm(lever) < 1e-9 or model.existFrame("tip"):
+        return None
+    xyz = fr.placement.actInv(2.0 * lever)
+    return ("tip", frame, tuple(float(x) for x in xyz))
+
+
+def _extra_frame(model: pin.Model, name: str, parent: str, xyz) -> pin.Frame:
+    pf = model.frames[find_frame(model, parent)]
+    placement = pf.placement * pin.SE3(np.eye(3), np.array(xyz, dtype=float))
+    return pin.Frame(name, pf.parentJoint, placement, pin.FrameType.OP_FRAME)
 
 
 def _tangent_box(model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
@@ -459,7 +486,11 @@ def spec_from_urdf(
       (else :class:`NotAnArmError`);
     - end-effector frame: :func:`default_ee_frame`; task: :func:`default_task`;
       posture q0: :func:`default_q0`;
-    - URDF effort limits that are all 0 read as "none given": unbounded (inf).
+    - URDF effort limits that are all 0 read as "none given": unbounded (inf); position
+      limits with lower >= upper on every joint (``0 0``) likewise: +-pi rad;
+    - when no tool frame is named and the farthest frame sits at the last joint's origin
+      (the last joint would not move it), a frame ``tip`` is added at twice the last
+      body's centre of mass (the curated double pendulum's rule).
 
     Raises:
         ModelError: the file cannot be built; NotAnArmError: not a serial arm.
@@ -479,11 +510,29 @@ def spec_from_urdf(
             f"not a serial arm: {reduced.njoints - 1} moving joints after locking "
             f"{locked}, parents {list(reduced.parents)[1:]}",
         )
+    if check_physics:  # the robot-file checks before the rules: they need a sound model
+        model.armature = armature_from_transmissions(xml_text, model, source)
+        check_urdf_physics(xml_text, model, source, locked)
     effort = None
     if np.all(reduced.effortLimit <= 0.0):
         effort = float("inf")
         reduced.effortLimit = np.full(reduced.nv, np.inf)
-    frame = ee_frame or default_ee_frame(reduced)
+    position_limits = None
+    lo, hi = reduced.lowerPositionLimit, reduced.upperPositionLimit
+    if np.all(lo >= hi):  # "0 0" everywhere: limits not given
+        position_limits = (-np.pi, np.pi)
+        reduced.lowerPositionLimit = np.full(reduced.nq, -np.pi)
+        reduced.upperPositionLimit = np.full(reduced.nq, np.pi)
+    extra: tuple = ()
+    if ee_frame is None:
+        frame, named = default_ee_frame(reduced, with_tier=True)
+        tip = None if named else _tip_frame(reduced, frame)
+        if tip is not None:
+            extra = (tip,)
+            reduced.addFrame(_extra_frame(reduced, *tip))
+            frame = tip[0]
+    else:
+        frame = ee_frame
     fid = find_frame(reduced, frame, source)
     pos_rows = np.arange(3)
     if task_rows is None:
@@ -493,7 +542,16 @@ def spec_from_urdf(
         task = task_rows
     from .robot_model import parse_task_rows
 
-    q0 = default_q0(reduced, fid, parse_task_rows(task))
+    rows = parse_task_rows(task)
+    q0 = default_q0(reduced, fid, rows)
+    J = pin.computeFrameJacobian(reduced, reduced.createData(), q0, fid, pin.LOCAL_WORLD_ALIGNED)
+    if np.linalg.svd(J[rows], compute_uv=False).min() < 1e-6:
+        raise NotAnArmError(
+            source,
+            f"frame {frame!r} cannot move along every row of the task {task!r} at any "
+            f"candidate posture (its Jacobian is singular); choose a task "
+            "(task_rows=, --task) or a frame (ee_frame=, --frame)",
+        )
     resolved = path.resolve()
     return RobotSpec(
         name or path.stem,
@@ -504,6 +562,8 @@ def spec_from_urdf(
         locked_joints=tuple(locked),
         locked_positions=positions if locked else None,
         effort_limit=effort,
+        position_limits=position_limits,
+        extra_frames=extra,
         description=f"{path.name}, {reduced.nv} joints" + (f", locked {locked}" if locked else ""),
         check_physics=check_physics,
         origin=origin,
@@ -541,7 +601,9 @@ def _discover() -> None:
             found.setdefault(path.stem, []).append((path, None))
             continue
         try:
-            spec = spec_from_urdf(path, origin="example-robot-data")
+            # by structure only; the checks run when it is loaded (a failure then says why)
+            spec = spec_from_urdf(path, origin="example-robot-data", check_physics=False)
+            spec = replace(spec, check_physics=True)
         except ModelError as exc:
             SKIPPED[rel] = exc.problem
             continue

@@ -2,7 +2,7 @@
 
 ``chain_urdf`` builds a chain of cylinders along z (links of ``length`` m, ``mass`` kg,
 ``radius`` m), one joint per link (``types``: revolute, continuous or prismatic; axes
-alternating y, x, z unless given), an optional fixed tool link, and optional extra
+alternating y, x unless given), an optional fixed tool link, and optional extra
 elements (a gripper joint, a link named like a joint).
 """
 
@@ -28,7 +28,7 @@ def chain_urdf(
     gripper: bool = False,
     duplicate: str | None = None,
 ) -> str:
-    axes = axes or tuple(("0 1 0", "1 0 0", "0 0 1")[i % 3] for i in range(len(types)))
+    axes = axes or tuple(("0 1 0", "1 0 0")[i % 2] for i in range(len(types)))
     out = ['<?xml version="1.0"?>', f'<robot name="{name}">', '  <link name="base"/>']
     parent = "base"
     for i, (jt, ax) in enumerate(zip(types, axes, strict=True)):

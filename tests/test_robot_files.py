@@ -2,6 +2,7 @@
 triangle inequality warns; links that never move are not checked."""
 
 import warnings
+from dataclasses import replace
 
 import pytest
 
@@ -90,7 +91,10 @@ def test_load_robot_and_specs_run_the_checks(tmp_path):
     path = _write(tmp_path, finger_urdf().replace('<mass value="0.03"/>', '<mass value="-0.6"/>'))
     with pytest.raises(ModelError, match="mass -0.6 kg is negative"):
         load_robot(path)
-    spec = spec_from_urdf(path, name="negative_finger_test")
+    with pytest.raises(ModelError, match="mass -0.6 kg is negative"):
+        spec_from_urdf(path, name="negative_finger_test")
+    spec = spec_from_urdf(path, name="negative_finger_test", check_physics=False)
+    spec = replace(spec, check_physics=True)
     register_robot(spec, replace=True)
     with pytest.raises(ModelError, match="mass -0.6 kg is negative"):
         load_robot("negative_finger_test")
