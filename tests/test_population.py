@@ -66,3 +66,15 @@ def test_small_arms_run_the_same_push(kind, tmp_path):
     else:
         assert row["push_scale"] == 1.0
     assert np.isfinite(row["ipl_final_mm"])
+
+
+def test_docs_robots_md_is_the_generated_table_of_this_population():
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "robots.md").read_text()
+    assert "Generated on this machine by `python -m sim.studies.arms`" in text
+    table = [ln for ln in text.splitlines() if ln.startswith("| ") and ln.count("|") == 13]
+    names = [ln.split("|")[1].strip() for ln in table[1:]]  # after the header
+    assert names == NAMES, "regenerate: python -m sim.studies.arms"
+    passing = sum(ln.split("|")[11].strip() == "yes" for ln in table[1:])
+    assert f"**Summary: {len(NAMES)} arms; {passing} pass" in text
