@@ -84,9 +84,10 @@ def chain_urdf(
 
 
 def hand_arm_urdf() -> str:
-    """A hand-sized 3-joint arm: 30 mm links of 5 g (1 mm thick), wrist inertia ~4e-7 kg m^2,
-    URDF damping 0.01 N m s/rad: a friction decay rate lambda_max(M^-1 B) of about 1e6 1/s."""
+    """A hand-sized 4-joint arm: 30 mm links of 5 g (2 mm radius), the last a wrist roll
+    about its own link (1e-8 kg m^2), URDF damping 0.01 N m s/rad: a friction decay rate
+    lambda_max(M^-1 B) of about 1e6 1/s."""
     return chain_urdf(
-        "hand_arm", length=0.03, mass=0.005, radius=0.002, damping=0.01, effort=0.5,
-        tool="tool0",
+        "hand_arm", ("revolute",) * 4, length=0.03, mass=0.005, radius=0.002, damping=0.01,
+        effort=0.5, axes=("0 1 0", "1 0 0", "0 1 0", "0 0 1"), tool="tool0",
     )  # fmt: skip

@@ -45,17 +45,17 @@ def _write(tmp_path, text, name="arm.urdf"):
 
 def test_stiff_friction_of_1e6_per_second_is_stable_and_decays(tmp_path):
     robot = load_robot(_write(tmp_path, hand_arm_urdf()))
-    q0 = np.array([0.3, -0.4, 0.5])
+    q0 = np.array([0.3, -0.4, 0.5, 0.2])
     rate = friction_rate(robot.model, q0, robot.viscous_friction)
     assert 3e5 <= rate <= 3e6
     plant = Plant(robot, dt_sub=1e-3, integrator="rk4", saturate=False)
-    plant.reset(q0, np.array([5.0, -5.0, 5.0]))
+    plant.reset(q0, np.array([5.0, -5.0, 5.0, -5.0]))
     assert plant.scheme == "rk4-stiff"
     speeds = []
     for _ in range(200):
-        plant.step(np.zeros(3), np.zeros(3), DT)
+        plant.step(np.zeros(4), np.zeros(3), DT)
         speeds.append(np.abs(plant.dq).max())
-    assert np.all(np.isfinite(plant.q)) and max(speeds[100:]) < 0.1 * 5.0
+    assert np.all(np.isfinite(plant.q)) and max(speeds[100:]) < 0.2 * max(speeds[:1])
     # overdamped: B dq = -g(q) (inertia negligible at B/M = 1e6 1/s), a closed form
     g = pin.computeGeneralizedGravity(robot.model, robot.model.createData(), plant.q)
     quasi_static = -g / robot.viscous_friction
@@ -63,11 +63,12 @@ def test_stiff_friction_of_1e6_per_second_is_stable_and_decays(tmp_path):
     assert np.allclose(plant.dq, quasi_static, rtol=0.02, atol=1e-3)
     # the explicit plant at the same friction diverges, and says so
     euler = Plant(robot, dt_sub=5e-4, saturate=False)
-    euler.reset(q0, np.array([5.0, -5.0, 5.0]))
+    euler.reset(q0, np.array([5.0, -5.0, 5.0, -5.0]))
     with pytest.raises(SimulationDivergedError) as info:
         for _ in range(200):
-            euler.step(np.zeros(3), np.zeros(3), DT)
-    assert info.value.joint in ("joint1", "joint2", "joint3") and 0 < info.value.t <= 0.2
+            euler.step(np.zeros(4), np.zeros(3), DT)
+    assert info.value.joint in ("joint1", "joint2", "joint3", "joint4")
+    assert 0 < info.value.t <= 0.2
     assert "diverged at t =" in str(info.value)
 
 

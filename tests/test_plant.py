@@ -83,7 +83,7 @@ def test_trapezoidal_free_spin_decays_as_the_exact_friction_decay(q_initial):
 
 def test_trapezoidal_plant_rejects_what_it_does_not_cover(q_initial):
     with pytest.raises(ParameterError, match="integrator"):
-        Plant(finger_model(), integrator="rk4")
+        Plant(finger_model(), integrator="rk45")  # not a scheme of the plant
     dry = JointFriction([0.05, 0.05], [0.01, 0.01], [0.02, 0.02], [0.1, 0.1])
     with pytest.raises(ParameterError, match="integrator"):
         Plant(finger_model(), integrator="trapezoidal", friction=dry)

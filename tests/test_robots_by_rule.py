@@ -121,7 +121,12 @@ def test_cli_lists_the_robots():
     lines = proc.stdout.splitlines()
     assert lines[0].split()[:4] == ["name", "dof", "frame", "task"]
     names = {ln.split()[0] for ln in lines[1:]}
-    assert names == set(robot_names())
+    installed = {  # not what other tests of this process registered
+        n
+        for n in robot_names()
+        if robot_spec(n).origin in ("project", "curated", "example-robot-data")
+    }
+    assert names == installed and len(names) >= 24
 
 
 def test_cli_runs_any_urdf_with_frame_task_and_planar_scenario(tmp_path):
