@@ -12,8 +12,7 @@ base that never moves, may carry any placeholder inertia). Errors are a
 value:
 
 - every moving link's ``<inertial>``: mass and the six inertia entries are numbers and
-  finite; mass >= 0; the inertia about the COM is positive semi-definite; no inertia
-  without mass;
+  finite; mass >= 0; the inertia about the COM is positive semi-definite;
 - every moving joint: a non-zero, numeric axis; it moves some mass (the links it
   carries weigh > 0); its limits are numbers and ordered (lower <= upper, effort and
   velocity >= 0); ``<dynamics damping friction>`` are numbers >= 0;
@@ -24,7 +23,12 @@ value:
 
 Physically doubtful but simulable values are a :class:`ModelWarning`: principal moments
 that violate the triangle inequality ``I_a + I_b >= I_c`` (a rigid body's satisfy it; the
-Allegro hand's 10 g links do not).
+Allegro hand's 10 g links do not), and an inertia without mass (Bolt's feet).
+
+Of the 69 files of example-robot-data 6.0, Pinocchio builds 68; 65 pass (6 of them with
+warnings); 3 are rejected, each for a reason that makes the dynamics wrong: Romeo's
+finger links move with zero mass, Romeo LAAS-small's hip inertia is not positive
+semi-definite, iCub's M_q is singular.
 
 The one opt-out, named in every error message: ``check_physics=False`` (on
 ``RobotModel.from_urdf``, ``load_robot``, ``RobotSpec`` and ``ArmScenario``;
@@ -118,7 +122,13 @@ def check_inertial(source: str, link: str, inertial: ET.Element) -> float:
             stacklevel=3,
         )
     if mass == 0.0 and moments[-1] > tol:
-        raise _fail(source, where, "zero mass with a non-zero inertia", v)
+        warnings.warn(
+            ModelWarning(
+                f"{source}: {where}: zero mass with a non-zero inertia "
+                f"({moments.tolist()} kg m^2); simulated as given"
+            ),
+            stacklevel=3,
+        )
     return mass
 
 

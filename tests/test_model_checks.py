@@ -60,7 +60,6 @@ def test_malformed_xml_names_the_file_and_line(tmp_path):
             '<mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>',
             "joint 'joint2': moves link 'link2' and what it carries, which have zero mass",
         ),
-        (LINK2_MASS, '<mass value="0"/>', "link 'link2': zero mass with a non-zero inertia"),
         (LINK2_MASS, '<mass value="-0.03"/>', "link 'link2': mass -0.03 kg is negative"),
         (LINK2_MASS, '<mass value="nan"/>', "link 'link2': mass 'nan' is not finite"),
         (LINK2_MASS, '<mass value="abc"/>', "link 'link2': mass 'abc' is not a number"),
@@ -88,7 +87,6 @@ def test_malformed_xml_names_the_file_and_line(tmp_path):
     ],
     ids=[
         "zero-mass",
-        "zero-mass-with-inertia",
         "negative-mass",
         "nan-mass",
         "text-mass",

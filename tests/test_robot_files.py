@@ -99,3 +99,36 @@ def test_load_robot_and_specs_run_the_checks(tmp_path):
     with pytest.raises(ModelError, match="mass -0.6 kg is negative"):
         load_robot("negative_finger_test")
     assert load_robot("negative_finger_test", check_physics=False).nv == 2
+
+
+def test_zero_mass_with_inertia_is_a_warning(tmp_path):
+    path = _write(tmp_path, finger_urdf().replace('<mass value="0.06"/>', '<mass value="0"/>'))
+    with pytest.warns(ModelWarning, match="link 'link1': zero mass with a non-zero inertia"):
+        RobotModel.from_urdf(path, TIP_FRAME)
+
+
+def test_example_robot_data_files_are_rejected_only_for_wrong_dynamics():
+    import pinocchio as pin
+
+    from maxwell_control.model_checks import check_urdf_physics
+    from maxwell_control.robot_model import armature_from_transmissions
+    from maxwell_control.robots import example_robot_data_dir
+
+    rejected = {}
+    for f in sorted(example_robot_data_dir().rglob("*.urdf")):
+        try:
+            model = pin.buildModelFromUrdf(str(f))
+        except (RuntimeError, ValueError):
+            continue  # ur3.urdf has no robot name: Pinocchio cannot build it
+        text = f.read_text()
+        model.armature = armature_from_transmissions(text, model, str(f))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ModelWarning)
+            try:
+                check_urdf_physics(text, model, str(f))
+            except ModelError as exc:
+                rejected[f.name] = exc.problem
+    assert sorted(rejected) == ["icub.urdf", "romeo.urdf", "romeo_laas_small.urdf"], rejected
+    assert "singular" in rejected["icub.urdf"]
+    assert "zero mass" in rejected["romeo.urdf"]
+    assert "not positive semi-definite" in rejected["romeo_laas_small.urdf"]
