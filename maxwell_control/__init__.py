@@ -30,12 +30,14 @@ from .robots import (
     UrdfReport,
     example_robot_data_dir,
     inspect_urdf,
+    list_robots,
     load_robot,
     package_dirs,
     register_robot,
     resolve_package_uri,
     robot_names,
     robot_spec,
+    spec_from_urdf,
 )
 
 __all__ = [
@@ -60,6 +62,7 @@ __all__ = [
     "armature_from_transmissions",
     "example_robot_data_dir",
     "inspect_urdf",
+    "list_robots",
     "load_robot",
     "lock_joints",
     "package_dirs",
@@ -68,6 +71,7 @@ __all__ = [
     "rk4_step",
     "robot_names",
     "robot_spec",
+    "spec_from_urdf",
 ]
 
 __version__ = "0.1.0"

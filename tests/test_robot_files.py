@@ -99,6 +99,13 @@ def test_load_robot_and_specs_run_the_checks(tmp_path):
     with pytest.raises(ModelError, match="mass -0.6 kg is negative"):
         load_robot("negative_finger_test")
     assert load_robot("negative_finger_test", check_physics=False).nv == 2
+    from sim.studies.arms import ArmScenario
+
+    with pytest.raises(ModelError, match="mass -0.6 kg is negative"):
+        ArmScenario(str(path))  # a scenario runs them when it is made, not deep in the plant
+    with pytest.raises(ModelError, match="mass -0.6 kg is negative"):
+        ArmScenario("negative_finger_test")
+    assert ArmScenario("negative_finger_test", check_physics=False).true_model().nv == 2
 
 
 def test_zero_mass_with_inertia_is_a_warning(tmp_path):

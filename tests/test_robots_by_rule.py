@@ -135,6 +135,7 @@ def test_cli_runs_any_urdf_with_frame_task_and_planar_scenario(tmp_path):
     proc = _cli(
         "run", "--robot", str(path), "--frame", "tool_tip", "--task", "x,z",
         "--scenario", "planar", "--controller", "both", "--duration", "1.5", "--out", str(out),
+        "--html",
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert "true viscous friction" in proc.stdout and "default" in proc.stdout
@@ -145,6 +146,7 @@ def test_cli_runs_any_urdf_with_frame_task_and_planar_scenario(tmp_path):
         assert 0.0 <= r["saturated_fraction"] <= 1.0
     assert recs[1]["final_error_mm"] < recs[0]["final_error_mm"]
     assert (out / "cli_planar.png").stat().st_size > 10_000
+    assert (out / "html" / "cli_planar.html").stat().st_size > 100_000
 
 
 def test_cli_reports_a_bad_frame_and_a_bad_file(tmp_path):

@@ -141,6 +141,7 @@ class ArmScenario:
             raise ParameterError("scenario", self.name, f"must be one of {ARM_SCENARIOS}")
         object.__setattr__(self, "robot", str(self.robot))
         self.spec  # noqa: B018 -- raises for an unknown robot or a file that is not an arm
+        self._pin_model()  # and runs the robot-file checks (unless check_physics=False)
 
     @property
     def spec(self) -> RobotSpec:
