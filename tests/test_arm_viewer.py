@@ -59,6 +59,15 @@ def test_a_6d_panda_run_animates(tmp_path):
     page = write_arm_html(sc, res, tmp_path / "panda.html")
     text = page.read_text()
     assert page.stat().st_size > 100_000 and "panda" in text
+    scene = MeshcatScene()
+    drawing = scene.add_robot("ipl", robot="panda")
+    scene.add_run(res["ipl"], drawing, force_scale=0.02)
+    anim = scene.animation(speed=1.0, fps=10.0)
+    assert len(anim.clips) >= len(drawing.node_names)  # every visual is animated
+    before = {n: T[:3, 3] for n, T, _ in drawing.placements(res["ipl"].q[0])}
+    after = {n: T[:3, 3] for n, T, _ in drawing.placements(res["ipl"].q[-1])}
+    moved = max(np.linalg.norm(after[n] - before[n]) for n in before)
+    assert moved > 0.01  # the 5 N push moves the hand by centimetres
 
 
 def test_browser_shows_the_arm_filling_a_fair_part_of_the_view(tmp_path):
