@@ -193,6 +193,7 @@ class Plant:
         if self.friction is not None:
             self.friction.unconverged_solves = 0
         if self._rk4:
+            self._has_damping = bool(np.any(self.damping))
             self.friction_rate = friction_rate(self.model, self.q, self.damping)
             stiff = self.dt_sub * self.friction_rate > RK4_STIFF_LIMIT
             self.scheme = "rk4-stiff" if stiff else "rk4"
@@ -323,7 +324,7 @@ class Plant:
         apply_force = any(F.tolist()) if F.ndim == 1 else bool(np.any(F != 0.0))
         rows = slice(0, 6) if F.shape == (6,) else slice(0, 3)
         limits, B = self.limits, self.damping
-        has_b = bool(np.any(B))
+        has_b = self._has_damping
         aba, integrate, jac = pin.aba, pin.integrate, pin.computeFrameJacobian
         peak = self.tau_limit_peak
         peak[:] = 0.0
