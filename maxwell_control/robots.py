@@ -1,20 +1,25 @@
 """Robots by name, and tools for bringing your own URDF.
 
 ``load_robot(name)`` gives a :class:`~maxwell_control.robot_model.RobotModel` with a
-sensible end-effector frame and task space:
+sensible end-effector frame and task space. The names are the project's finger, the
+curated robots below, and every serial arm in the installed example-robot-data,
+discovered by walking its ``robots`` folder (:func:`robot_names`, :func:`list_robots`):
+a file's name is its stem, and its frame, task, posture and locked gripper joints follow
+the documented rules of :func:`spec_from_urdf` (the same rules read any URDF given by
+path: ``load_robot("my_arm.urdf")``). Files that are not serial arms are listed with the
+reason in :data:`SKIPPED`. The curated robots:
 
 | name | source | end-effector frame | task | joints |
 | --- | --- | --- | --- | --- |
-| ``finger`` | the project's ``urdf/finger.urdf`` | ``fingertip`` | planar (x, y) | 2 |
+| ``finger`` | package data ``data/finger.urdf`` | ``fingertip`` | planar (x, y) | 2 |
 | ``double_pendulum`` | example-robot-data | ``tip`` (added, see below) | planar (y, z) | 2 |
 | ``ur5`` | example-robot-data ``ur5_robot.urdf`` | ``tool0`` | position (x, y, z) | 6 |
 | ``panda`` | example-robot-data ``panda.urdf`` (fingers locked) | ``panda_hand_tcp`` | pose | 7 |
 
-The finger's URDF is the committed output of ``sim.physics.finger.finger_urdf()`` (a test keeps
-them equal); the library reads the file and never imports ``sim``, so nothing is
-duplicated. It is found next to the package in a source checkout (the project's install
-is editable); :func:`register_robot` adds any other robot, including a finger with
-parameter errors, under a name.
+The finger's URDF is the committed output of ``sim.physics.finger.finger_urdf()``, shipped
+as package data (a test keeps it, ``urdf/finger.urdf`` and the generator equal); the
+library reads the file and never imports ``sim``. :func:`register_robot` adds any other
+robot, including a finger with parameter errors, under a name (for the running process).
 
 example-robot-data 6.x ships its robot files under ``cmeel.prefix/share/example-robot-data
 /robots`` of its installed distribution and has no Python loader on PyPI;
