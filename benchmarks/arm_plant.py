@@ -6,7 +6,8 @@ For each robot: 1 s of open-loop torques with gravity, held per 1 ms control per
 ``tau(t) = g(q0) + 0.05 tau_max,i sin(2 pi (0.5 + 0.25 i) t)``, with the true viscous
 friction of :data:`sim.studies.arms.TRUE_FRICTION`, from the robot's posture q0 at rest.
 The reference is :func:`reference_rk4` (classical RK4 on Pinocchio's ABA, written here
-independently of the plant) at 10 µs; halving that step moves it by < 1e-12 rad. Printed:
+independently of the plant) at 10 µs; it moves by < 1e-12 rad between 100 µs, 20 µs and
+10 µs (measured: UR5 1.9e-13, Panda 8.8e-13 rad), so it has converged. Printed:
 ``max |q - q_ref|`` over the run (rad) and wall time per simulated second (s/s, best of
 the repeats), without joint stops (the reference has none), for
 

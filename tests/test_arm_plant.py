@@ -29,7 +29,9 @@ def test_rk4_plant_is_within_1e_5_rad_of_a_converged_reference_over_1_s(name):
     robot, q0 = sc.true_model(), sc.q0()
     assert np.all(robot.viscous_friction > 0)  # friction is part of what is checked
     taus = torque_profile(robot, q0, 1000)
-    ref = reference_rk4(robot.model, robot.viscous_friction, q0, taus, h=2e-5)
+    ref = reference_rk4(robot.model, robot.viscous_friction, q0, taus, h=1e-4)
+    finer = reference_rk4(robot.model, robot.viscous_friction, q0, taus, h=5e-5)
+    assert np.abs(finer - ref).max() < 1e-10  # the reference has converged
     new = _run(Plant(robot, dt_sub=1e-3, saturate=False, integrator="rk4"), q0, taus)
     old = _run(Plant(robot, dt_sub=5e-4, saturate=False), q0, taus)
     assert np.abs(ref - q0).max() > 0.05  # the arm moves
