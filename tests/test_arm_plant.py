@@ -119,3 +119,44 @@ def test_rk4_plant_stops_at_the_joint_limits():
     for _ in range(1000):
         free.step(np.zeros(robot.nv), np.zeros(3), DT)
     assert np.abs(free.q - q0).max() > 0.3
+
+
+def test_the_reference_agrees_with_a_second_engine_mujoco():
+    """MuJoCo (its own URDF import, RK4) integrates the same UR5, friction and torques."""
+    import re
+
+    import mujoco
+
+    sc = ArmScenario("ur5")
+    robot, q0 = sc.true_model(), sc.q0()
+    text = sc.spec.urdf().read_text()
+    text = re.sub(r"<(visual|collision)>.*?</\1>", "", text, flags=re.S)
+    text = re.sub(r"<dynamics[^>]*/>", "", text)
+    damping = float(robot.viscous_friction[0])
+    assert np.all(robot.viscous_friction == damping)
+    text = re.sub(
+        r'(<joint name="[^"]+" type="revolute">)', rf'\1<dynamics damping="{damping}"/>', text
+    )
+    compiler = (
+        '<mujoco><compiler discardvisual="true" fusestatic="false" balanceinertia="false" '
+        'inertiafromgeom="false" angle="radian"/></mujoco>'
+    )
+    text = re.sub(r"(<robot[^>]*>)", r"\1" + compiler, text, count=1)
+    m = mujoco.MjModel.from_xml_string(text)
+    m.opt.timestep = 1e-4
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    d = mujoco.MjData(m)
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, i) for i in range(m.njnt)]
+    idx = [names.index(n) for n in list(robot.model.names)[1:]]
+    d.qpos[idx] = q0
+    taus = torque_profile(robot, q0, 1000)
+    out = np.empty((len(taus), robot.nq))
+    for i, tau in enumerate(taus):
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[idx] = tau
+        for _ in range(10):
+            mujoco.mj_step(m, d)
+        out[i] = d.qpos[idx]
+    ref = reference_rk4(robot.model, robot.viscous_friction, q0, taus, h=1e-4)
+    assert np.abs(ref - q0).max() > 0.05
+    assert np.abs(out - ref).max() < 1e-10
