@@ -74,7 +74,8 @@ def test_docs_robots_md_is_the_generated_table_of_this_population():
     text = (Path(__file__).resolve().parent.parent / "docs" / "robots.md").read_text()
     assert "Generated on this machine by `python -m sim.studies.arms`" in text
     table = [ln for ln in text.splitlines() if ln.startswith("| ") and ln.count("|") == 13]
-    names = [ln.split("|")[1].strip() for ln in table[1:]]  # after the header
+    rows = table[2:]  # after the header and its rule
+    names = [ln.split("|")[1].strip() for ln in rows]
     assert names == NAMES, "regenerate: python -m sim.studies.arms"
-    passing = sum(ln.split("|")[11].strip() == "yes" for ln in table[1:])
+    passing = sum(ln.split("|")[11].strip() == "yes" for ln in rows)
     assert f"**Summary: {len(NAMES)} arms; {passing} pass" in text
