@@ -113,6 +113,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "run":
             from sim.paper.reproduce import format_table, record, write_figures
 
+            robot_only = {"--frame": args.frame, "--task": args.task,
+                          "--no-physics-checks": args.no_physics_checks}  # fmt: skip
+            given = [k for k, v in robot_only.items() if v]
+            if given:
+                print(f"maxwell-sim run: error: {', '.join(given)} needs --robot", file=sys.stderr)
+                return 2
             if args.scenario is None:
                 print(
                     "maxwell-sim run: error: --scenario (or --robot) is required", file=sys.stderr

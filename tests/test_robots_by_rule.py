@@ -158,3 +158,9 @@ def test_cli_reports_a_bad_frame_and_a_bad_file(tmp_path):
     proc = _cli("run", "--robot", str(bad), "--out", str(tmp_path))
     assert proc.returncode == 2 and "mass -1.0 kg is negative" in proc.stderr
     assert "--no-physics-checks" in proc.stderr
+
+
+def test_cli_robot_options_without_a_robot_are_an_error(tmp_path):
+    proc = _cli("run", "--scenario", "fig5", "--frame", "tool0", "--out", str(tmp_path))
+    assert proc.returncode == 2 and "--frame needs --robot" in proc.stderr
+    assert not (tmp_path / "metrics.json").exists()
