@@ -19,8 +19,10 @@ from .exceptions import (
     FrameNotFoundError,
     MaxwellControlError,
     ModelError,
+    ModelWarning,
     NumericalError,
     ParameterError,
+    SimulationDivergedError,
 )
 from .robot_model import TASK_PRESETS, RobotModel, armature_from_transmissions, lock_joints
 from .robots import (
@@ -28,12 +30,14 @@ from .robots import (
     UrdfReport,
     example_robot_data_dir,
     inspect_urdf,
+    list_robots,
     load_robot,
     package_dirs,
     register_robot,
     resolve_package_uri,
     robot_names,
     robot_spec,
+    spec_from_urdf,
 )
 
 __all__ = [
@@ -43,6 +47,8 @@ __all__ = [
     "MaxwellControlError",
     "MaxwellModel",
     "ModelError",
+    "ModelWarning",
+    "SimulationDivergedError",
     "NumericalError",
     "ParameterError",
     "PlasticDeformationController",
@@ -56,6 +62,7 @@ __all__ = [
     "armature_from_transmissions",
     "example_robot_data_dir",
     "inspect_urdf",
+    "list_robots",
     "load_robot",
     "lock_joints",
     "package_dirs",
@@ -64,6 +71,7 @@ __all__ = [
     "rk4_step",
     "robot_names",
     "robot_spec",
+    "spec_from_urdf",
 ]
 
 __version__ = "0.1.0"

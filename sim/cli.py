@@ -112,9 +112,9 @@ def _parser() -> argparse.ArgumentParser:
         "figure and each run as .npz into --out.",
     )
     u.add_argument(
-        "--scenario", required=True,
+        "--scenario",
         help="a scenario key (fig7/cd4), a figure (fig7) or a Section 5 name (fig14); see "
-        "`maxwell-sim list`",
+        "`maxwell-sim list`; with --robot: push|twist|planar (default: push)",
     )  # fmt: skip
     u.add_argument(
         "--controller", choices=(*CONTROLLERS, "both"), default="both",
@@ -123,8 +123,16 @@ def _parser() -> argparse.ArgumentParser:
     _add_output_options(u, "out")
     u.add_argument(
         "--robot",
-        help="a named robot (finger, double_pendulum, ur5, panda): runs the arm scenario "
-        "--scenario push|twist (see sim.studies.arms)",
+        metavar="NAME|PATH.urdf",
+        help="a robot by name (see `list --robots`) or any serial-arm URDF file: runs the arm "
+        "scenario --scenario push|twist|planar (see sim.studies.arms)",
+    )
+    u.add_argument("--frame", help="with --robot: the end-effector frame (NAME or NAME:TYPE)")
+    u.add_argument("--task", help="with --robot: position | pose | planar | rows such as x,z")
+    u.add_argument(
+        "--no-physics-checks",
+        action="store_true",
+        help="with --robot: load the robot file without the robot-file checks (the opt-out)",
     )
     u.add_argument("--error", action="append", metavar="KIND=VALUE", help=ERROR_HELP)
     u.add_argument(
@@ -135,10 +143,13 @@ def _parser() -> argparse.ArgumentParser:
     u.add_argument(
         "--html",
         action="store_true",
-        help="also write a meshcat HTML animation (Section 4 scenarios)",
+        help="also write a meshcat HTML animation (Section 4 scenarios and --robot runs)",
     )
-    sub.add_parser(
+    ls = sub.add_parser(
         "list", help="list the scenarios and robots", description="List scenarios and robots."
+    )
+    ls.add_argument(
+        "--robots", action="store_true", help="list every robot by name: DoF, frame, task"
     )
     add_sweep_parser(sub)
     return p
@@ -177,20 +188,14 @@ def _parse_finger_errors(texts: list[str]):
 
 
 def _run_robot(args: argparse.Namespace) -> int:
-    from sim.physics.arm_errors import parse_error
-    from sim.studies.arms import ArmScenario, format_arm_table, run_arm
+    from sim.studies.arms import run_from_cli
 
-    scenario = ArmScenario(
-        args.robot,
-        args.scenario,
-        errors=None if args.error is None else tuple(parse_error(e) for e in args.error),
-        duration=args.duration or 3.0,
-    )
     controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
-    records = run_arm(scenario, controllers, args.out)
-    if not args.quiet:
-        print(format_arm_table(records))
-    return 0
+    return run_from_cli(
+        args.robot, args.scenario or "push", controllers, args.out, frame=args.frame,
+        task=args.task, errors=args.error, duration=args.duration, html=args.html,
+        check_physics=not args.no_physics_checks, quiet=args.quiet,
+    )  # fmt: skip
 
 
 def _run_section5(args: argparse.Namespace) -> int:
@@ -263,6 +268,14 @@ def _run(args: argparse.Namespace) -> int:
         if args.figure_format != ["png"]:
             raise CliError("--figure-format: not available with --robot (PNG only)")
         return _run_robot(args)
+    robot_only = {
+        "--frame": args.frame, "--task": args.task, "--no-physics-checks": args.no_physics_checks
+    }  # fmt: skip
+    given = [k for k, v in robot_only.items() if v]
+    if given:
+        raise CliError(f"{', '.join(given)}: needs --robot")
+    if args.scenario is None:
+        raise CliError("--scenario (or --robot) is required")
     from sim.paper.section5 import SCENARIOS as SECTION5
     from sim.paper.section5_report import FIGURE_SCENARIO
 
@@ -271,7 +284,12 @@ def _run(args: argparse.Namespace) -> int:
     return _run_section4(args)
 
 
-def _list() -> int:
+def _list(args: argparse.Namespace) -> int:
+    if args.robots:
+        from maxwell_control.robots import format_robot_list
+
+        print(format_robot_list())
+        return 0
     for s in section4_scenarios():
         print(f"{s.key:20s} {s.title}")
     from maxwell_control.robots import robot_names, robot_spec
@@ -287,7 +305,7 @@ def _list() -> int:
 
 def _dispatch(args: argparse.Namespace, argv: list[str]) -> int:
     if args.command == "list":
-        return _list()
+        return _list(args)
     if args.command == "reproduce":
         from sim.paper.reproduce import reproduce, select_section4
 
