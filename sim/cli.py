@@ -114,7 +114,8 @@ def _parser() -> argparse.ArgumentParser:
     u.add_argument(
         "--scenario",
         help="a scenario key (fig7/cd4), a figure (fig7) or a Section 5 name (fig14); see "
-        "`maxwell-sim list`; with --robot: push|twist|planar (default: push)",
+        "`maxwell-sim list`; with --robot: push|twist|planar (default: push with --robot, "
+        "none without: then it is required)",
     )  # fmt: skip
     u.add_argument(
         "--controller", choices=(*CONTROLLERS, "both"), default="both",
@@ -127,8 +128,16 @@ def _parser() -> argparse.ArgumentParser:
         help="a robot by name (see `list --robots`) or any serial-arm URDF file: runs the arm "
         "scenario --scenario push|twist|planar (see sim.studies.arms)",
     )
-    u.add_argument("--frame", help="with --robot: the end-effector frame (NAME or NAME:TYPE)")
-    u.add_argument("--task", help="with --robot: position | pose | planar | rows such as x,z")
+    u.add_argument(
+        "--frame",
+        help="with --robot: the end-effector frame, NAME or NAME:TYPE (default: the robot's "
+        "rule, see docs/robots.md)",
+    )
+    u.add_argument(
+        "--task",
+        help="with --robot: position | pose | planar | rows such as x,z (default: the "
+        "robot's rule)",
+    )
     u.add_argument(
         "--no-physics-checks",
         action="store_true",
@@ -273,7 +282,7 @@ def _run(args: argparse.Namespace) -> int:
     }  # fmt: skip
     given = [k for k, v in robot_only.items() if v]
     if given:
-        raise CliError(f"{', '.join(given)}: needs --robot")
+        raise CliError(f"{', '.join(given)} needs --robot")
     if args.scenario is None:
         raise CliError("--scenario (or --robot) is required")
     from sim.paper.section5 import SCENARIOS as SECTION5
