@@ -331,7 +331,9 @@ def true_friction(spec: RobotSpec, model: pin.Model, q0: np.ndarray) -> tuple[np
         return b, "URDF damping"
     M = pin.crba(model, model.createData(), q0)
     b[zero] = DEFAULT_FRICTION_RATE * np.diag(M)[zero]
-    src = "default 10 1/s x M_q[i,i](q0)" + (" (URDF damping elsewhere)" if not zero.all() else "")
+    src = "default 10 1/s x M_q[i,i] at q0" + (
+        " (URDF damping elsewhere)" if not zero.all() else ""
+    )
     return b, src
 
 
@@ -675,8 +677,36 @@ def population_table(rows: list[dict], command: str = "") -> str:
             f"| {r.get('ipl_scheme', '-')} | {num(r, 'ipl_wall_s', '.1f')} "
             f"| {'yes' if good else 'no'} | {why} |"
         )
-    lines += ["", *_rules_section()]
+    lines += ["", *_USING, "", *_rules_section()]
     return "\n".join(lines) + "\n"
+
+
+_USING = [
+    "## Using an arm",
+    "",
+    "A 6-D pose task on the Panda (the wrench is [N; N m] in world axes); any other name",
+    "from the table, or `RobotModel.from_urdf(path, frame, task_rows)`, works the same way:",
+    "",
+    "```python",
+    "import numpy as np",
+    "from maxwell_control import MaxwellModel, PlasticDeformationController",
+    "from maxwell_control import load_robot, robot_spec",
+    "",
+    'panda = load_robot("panda")  # 7 joints (fingers locked), frame panda_hand_tcp, 6-D pose',
+    "model = MaxwellModel(  # kg, N/m, N s/m (x, y, z); kg m^2, N m/rad, N m s/rad (rx, ry, rz)",
+    "    M_d=[2.0] * 3 + [0.05] * 3, K_d=[2000.0] * 3 + [250.0] * 3, C_d=[50.0] * 3 + [2.5] * 3",
+    ")",
+    "ctrl = PlasticDeformationController(panda, model, ipl=True, nullspace_frequency=10.0)",
+    'q = np.array(robot_spec("panda").q0)',
+    "ctrl.reset(q)  # r_0, the null-space posture, and the sampled-loop stability check",
+    "tau = ctrl.step(q, np.zeros(7), np.array([0, 0, 5.0, 0, 0, 1.0]))  # -> N m",
+    'print("Panda torque, N m:", np.round(tau, 3))',
+    "```",
+    "",
+    "The rotation rows are the world rotation vector φ, `exp([φ]×) = R R_0^T`, continuous",
+    "through π; a redundant arm's null-space term is an acceleration scaled by the inertia",
+    "(see [equations.md](equations.md)).",
+]
 
 
 def _rules_section() -> list[str]:
@@ -709,7 +739,7 @@ def _rules_section() -> list[str]:
         "Jacobian.",
         "- **True friction**: the curated robots' assumed values "
         f"({', '.join(f'{k} {v:g}' for k, v in TRUE_FRICTION.items())} N m s/rad); else "
-        f"the URDF damping, and where that is 0, {DEFAULT_FRICTION_RATE:g} 1/s x M_q[i,i](q0) "
+        f"the URDF damping, and where that is 0, {DEFAULT_FRICTION_RATE:g} 1/s x M_q[i,i] at q0 "
         "(printed by `maxwell-sim run --robot`).",
         f"- **Push scaling**: the push uses at most {PUSH_EFFORT_SHARE:.0%} of each joint's "
         "effort headroom (limit minus gravity torque at q0) as |J^T F|; the factor is the "
