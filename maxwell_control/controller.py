@@ -431,7 +431,7 @@ class PlasticDeformationController:
             ns = tau_0 - MJp @ (J @ a_0)
         terms = TorqueTerms(nc, ve, in_, pl, ns)
         tau = terms.total
-        if not np.all(np.isfinite(tau)):
+        if not np.isfinite(tau).all():
             raise NumericalError(f"non-finite torque {tau} at q={q}, dq={dq}, F={F}")
         next_ref = model.step(ref, F_model, self.dt)
         next_ref.impulse = ref.impulse + self.dt * F  # the measured force's impulse

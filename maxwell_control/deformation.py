@@ -190,8 +190,10 @@ class DeformationModel:
 
     def transition(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(Phi, Gamma) such that one RK4 step of size dt is s+ = Phi s + Gamma F."""
-        dt = as_positive_scalar("dt", dt)
-        cached = self._transition_cache.get(dt)
+        cached = self._transition_cache.get(dt) if type(dt) is float else None
+        if cached is None:
+            dt = as_positive_scalar("dt", dt)
+            cached = self._transition_cache.get(dt)
         if cached is None:
             n3 = 3 * self.dim
             hA = dt * self._A
