@@ -8,7 +8,7 @@ import pytest
 
 from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationController
 from maxwell_control.safety import GuardSettings, SafetyFault, SafetyGuard
-from sim.loop.guarded_loop import run_guarded
+from sim.loop.runner import run_guarded
 from sim.physics.finger import Q_INITIAL, finger_model
 from sim.studies.safety_scenarios import bias_creep, build, creep_mm, tracking_error, windup_push
 from sim.world.forces import ConstantForce

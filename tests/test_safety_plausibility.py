@@ -8,7 +8,7 @@ import pytest
 
 from maxwell_control import MaxwellModel, PlasticDeformationController, load_robot, robot_spec
 from maxwell_control.safety import GuardSettings, SafetyGuard, default_force_range
-from sim.loop.guarded_loop import run_guarded
+from sim.loop.runner import run_guarded
 from sim.physics.finger import Q_INITIAL
 from sim.physics.plant import Plant
 from sim.studies.safety_scenarios import bias_creep, build, creep_mm

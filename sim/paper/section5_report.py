@@ -106,7 +106,7 @@ def fig12(runs: dict[str, SimulationResult]):
             r, st = runs.get(f"{k}_no_stop"), _no_stop_style(k)
             if r is not None:
                 a.plot(1e3 * r.r_e_model_world[:, 0], 1e3 * r.r_e_model_world[:, 1], **st)
-        plots._xy_axes(a, "(a) endpoint displacement")
+        plots.xy_axes(a, "(a) endpoint displacement")
         plots.legend_below(a, ncol=2, fontsize=7)
         qd = runs["joint"].q_ref
         for j, ls in ((0, "-"), (1, "--")):

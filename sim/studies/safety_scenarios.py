@@ -3,7 +3,7 @@
 Each builds the paper's finger (true plant = controller model, so that only the effect
 under study remains), the paper's Maxwell model (M_d = 0.5 kg, K_d = 100 N/m,
 C_d = 2 N s/m per axis) with the IPL (G_p = 1e4 1/s^2, G_v = 1e3 1/s) at 1 kHz, a
-:class:`SafetyGuard` and runs :func:`sim.loop.guarded_loop.run_guarded`.
+:class:`SafetyGuard` and runs :func:`sim.loop.runner.run_guarded`.
 
 ``python -m sim.studies.safety_scenarios`` prints the numbers quoted in ``docs/safety.md``.
 """
@@ -17,7 +17,7 @@ import numpy as np
 
 from maxwell_control import MaxwellModel, PlasticDeformationController
 from maxwell_control.safety import GuardSettings, SafetyGuard
-from sim.loop.guarded_loop import GuardedRun, run_guarded
+from sim.loop.runner import GuardedRun, run_guarded
 from sim.physics.finger import Q_INITIAL, finger_model
 from sim.physics.plant import Plant
 from sim.world.forces import ConstantForce

@@ -68,7 +68,7 @@ def legend_below(ax, ncol: int = 3, **kw) -> None:
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=ncol, **kw)
 
 
-def _xy_axes(ax, title: str) -> None:
+def xy_axes(ax, title: str) -> None:
     ax.set_xlabel("X displacement [mm]")
     ax.set_ylabel("Y displacement [mm]")
     ax.set_title(title)
@@ -84,7 +84,7 @@ def trajectory_figure(runs: dict[str, SimulationResult], title: str):
         for c in ("nominal", "ipl"):
             if c in runs:
                 _xy(ax, runs[c].r_e_model_world, **STYLE[c])
-        _xy_axes(ax, title)
+        xy_axes(ax, title)
         ax.legend(loc="best")
         fig.tight_layout()
     return fig
@@ -153,7 +153,7 @@ def cases_figure(
                     _xy(ax, runs[c].r_c_world, color=color if show_desired_each else "black",
                         linestyle="--", linewidth=1.3, zorder=3)  # fmt: skip
                 _xy(ax, runs[c].r_e_model_world, color=color, linewidth=1.8, label=case)
-            _xy_axes(ax, label)
+            xy_axes(ax, label)
         handles = [
             Line2D([], [], color=CASE_COLORS[i % len(CASE_COLORS)], linewidth=1.8, label=case)
             for i, (case, _) in enumerate(cases)
@@ -189,7 +189,7 @@ def force_and_trajectory_figure(
         if extra is not None:
             label, res = extra
             _xy(ax_xy, res.r_c_world, color="grey", linestyle=":", linewidth=1.6, label=label)
-        _xy_axes(ax_xy, "(b) endpoint trajectory")
+        xy_axes(ax_xy, "(b) endpoint trajectory")
         legend_below(ax_xy, ncol=2, fontsize=8)
         fig.suptitle(title)
         fig.tight_layout()
@@ -210,7 +210,7 @@ def overview_figure(runs: dict[str, SimulationResult], q_desired: np.ndarray):
         _xy(ax_xy, ref.r_c_world, **STYLE["desired"])
         for c in ("nominal", "ipl"):
             _xy(ax_xy, runs[c].r_e_model_world, **STYLE[c])
-        _xy_axes(ax_xy, "(a) fingertip path, 0.2 N in x and y for 0.5 s")
+        xy_axes(ax_xy, "(a) fingertip path, 0.2 N in x and y for 0.5 s")
         legend_below(ax_xy, ncol=3)
         end = min(ref.t[-1], 2.0)
         ax_q.plot(ref.t, np.degrees(q_desired[:, 1]), **STYLE["desired"])

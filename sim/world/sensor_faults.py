@@ -20,7 +20,7 @@ from maxwell_control.validation import as_finite_vector
 
 
 class FaultySensor:
-    """Force sensor model used by :func:`sim.loop.guarded_loop.run_guarded`.
+    """Force sensor model used by :func:`sim.loop.runner.run_guarded`.
 
     Args:
         dim: Number of task rows measured.

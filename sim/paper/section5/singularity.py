@@ -13,8 +13,7 @@ from maxwell_control.reference_limits import (
     WorkspaceWall,
 )
 from maxwell_control.safety import GuardSettings, SafetyGuard
-from sim.loop.guarded_loop import GuardedRun, run_guarded
-from sim.loop.runner import SimulationResult
+from sim.loop.runner import GuardedRun, SimulationResult, run_guarded
 from sim.paper.section5.common import (
     G_P,
     G_V,
@@ -83,7 +82,7 @@ def guarded_settings() -> GuardSettings:
 
 
 def metrics_guarded_singularity(r: GuardedRun) -> dict[str, Any]:
-    """The singularity record of a :func:`sim.loop.guarded_loop.run_guarded` run.
+    """The singularity record of a :func:`sim.loop.runner.run_guarded` run.
 
     The torque is the emitted one.
     """
