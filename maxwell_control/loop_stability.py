@@ -21,6 +21,7 @@ reset pose is singular. They are allowed; they do not grow.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -56,22 +57,37 @@ def expm(A: np.ndarray) -> np.ndarray:
 def sampled_loop_matrix(controller: PlasticDeformationController, q0: np.ndarray) -> np.ndarray:
     """``Phi + Gamma K`` (2 nv, 2 nv): one period of the linearised sampled loop at q0."""
     robot = controller.robot
-    model, nv, m = robot.model, robot.nv, robot.task_dim
     q0 = np.asarray(q0, dtype=float)
     reference = controller.deformation.initial_state()
-    force = np.zeros(m)
+    force = np.zeros(robot.task_dim)
     phi0 = np.zeros(3)
 
-    def torque(x: np.ndarray) -> np.ndarray:
-        q = pin.integrate(model, q0, x[:nv])
-        return controller.evaluate(q, x[nv:].copy(), force, reference, phi0).tau
+    def torque(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        return controller.evaluate(q, dq, force, reference, phi0).tau
 
-    tau_eq = torque(np.zeros(2 * nv))
+    return closed_loop_matrix(robot.model, q0, controller.dt, torque)
+
+
+def closed_loop_matrix(
+    model: pin.Model,
+    q0: np.ndarray,
+    dt: float,
+    torque: Callable[[np.ndarray, np.ndarray], np.ndarray],
+) -> np.ndarray:
+    """``Phi + Gamma K`` (2 nv, 2 nv) of any torque law ``torque(q, dq)`` (rad, rad/s ->
+    N m) on ``model`` (its ABA and its viscous friction ``model.damping``), linearised at
+    q0 with ``dq = 0`` and the torque held over ``dt`` seconds (see the module docstring)."""
+    nv = model.nv
+
+    def tau_of(x: np.ndarray) -> np.ndarray:
+        return torque(pin.integrate(model, q0, x[:nv]), x[nv:].copy())
+
+    tau_eq = tau_of(np.zeros(2 * nv))
     K = np.zeros((nv, 2 * nv))
     for i in range(2 * nv):
         e = np.zeros(2 * nv)
         e[i] = _EPS
-        K[:, i] = (torque(e) - torque(-e)) / (2.0 * _EPS)
+        K[:, i] = (tau_of(e) - tau_of(-e)) / (2.0 * _EPS)
     data = model.createData()
     pin.computeABADerivatives(model, data, q0, np.zeros(nv), tau_eq)
     Minv = np.triu(data.Minv) + np.triu(data.Minv, 1).T
@@ -80,16 +96,22 @@ def sampled_loop_matrix(controller: PlasticDeformationController, q0: np.ndarray
     A[nv : 2 * nv, :nv] = data.ddq_dq
     A[nv : 2 * nv, nv : 2 * nv] = data.ddq_dv - Minv * model.damping  # columns scaled
     A[nv : 2 * nv, 2 * nv :] = Minv
-    ZOH = expm(A * controller.dt)
+    ZOH = expm(A * dt)
     Phi, Gamma = ZOH[: 2 * nv, : 2 * nv], ZOH[: 2 * nv, 2 * nv :]
     return Phi + Gamma @ K
 
 
-def spectral_radius(controller: PlasticDeformationController, q0: np.ndarray) -> float:
-    """The largest eigenvalue modulus of :func:`sampled_loop_matrix`, neutral modes aside."""
-    eig = np.linalg.eigvals(sampled_loop_matrix(controller, q0))
+def radius_of(matrix: np.ndarray) -> float:
+    """The largest eigenvalue modulus of a sampled-loop matrix, neutral modes (within
+    1e-5 of 1) aside."""
+    eig = np.linalg.eigvals(matrix)
     mod = np.abs(eig)[np.abs(eig - 1.0) > _NEUTRAL]  # uncontrolled directions: neutral
     return float(mod.max()) if mod.size else 0.0
+
+
+def spectral_radius(controller: PlasticDeformationController, q0: np.ndarray) -> float:
+    """The largest eigenvalue modulus of :func:`sampled_loop_matrix`, neutral modes aside."""
+    return radius_of(sampled_loop_matrix(controller, q0))
 
 
 def check_sampled_loop(controller: PlasticDeformationController, q0: np.ndarray) -> float:
