@@ -1,0 +1,454 @@
+"""Plastic deformation control of several end-effector frames at once (a hand's fingertips).
+
+Each fingertip task i has its frame, its task rows (m_i of them), its own deformation
+model (M_d,i, K_d,i, C_d,i) and its own IPL gains (G_p,i 1/s^2, G_v,i 1/s). The law is
+eq. 9 / eq. 12 of :mod:`maxwell_control.controller` with the tasks stacked,
+
+    J = [J_1; ...; J_n]   (sum m_i, nv)      dJ dq = [dJ_1 dq_1; ...]
+    J_w = [J_w,1; ...]                       F = [F_1; ...]   (N, N m; world axes)
+    M_d, K_d, C_d block-diagonal             a_fb = [a_fb,1; ...]
+    J^+ = M_q^-1 J^T Lambda                  (one generalised inverse of the stacked J,
+                                              W = M_q: :class:`~maxwell_control.inverse.DampedInverse`)
+    E = M_q J^+ M_d^-1
+
+    tau = h + M_q J^+ (a_fb - dJ dq) + E (F + f_ve + f_pl) - J_w^T F + N^T M_q a_0,
+
+so that every fingertip moves as its own model: ``J_i ddq + dJ_i dq_i = M_d,i^-1 (F_i +
+f_ve,i + f_pl,i) + a_fb,i`` (with IPL ``a_fb,i = G_v,i (dr_c,i - dr_e,i) + G_p,i (r_c,i
+- r_e,i)``, nominal ``a_fb,i = 0``). Joints shared by several fingertips (a palm, a wrist)
+are resolved by the generalised inverse; when the hand has more joints than task rows
+(nv > sum m_i) the self-motion is held by the inertia-scaled posture loop of the single
+controller, ``a_0 = omega_ns^2 (q_p ⊖ q) - 2 zeta_ns omega_ns dq``, projected with
+``N^T = I - J^T Lambda J M_q^-1``.
+
+On a fixed-palm hand each finger's joints move one fingertip only: J and M_q are
+block-diagonal per finger, so Lambda, M_q J^+ and E are too, and a force on one fingertip
+gives no torque on another finger's joints.
+
+The task coordinates of each fingertip are those of :meth:`RobotModel.task_coordinates`
+(one :class:`RobotModel` per fingertip on the same Pinocchio model), measured from the
+fingertip's placement at :meth:`MultiFingertipController.reset`. Timing as in the single
+controller: the torque at t_k uses the references at t_k; each reference is then advanced
+by RK4 to t_{k+1} under its fingertip's force sample.
+
+The torque splits into per-fingertip terms (``nc_i = M_q J^+_i (a_fb,i - dJ_i dq)``,
+``ve_i = E_i f_ve,i``, ``in_i = E_i F_i - J_w,i^T F_i``, ``pl_i = E_i f_pl,i``, where
+``M_q J^+_i`` and ``E_i`` are the columns of fingertip i) and a shared part (``nc = h``,
+``ns`` the null-space term); they sum to the torque (:class:`HandTerms`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from .controller import TorqueTerms, _as_joint_gain
+from .deformation import DeformationModel, ReferenceState
+from .exceptions import NumericalError, ParameterError
+from .inverse import DampedInverse
+from .loop_stability import closed_loop_matrix, radius_of
+from .model_checks import check_rk4_stability, check_velocity_loop
+from .robot_model import RobotModel, parse_task_rows
+from .validation import as_finite_vector, as_matrix, as_nonnegative_scalar, as_positive_scalar
+
+
+@dataclass(frozen=True)
+class FingertipTask:
+    """One fingertip of a hand: its frame, task rows, deformation model and IPL gains.
+
+    Args:
+        frame: Name of the fingertip frame (``"NAME"`` or ``"NAME:TYPE"``, as
+            :class:`RobotModel` takes it).
+        deformation: The fingertip's target deformation model; its dimension is the
+            number of task rows.
+        task_rows: Controlled rows of the frame twist (names, indices or a preset, as
+            :class:`RobotModel`); ``("x", "y")`` for the planar fingers.
+        G_p: IPL position gain, 1/s^2: scalar, diagonal (m,) or (m, m) PSD matrix.
+        G_v: IPL velocity gain, 1/s: same forms.
+
+    Raises:
+        ParameterError: bad task rows, a deformation model of another dimension, bad gains.
+    """
+
+    frame: str
+    deformation: DeformationModel
+    task_rows: str | Sequence[str | int] = ("x", "y")
+    G_p: object = 10000.0
+    G_v: object = 1000.0
+    rows: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.frame, str) or not self.frame:
+            raise ParameterError("frame", self.frame, "must be a frame name")
+        rows = parse_task_rows(self.task_rows)
+        m = len(rows)
+        if not isinstance(self.deformation, DeformationModel):
+            raise ParameterError("deformation", self.deformation, "must be a DeformationModel")
+        if self.deformation.dim != m:
+            raise ParameterError(
+                "deformation",
+                self.deformation,
+                f"fingertip {self.frame!r}: dimension {self.deformation.dim} does not match "
+                f"its {m} task rows {rows.tolist()}",
+            )
+        object.__setattr__(self, "rows", rows)
+        object.__setattr__(self, "G_p", as_matrix("G_p", self.G_p, m, spd=False, allow_zero=True))
+        object.__setattr__(self, "G_v", as_matrix("G_v", self.G_v, m, spd=False, allow_zero=True))
+
+    @property
+    def dim(self) -> int:
+        """Number of task rows m_i."""
+        return len(self.rows)
+
+
+@dataclass(frozen=True)
+class HandTerms:
+    """The torque of one step split by fingertip, N m, each (nv,).
+
+    Attributes:
+        fingertips: Per fingertip frame, its terms (``ns`` zero).
+        shared: The terms no fingertip owns: ``nc = h`` (dynamics and the model's viscous
+            friction) and ``ns`` (the null-space posture term); ``ve, in_, pl`` zero.
+    """
+
+    fingertips: dict[str, TorqueTerms]
+    shared: TorqueTerms
+
+    @property
+    def total(self) -> TorqueTerms:
+        """The sum over fingertips and the shared part (its ``total`` is the torque)."""
+        parts = [*self.fingertips.values(), self.shared]
+        return TorqueTerms(
+            *(sum(getattr(p, k) for p in parts) for k in ("nc", "ve", "in_", "pl", "ns"))
+        )
+
+
+@dataclass(frozen=True)
+class HandStepOutcome:
+    """One evaluation of the stacked law (nothing of the controller changes).
+
+    Attributes:
+        tau: Commanded torque, N m (nv,). terms: its split by fingertip.
+        r_e, dr_e: Per fingertip, displacement from its start (m, rad) and velocity
+            (m/s, rad/s), task rows.
+        phi: Per fingertip, the unwrapped rotation vector, rad (3,).
+        J: The stacked task Jacobian (sum m_i, nv).
+        M_q: The joint-space inertia, kg m^2 (nv, nv).
+        sigma_min: Smallest singular value of the stacked J, m/rad.
+        lambda2: Damping of the generalised inverse, m^2/rad^2.
+        next_references: Per fingertip, the reference state at t_{k+1}.
+    """
+
+    tau: np.ndarray
+    terms: HandTerms
+    r_e: tuple[np.ndarray, ...]
+    dr_e: tuple[np.ndarray, ...]
+    phi: tuple[np.ndarray, ...]
+    J: np.ndarray
+    M_q: np.ndarray
+    sigma_min: float
+    lambda2: float
+    next_references: tuple[ReferenceState, ...]
+
+
+class MultiFingertipController:
+    """Plastic deformation control of several fingertips through one law (see the module).
+
+    Args:
+        model: The controller's model of the hand: a ``pinocchio.Model`` or a
+            :class:`RobotModel` (its Pinocchio model is used; its frame is not).
+        tasks: The fingertip tasks, distinct frames; at most nv task rows in all.
+        dt: Control period, s.
+        ipl: True for the inner position loop (eq. 12) on every fingertip, False for
+            nominal control (eq. 9).
+        singular_threshold, damping_max: The damping of the generalised inverse, m/rad
+            (:class:`DampedInverse`).
+        nullspace_frequency: omega_ns of the posture loop, rad/s (>= 0), scalar or (nv,);
+            used when nv > sum m_i.
+        nullspace_damping_ratio: zeta_ns (>= 0), scalar or (nv,).
+        stability_margin: The sampled closed loop of this controller on its own model,
+            linearised at the reset pose, must have a spectral radius at most
+            ``1 - stability_margin`` (checked at :meth:`reset`).
+
+    Raises:
+        ParameterError: an unknown or repeated frame, more task rows than joints, a
+            deformation model the period dt cannot integrate, bad gains.
+        FrameNotFoundError: a task's frame is not in the model.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model | RobotModel,
+        tasks: Sequence[FingertipTask],
+        dt: float = 1e-3,
+        ipl: bool = True,
+        singular_threshold: float = 0.01,
+        damping_max: float = 0.005,
+        nullspace_frequency=10.0,
+        nullspace_damping_ratio=1.0,
+        stability_margin: float = 1e-6,
+    ) -> None:
+        source = "pinocchio model"
+        if isinstance(model, RobotModel):
+            model, source = model.model, model.source
+        if not isinstance(model, pin.Model):
+            raise ParameterError("model", model, "must be a pinocchio.Model or a RobotModel")
+        tasks = tuple(tasks)
+        if not tasks or not all(isinstance(t, FingertipTask) for t in tasks):
+            raise ParameterError("tasks", tasks, "must be a non-empty sequence of FingertipTask")
+        frames = [t.frame for t in tasks]
+        repeated = sorted({f for f in frames if frames.count(f) > 1})
+        if repeated:
+            raise ParameterError("tasks", frames, f"frames {repeated} appear more than once")
+        self.tasks = tasks
+        self.frames: tuple[str, ...] = tuple(frames)
+        self._index = {f: i for i, f in enumerate(frames)}
+        #: One RobotModel per fingertip, all on copies of the same Pinocchio model.
+        self.robots = tuple(RobotModel(model, t.frame, t.rows, source=source) for t in tasks)
+        self.model = self.robots[0].model
+        self.nq, self.nv = self.model.nq, self.model.nv
+        self.task_dim = sum(t.dim for t in tasks)
+        if self.task_dim > self.nv:
+            raise ParameterError(
+                "tasks",
+                frames,
+                f"{self.task_dim} task rows in all need at least as many joints; nv={self.nv}",
+            )
+        ends = np.cumsum([0] + [t.dim for t in tasks])
+        self._slices = tuple(slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:], strict=True))
+        self.dt = as_positive_scalar("dt", dt)
+        if not isinstance(ipl, bool | np.bool_):
+            raise ParameterError("ipl", ipl, "must be True or False")
+        self.ipl = bool(ipl)
+        for t in tasks:
+            check_rk4_stability(t.deformation, self.dt)
+            check_velocity_loop(t.deformation, t.G_v if self.ipl else None, self.dt)
+        self.inverse = DampedInverse(singular_threshold, damping_max)
+        self.redundant = self.nv > self.task_dim
+        omega = _as_joint_gain("nullspace_frequency", nullspace_frequency, self.nv, "rad/s")
+        zeta = _as_joint_gain("nullspace_damping_ratio", nullspace_damping_ratio, self.nv, "")
+        #: null-space posture gains as accelerations: K_ns (1/s^2) and D_ns (1/s), (nv,)
+        self.nullspace_stiffness = omega**2
+        self.nullspace_damping = 2.0 * zeta * omega
+        margin = as_nonnegative_scalar("stability_margin", stability_margin)
+        if not margin < 1.0:
+            raise ParameterError("stability_margin", stability_margin, "must be below 1")
+        self.stability_margin = margin
+        #: Spectral radius of the sampled loop at the last reset (NaN before one).
+        self.loop_spectral_radius = math.nan
+        self._q_posture = pin.neutral(self.model)
+        self._placements: tuple[pin.SE3, ...] | None = None
+        self._references = tuple(t.deformation.initial_state() for t in tasks)
+        self._phis = tuple(np.zeros(3) for _ in tasks)
+        self._last: HandStepOutcome | None = None
+
+    # -- state ------------------------------------------------------------------------
+    def reset(self, q) -> None:
+        """Set every fingertip's equilibrium point at the pose q (rad, (nq,)), zero the
+        references, take q as the null-space posture, and check the sampled loop.
+
+        Raises:
+            ParameterError: q is not a finite (nq,) vector, or the sampled loop's spectral
+                radius exceeds ``1 - stability_margin`` (lower the IPL gains or the
+                null-space frequency, or shorten dt).
+        """
+        q = as_finite_vector("q", q, self.nq)
+        self._placements = tuple(r.frame_placement_world(q) for r in self.robots)
+        self._q_posture = q.copy()
+        self._references = tuple(t.deformation.initial_state() for t in self.tasks)
+        self._phis = tuple(np.zeros(3) for _ in self.tasks)
+        self._last = None
+        rho = self.sampled_loop_radius(q)
+        bound = 1.0 - self.stability_margin
+        if rho > bound:
+            raise ParameterError(
+                "tasks",
+                list(self.frames),
+                f"the sampled loop at dt = {self.dt} s is unstable (spectral radius "
+                f"{rho:.4g} > {bound:.6g}); lower the IPL gains G_p, G_v or the null-space "
+                "frequency, or shorten dt",
+            )
+        self.loop_spectral_radius = rho
+
+    def sampled_loop_radius(self, q0) -> float:
+        """Spectral radius of this law on its own model over one period, linearised at
+        q0 (rad) with dq = 0, zero forces and the references at rest
+        (:func:`maxwell_control.loop_stability.closed_loop_matrix`; neutral modes aside)."""
+        q0 = as_finite_vector("q0", q0, self.nq)
+        placements = tuple(r.frame_placement_world(q0) for r in self.robots)
+        refs = tuple(t.deformation.initial_state() for t in self.tasks)
+        forces = tuple(np.zeros(t.dim) for t in self.tasks)
+        phis = tuple(np.zeros(3) for _ in self.tasks)
+
+        def torque(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+            return self.evaluate(q, dq, forces, refs, phis, placements).tau
+
+        return radius_of(closed_loop_matrix(self.model, q0, self.dt, torque))
+
+    def _task(self, frame: str) -> int:
+        if frame not in self._index:
+            raise ParameterError("frame", frame, f"not a fingertip of this hand: {list(self.frames)}")
+        return self._index[frame]
+
+    def reference(self, frame: str) -> ReferenceState:
+        """Copy of fingertip ``frame``'s reference state (r_c m, dr_c m/s, internal, ∫F dt
+        N s; world axes, task rows) at the next step's time."""
+        return self._references[self._task(frame)].copy()
+
+    def predicted_rest_world(self, frame: str) -> np.ndarray:
+        """Where fingertip ``frame`` rests once its force is gone, displacement from its
+        start, m (Maxwell: C_d^-1 ∫F dt), task rows."""
+        i = self._task(frame)
+        return self.tasks[i].deformation.rest_position(self._references[i])
+
+    def r_e_world(self, frame: str) -> np.ndarray:
+        """Fingertip ``frame``'s displacement from its start at the last step, m and rad
+        (zero before one), task rows, the controller's model kinematics."""
+        i = self._task(frame)
+        if self._last is None:
+            return np.zeros(self.tasks[i].dim)
+        return self._last.r_e[i].copy()
+
+    def placement_0(self, frame: str) -> pin.SE3:
+        """Fingertip ``frame``'s placement at reset (the controller's model kinematics)."""
+        i = self._task(frame)
+        if self._placements is None:
+            raise ParameterError("reset", None, "call reset(q) first")
+        return pin.SE3(self._placements[i])
+
+    @property
+    def terms(self) -> HandTerms:
+        """The terms of the last step, per fingertip and shared (zeros before one)."""
+        if self._last is None:
+            z = TorqueTerms.zeros(self.nv)
+            return HandTerms({f: TorqueTerms.zeros(self.nv) for f in self.frames}, z)
+        return self._last.terms
+
+    @property
+    def last_step(self) -> HandStepOutcome | None:
+        """The last step's outcome, or None before the first step."""
+        return self._last
+
+    # -- the law ----------------------------------------------------------------------
+    def step(self, q, dq, forces_world: Mapping[str, object]) -> np.ndarray:
+        """One control period: joint torque (N m, (nv,), a new array).
+
+        Args:
+            q: Joint positions, rad (nq,). dq: joint velocities, rad/s (nv,).
+            forces_world: Measured force per fingertip frame name, its task rows in world
+                axes (m_i,), N (N m for rotation rows). A fingertip not in the mapping
+                has zero force.
+
+        Raises:
+            ParameterError: a frame that is not a fingertip task (named), a force of the
+                wrong size or not finite, bad q or dq, or no :meth:`reset` yet.
+            NumericalError: a non-finite torque from finite inputs.
+            Either way nothing of the controller changes.
+        """
+        if self._placements is None:
+            raise ParameterError("reset", None, "call reset(q) before the first step")
+        q = as_finite_vector("q", q, self.nq)
+        dq = as_finite_vector("dq", dq, self.nv)
+        if not isinstance(forces_world, Mapping):
+            raise ParameterError("forces_world", forces_world, "must map frame names to forces")
+        unknown = [f for f in forces_world if f not in self._index]
+        if unknown:
+            raise ParameterError(
+                "forces_world",
+                unknown[0],
+                f"{unknown[0]!r} is not a fingertip frame of this controller: {list(self.frames)}",
+            )
+        forces = tuple(
+            as_finite_vector(f"forces_world[{t.frame!r}]", forces_world[t.frame], t.dim)
+            if t.frame in forces_world
+            else np.zeros(t.dim)
+            for t in self.tasks
+        )
+        out = self.evaluate(q, dq, forces, self._references, self._phis, self._placements)
+        self._last = out
+        self._references = out.next_references
+        self._phis = out.phi
+        return out.tau.copy()
+
+    def evaluate(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        forces: Sequence[np.ndarray],
+        references: Sequence[ReferenceState],
+        phis_near: Sequence[np.ndarray],
+        placements: Sequence[pin.SE3],
+    ) -> HandStepOutcome:
+        """The stacked law at one state, without changing the controller (module docstring).
+
+        Args: ``q`` (rad, (nq,)), ``dq`` (rad/s, (nv,)) float arrays; per fingertip, in
+        the order of :attr:`frames`: its force (m_i,), N or N m; its reference at t_k; the
+        rotation vector (rad, (3,)) its own is unwrapped near; its start placement.
+        """
+        coords = []
+        state = None
+        for robot, placement, phi in zip(self.robots, placements, phis_near, strict=True):
+            s = robot.update(q, dq)
+            state = s if state is None else state
+            coords.append(robot.task_coordinates(s, placement, phi))
+        M = state.M_q
+        J = np.vstack([c.J for c in coords])
+        inv = self.inverse.solve(J, M)
+        MJp = J.T @ inv.Lambda  # M_q J^+ (nv, sum m_i)
+        per_tip: dict[str, TorqueTerms] = {}
+        r_es, dr_es, next_refs = [], [], []
+        zero = np.zeros(self.nv)
+        for task, c, sl, F, ref in zip(
+            self.tasks, coords, self._slices, forces, references, strict=True
+        ):
+            d = task.deformation
+            MJp_i = MJp[:, sl]
+            E_i = MJp_i @ d.M_d_inv
+            r_e, dr_e = c.r, c.J @ dq
+            a_fb = np.zeros(task.dim)
+            if self.ipl:
+                a_fb = task.G_v @ (ref.dx - dr_e) + task.G_p @ (ref.x - r_e)
+            per_tip[task.frame] = TorqueTerms(
+                nc=MJp_i @ (a_fb - c.dJdq),
+                ve=E_i @ d.elastic_force(r_e, dr_e),
+                in_=E_i @ F - c.J_wrench.T @ F,
+                pl=E_i @ d.plastic_force(ref.internal),
+                ns=zero.copy(),
+            )
+            r_es.append(r_e)
+            dr_es.append(dr_e)
+            nxt = d.step(ref, F, self.dt)
+            nxt.impulse = ref.impulse + self.dt * F
+            next_refs.append(nxt)
+        ns = np.zeros(self.nv)
+        if self.redundant and (self.nullspace_stiffness.any() or self.nullspace_damping.any()):
+            a_0 = (
+                self.nullspace_stiffness * pin.difference(self.model, q, self._q_posture)
+                - self.nullspace_damping * dq
+            )
+            tau_0 = M @ a_0
+            ns = tau_0 - MJp @ (J @ a_0)  # N^T M_q a_0
+        shared = TorqueTerms(state.h.copy(), zero.copy(), zero.copy(), zero.copy(), ns)
+        terms = HandTerms(per_tip, shared)
+        tau = terms.total.total
+        if not np.all(np.isfinite(tau)):
+            raise NumericalError(f"non-finite torque {tau} at q={q}, dq={dq}, forces={forces}")
+        return HandStepOutcome(
+            tau=tau,
+            terms=terms,
+            r_e=tuple(r_es),
+            dr_e=tuple(dr_es),
+            phi=tuple(c.phi for c in coords),
+            J=J,
+            M_q=M,
+            sigma_min=inv.sigma_min,
+            lambda2=inv.lambda2,
+            next_references=tuple(next_refs),
+        )
+
+
+__all__ = ["FingertipTask", "HandStepOutcome", "HandTerms", "MultiFingertipController"]
