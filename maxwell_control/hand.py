@@ -8,7 +8,7 @@ eq. 9 / eq. 12 of :mod:`maxwell_control.controller` with the tasks stacked,
     J_w = [J_w,1; ...]                       F = [F_1; ...]   (N, N m; world axes)
     M_d, K_d, C_d block-diagonal             a_fb = [a_fb,1; ...]
     J^+ = M_q^-1 J^T Lambda                  (one generalised inverse of the stacked J,
-                                              W = M_q: :class:`~maxwell_control.inverse.DampedInverse`)
+                                              W = M_q: :class:`DampedInverse`)
     E = M_q J^+ M_d^-1
 
     tau = h + M_q J^+ (a_fb - dJ dq) + E (F + f_ve + f_pl) - J_w^T F + N^T M_q a_0,
@@ -219,7 +219,9 @@ class MultiFingertipController:
                 f"{self.task_dim} task rows in all need at least as many joints; nv={self.nv}",
             )
         ends = np.cumsum([0] + [t.dim for t in tasks])
-        self._slices = tuple(slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:], strict=True))
+        self._slices = tuple(
+            slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:], strict=True)
+        )
         self.dt = as_positive_scalar("dt", dt)
         if not isinstance(ipl, bool | np.bool_):
             raise ParameterError("ipl", ipl, "must be True or False")
@@ -291,7 +293,9 @@ class MultiFingertipController:
 
     def _task(self, frame: str) -> int:
         if frame not in self._index:
-            raise ParameterError("frame", frame, f"not a fingertip of this hand: {list(self.frames)}")
+            raise ParameterError(
+                "frame", frame, f"not a fingertip of this hand: {list(self.frames)}"
+            )
         return self._index[frame]
 
     def reference(self, frame: str) -> ReferenceState:

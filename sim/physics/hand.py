@@ -133,9 +133,7 @@ def hand_pin_model(params: HandParameters | None = None) -> pin.Model:
 
 
 def load_hand(params: HandParameters | None = None) -> tuple[pin.Model, list[str]]:
-    """The hand's Pinocchio model and its fingertip frame names (finger 1 first).
-
-    """
+    """The hand's Pinocchio model and its fingertip frame names (finger 1 first)."""
     p = params or HandParameters()
     return hand_pin_model(p), p.tip_frames()
 
