@@ -1,0 +1,358 @@
+"""Several fingertips through one law (maxwell_control.hand), the paper's hand
+(sim.physics.hand) and two fingertips pushed at once (sim.studies.hand).
+
+References, none of them the stacked law's code path: the single-frame controller
+(PlasticDeformationController) on the same robot and frame; finite differences of forward
+kinematics along the motion ABA gives; the single finger's forward kinematics shifted by
+its placement; closed-form rest positions C_d^-1 ∫F dt and the kinematic scaling of a
+link-length error.
+"""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from maxwell_control import (
+    MaxwellModel,
+    ParameterError,
+    PlasticDeformationController,
+    RobotModel,
+    load_robot,
+    robot_spec,
+)
+from maxwell_control.hand import FingertipTask, MultiFingertipController
+from maxwell_control.loop_stability import spectral_radius
+from sim.physics.finger import Q_INITIAL, finger_model
+from sim.physics.hand import (
+    FINGER_SPACING,
+    HAND_URDF_PATH,
+    HandParameters,
+    hand_urdf,
+    load_hand,
+)
+from sim.studies.hand import (
+    ERROR_CASES,
+    G_P_HAND,
+    STUDY_RUNS,
+    study_rows,
+    study_table,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+PLANAR = dict(M_d=[0.5, 0.5], K_d=[100.0, 100.0], C_d=[2.0, 2.0])
+LINEAR, ANGULAR = (2.0, 2000.0, 50.0), (0.05, 250.0, 2.5)  # M_d, K_d, C_d
+
+
+def maxwell_for(rows) -> MaxwellModel:
+    from maxwell_control.robot_model import parse_task_rows
+
+    idx = parse_task_rows(rows)
+    if len(idx) == 2 and (idx < 3).all():
+        return MaxwellModel(**PLANAR)
+    diag = np.array([LINEAR if r < 3 else ANGULAR for r in idx]).T
+    return MaxwellModel(*diag)
+
+
+def hand_q0() -> np.ndarray:
+    return HandParameters().q_initial()
+
+
+# -- (a) one fingertip is the single-frame controller ------------------------------
+def _single_cases():
+    hand, tips = load_hand()
+    return [
+        ("finger", load_robot("finger").model, "fingertip", ("x", "y"), Q_INITIAL),
+        ("hand, one tip (redundant)", hand, tips[1], ("x", "y"), hand_q0()),
+        ("ur5 position", load_robot("ur5").model, "tool0", "position", robot_spec("ur5").q0),
+        ("ur5 pose", load_robot("ur5").model, "tool0", "pose", robot_spec("ur5").q0),
+    ]
+
+
+@pytest.mark.parametrize("case", _single_cases(), ids=lambda c: c[0])
+@pytest.mark.parametrize("ipl", [False, True])
+def test_one_fingertip_is_the_single_frame_controller(case, ipl, rng):
+    _, model, frame, rows, q0 = case
+    q0 = np.asarray(q0, dtype=float)
+    d = maxwell_for(rows)
+    hand = MultiFingertipController(model, [FingertipTask(frame, d, rows)], ipl=ipl)
+    single = PlasticDeformationController(RobotModel(model, frame, rows), d, ipl=ipl)
+    hand.reset(q0)
+    single.reset(q0)
+    assert hand.loop_spectral_radius == pytest.approx(spectral_radius(single, q0), abs=1e-9)
+    for _ in range(8):
+        q = pin.integrate(model, q0, rng.normal(scale=0.2, size=model.nv))
+        dq = rng.normal(scale=0.5, size=model.nv)
+        F = rng.normal(scale=0.5, size=d.dim)
+        tau_h = hand.step(q, dq, {frame: F})
+        tau_s = single.step(q, dq, F)
+        scale = max(1.0, np.abs(tau_s).max())
+        assert np.allclose(tau_h, tau_s, rtol=0, atol=1e-12 * scale)
+        total, ts = hand.terms.total, single.terms
+        for k in ("nc", "ve", "in_", "pl", "ns"):
+            assert np.allclose(getattr(total, k), getattr(ts, k), rtol=0, atol=1e-12 * scale), k
+        assert np.allclose(hand.reference(frame).x, single.reference.x, rtol=0, atol=1e-15)
+        assert np.allclose(hand.predicted_rest_world(frame), single.predicted_rest_world())
+    if single.redundant:
+        assert np.abs(single.terms.ns).max() > 1e-6  # the null-space term was compared
+
+
+# -- (b) every fingertip accelerates as its own model -------------------------------
+def fk_task_coordinate(model, frame_id, rows, q, placement_0, phi_near):
+    """r(q) from forward kinematics and log3 (unwrapped near phi_near): the reference."""
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    oMf = data.oMf[frame_id]
+    six = np.zeros(6)
+    six[:3] = oMf.translation - placement_0.translation
+    phi = pin.log3(oMf.rotation @ placement_0.rotation.T)
+    th = np.linalg.norm(phi)
+    if th > 0:
+        axis = phi / th
+        phi = min(
+            (axis * (th + 2 * np.pi * k) for k in range(-2, 3)),
+            key=lambda c: np.linalg.norm(c - phi_near),
+        )
+    six[3:] = phi
+    return six[rows]
+
+
+HAND_TASKS = {
+    "three tips (x, y)": [("x", "y"), ("x", "y"), ("x", "y")],
+    "two tips, one with rz (redundant)": [("x", "y"), ("y", "rz")],
+}
+
+
+@pytest.mark.parametrize("layout", list(HAND_TASKS))
+@pytest.mark.parametrize("ipl", [False, True])
+def test_every_fingertip_accelerates_as_its_deformation_model(layout, ipl, rng):
+    """ABA under the torque and every fingertip's force: each fingertip's task
+    coordinates, twice differentiated by finite differences of forward kinematics along
+    the motion, equal ``M_d,i^-1 (F_i + f_ve,i + f_pl,i) + a_fb,i`` (at states outside the
+    damping zone of the generalised inverse, near and far from the start pose)."""
+    model, tips = load_hand()
+    tasks = [
+        FingertipTask(tip, maxwell_for(rows), rows, G_p=4000.0 * (i + 1), G_v=300.0 * (i + 1))
+        for i, (tip, rows) in enumerate(zip(tips, HAND_TASKS[layout], strict=False))
+    ]
+    c = MultiFingertipController(model, tasks, ipl=ipl)
+    q0 = hand_q0()
+    checked = 0
+    for trial in range(20):
+        if checked == 3:
+            break
+        c.reset(q0)
+        q = pin.integrate(model, q0, rng.normal(scale=0.05 if trial == 0 else 0.4, size=6))
+        dq = rng.normal(scale=0.5, size=6)
+        forces = {t.frame: rng.normal(scale=0.3, size=t.dim) for t in tasks}
+        for _ in range(3):  # references that have moved
+            c.step(q, dq, forces)
+        refs = {t.frame: c.reference(t.frame) for t in tasks}
+        tau = c.step(q, dq, forces)
+        out = c.last_step
+        if out.lambda2 > 0.0:  # one damping for the stacked J: see docs/hand.md
+            continue
+        checked += 1
+        data = model.createData()
+        ext = tau - model.damping * dq
+        for t in tasks:
+            J6 = pin.computeFrameJacobian(
+                model, data, q, model.getFrameId(t.frame), pin.LOCAL_WORLD_ALIGNED
+            )
+            ext = ext + J6[t.rows].T @ forces[t.frame]
+        ddq = pin.aba(model, model.createData(), q, dq, ext)
+        h = 2e-5
+        for i, t in enumerate(tasks):
+            d, ref, F = t.deformation, refs[t.frame], forces[t.frame]
+            r_e, dr_e = out.r_e[i], out.dr_e[i]
+            a_d = d.M_d_inv @ (F + d.elastic_force(r_e, dr_e) + d.plastic_force(ref.internal))
+            if ipl:
+                a_d = a_d + t.G_v @ (ref.dx - dr_e) + t.G_p @ (ref.x - r_e)
+            fid = model.getFrameId(t.frame)
+            r = [
+                fk_task_coordinate(
+                    model,
+                    fid,
+                    t.rows,
+                    pin.integrate(model, q, s * h * dq + 0.5 * (s * h) ** 2 * ddq),
+                    c.placement_0(t.frame),
+                    out.phi[i],
+                )
+                for s in (-1, 0, 1)
+            ]
+            acc = (r[2] - 2 * r[1] + r[0]) / h**2
+            assert np.allclose(r[1], r_e, rtol=0, atol=1e-12)
+            assert np.allclose((r[2] - r[0]) / (2 * h), dr_e, rtol=0, atol=1e-6)
+            assert np.allclose(acc, a_d, rtol=0, atol=1e-4 * max(1.0, np.abs(a_d).max())), t.frame
+    assert checked == 3
+
+
+# -- (c) a fixed palm decouples the fingers -----------------------------------------
+def test_fixed_palm_decouples_the_fingers(rng):
+    """J and M_q are block-diagonal per finger; a force on one fingertip changes no torque
+    on another finger's joints; each fingertip's terms act on its own finger only."""
+    model, tips = load_hand()
+    tasks = [FingertipTask(t, maxwell_for(("x", "y"))) for t in tips]
+    a = MultiFingertipController(model, tasks)
+    b = MultiFingertipController(model, tasks)
+    q0 = hand_q0()
+    a.reset(q0)
+    b.reset(q0)
+    own = {tip: slice(2 * k, 2 * k + 2) for k, tip in enumerate(tips)}
+    for _ in range(20):
+        q = q0 + rng.normal(scale=0.3, size=6)
+        dq = rng.normal(scale=0.5, size=6)
+        F = rng.normal(scale=0.5, size=2)
+        tau_a = a.step(q, dq, {tips[0]: F})
+        tau_b = b.step(q, dq, {})
+        mask = np.ones((6, 6), dtype=bool)
+        for k in range(3):
+            mask[2 * k : 2 * k + 2, 2 * k : 2 * k + 2] = False
+        assert np.all(a.last_step.M_q[mask] == 0.0)
+        assert np.all(a.last_step.J[mask] == 0.0)
+        assert np.abs(tau_a[:2] - tau_b[:2]).max() > 1e-6  # the push acts on finger 1
+        assert np.all(tau_a[2:] == tau_b[2:])
+        terms = a.terms
+        for tip, tt in terms.fingertips.items():
+            off = np.ones(6, dtype=bool)
+            off[own[tip]] = False
+            for k in ("nc", "ve", "in_", "pl"):
+                assert np.all(getattr(tt, k)[off] == 0.0), (tip, k)
+        assert np.allclose(terms.total.total, tau_a, rtol=0, atol=1e-15)
+
+
+# -- the API's errors ----------------------------------------------------------------
+def test_unknown_frame_missing_frames_and_bad_tasks():
+    model, tips = load_hand()
+    d = maxwell_for(("x", "y"))
+    c = MultiFingertipController(model, [FingertipTask(t, d) for t in tips])
+    c.reset(hand_q0())
+    with pytest.raises(ParameterError, match="no_such_tip") as e:
+        c.step(hand_q0(), np.zeros(6), {"no_such_tip": [0.1, 0.0]})
+    assert e.value.name == "forces_world"
+    with pytest.raises(ParameterError) as e:
+        c.step(hand_q0(), np.zeros(6), {tips[0]: [0.1, 0.0, 0.0]})
+    assert tips[0] in e.value.name
+    with pytest.raises(ParameterError, match="frame"):
+        c.predicted_rest_world("nope")
+    twin = MultiFingertipController(model, [FingertipTask(t, d) for t in tips])
+    twin.reset(hand_q0())
+    dq = np.full(6, 0.3)
+    explicit = twin.step(hand_q0(), dq, {tips[0]: [0.1, 0.0], tips[1]: [0, 0], tips[2]: [0, 0]})
+    assert np.array_equal(c.step(hand_q0(), dq, {tips[0]: [0.1, 0.0]}), explicit)
+    with pytest.raises(ParameterError, match="more than once"):
+        MultiFingertipController(model, [FingertipTask(tips[0], d), FingertipTask(tips[0], d)])
+    six = [FingertipTask(t, maxwell_for("position"), "position") for t in tips]
+    with pytest.raises(ParameterError, match="9 task rows"):
+        MultiFingertipController(model, six)
+    with pytest.raises(ParameterError, match="dimension"):
+        FingertipTask(tips[0], d, "position")
+    with pytest.raises(ParameterError, match="reset"):
+        MultiFingertipController(model, [FingertipTask(tips[0], d)]).step(
+            hand_q0(), np.zeros(6), {}
+        )
+
+
+# -- the paper's hand ----------------------------------------------------------------
+def test_committed_hand_urdf_is_the_generated_one():
+    assert HAND_URDF_PATH.read_text() == hand_urdf(), "run sim.physics.hand.write_hand_urdf()"
+
+
+def test_hand_is_three_single_fingers_side_by_side(rng):
+    """Every fingertip is the single finger's tip shifted by its placement (FK of the
+    finger model), and every finger's 2x2 block of M_q is the single finger's M_q."""
+    model, tips = load_hand()
+    assert (model.nq, model.nv) == (6, 6)
+    RobotModel.from_urdf(HAND_URDF_PATH, tips[0])  # passes the robot-file checks
+    finger = finger_model()
+    data = model.createData()
+    for _ in range(5):
+        q = rng.uniform(-np.pi, np.pi, size=6)
+        pin.framesForwardKinematics(model, data, q)
+        M = pin.crba(model, data, q)
+        for k, tip in enumerate(tips):
+            z = (k - 1) * FINGER_SPACING
+            qk = q[2 * k : 2 * k + 2]
+            expect = finger.tip_position_world(qk) + [0.0, 0.0, z]
+            assert np.allclose(data.oMf[model.getFrameId(tip)].translation, expect, atol=1e-12)
+            fs = finger.update(qk, np.zeros(2))
+            assert np.allclose(np.triu(M)[2 * k : 2 * k + 2, 2 * k : 2 * k + 2], np.triu(fs.M_q))
+    assert np.allclose(model.armature, np.tile(finger.model.armature, 3))
+    assert np.allclose(model.damping, np.tile(finger.model.damping, 3))
+
+
+def test_the_urdf_readme_states_the_hand_assumptions():
+    text = (ROOT / "urdf" / "README.md").read_text()
+    assert "hand.urdf" in text and "write_hand_urdf" in text
+    assert f"{1e3 * FINGER_SPACING:.0f} mm" in text
+
+
+@pytest.mark.parametrize("ipl", [False, True])
+def test_the_sampled_loop_on_the_hand_is_stable(ipl):
+    """The spectral radius of one period of the linearised loop, at the study's gains,
+    below 1 (checked at reset) and not far from the single finger's."""
+    model, tips = load_hand()
+    d = maxwell_for(("x", "y"))
+    hand = MultiFingertipController(
+        model, [FingertipTask(t, d, G_p=G_P_HAND, G_v=1000.0) for t in tips], ipl=ipl
+    )
+    hand.reset(hand_q0())
+    single = PlasticDeformationController(finger_model(), d, ipl=ipl, G_p=G_P_HAND, G_v=1000.0)
+    single.reset(Q_INITIAL)
+    assert hand.loop_spectral_radius < 1.0
+    # block-diagonal: the hand's loop is three copies of the finger's
+    assert hand.loop_spectral_radius == pytest.approx(spectral_radius(single, Q_INITIAL), abs=1e-6)
+
+
+# -- two fingertips pushed at once ----------------------------------------------------
+@pytest.fixture(scope="module")
+def study():
+    return study_rows()
+
+
+def _row(study, case, controller, G_p=G_P_HAND):
+    return next(
+        r
+        for r, (c, k, g) in zip(study, STUDY_RUNS, strict=True)
+        if (c, k, g) == (case, controller, G_p)
+    )
+
+
+@pytest.mark.parametrize("case", list(ERROR_CASES))
+def test_with_ipl_each_pushed_tip_ends_at_its_rest_and_the_unpushed_tip_stays(study, case):
+    """Finger 1: -0.2 N x over [0, 0.5) s, finger 2: 0.2 N y over [0.3, 0.8) s, 3 s in all:
+    each pushed tip ends within 0.5 mm of C_d^-1 ∫F dt = 50 mm along its push (for the
+    link-length error the controller measures that; the true tip, moved by the true links,
+    ends at 50 mm / 1.2), the unpushed tip moves <= 0.1 mm."""
+    row = _row(study, case, "ipl")
+    tips = HandParameters().tip_frames()
+    for tip, target in ((tips[0], [-50.0, 0.0]), (tips[1], [0.0, 50.0])):
+        r = row[tip]
+        assert np.allclose(r["target_mm"], target, atol=1e-9)
+        if case == "length":
+            assert r["end_error_model_mm"] <= 0.5
+            assert np.linalg.norm(np.array(r["end_mm"]) - np.array(target) / 1.2) <= 0.5
+        else:
+            assert r["end_error_mm"] <= 0.5, (tip, r)
+    assert row[tips[2]]["max_motion_mm"] <= 0.1
+    assert row["finger2_before_push_mm"] <= 0.1
+    assert row["saturated_fraction"] == 0.0
+
+
+def test_nominal_control_misses_the_rest_under_the_friction_error(study):
+    """Without the IPL the -0.01 N m s/rad friction error leaves both pushed tips more than
+    0.5 mm off their rest at 3 s, where the IPL ends within 0.01 mm."""
+    tips = HandParameters().tip_frames()
+    nominal, ipl = _row(study, "friction", "nominal"), _row(study, "friction", "ipl")
+    for tip in tips[:2]:
+        assert nominal[tip]["end_error_mm"] > 0.5
+        assert ipl[tip]["end_error_mm"] < 0.01
+
+
+def test_docs_hand_table_is_the_study_output(study):
+    text = (ROOT / "docs" / "hand.md").read_text()
+    table = study_table(study)
+    assert table in text, "refresh docs/hand.md with: python -m sim.studies.hand"
+    assert re.search(r"python -m sim\.studies\.hand", text)
