@@ -56,7 +56,7 @@ from .robot_model import RobotModel, parse_task_rows
 from .validation import as_finite_vector, as_matrix, as_nonnegative_scalar, as_positive_scalar
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FingertipTask:
     """One fingertip of a hand: its frame, task rows, deformation model and IPL gains.
 
@@ -70,6 +70,9 @@ class FingertipTask:
         G_p: IPL position gain, 1/s^2: scalar, diagonal (m,) or (m, m) PSD matrix.
         G_v: IPL velocity gain, 1/s: same forms.
 
+    After construction ``G_p`` and ``G_v`` are (m, m) arrays and ``rows`` the task-row
+    indices (0..5).
+
     Raises:
         ParameterError: bad task rows, a deformation model of another dimension, bad gains.
     """
@@ -77,8 +80,8 @@ class FingertipTask:
     frame: str
     deformation: DeformationModel
     task_rows: str | Sequence[str | int] = ("x", "y")
-    G_p: object = 10000.0
-    G_v: object = 1000.0
+    G_p: float | Sequence[float] | np.ndarray = 10000.0
+    G_v: float | Sequence[float] | np.ndarray = 1000.0
     rows: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

@@ -25,6 +25,7 @@ from maxwell_control import (
 )
 from maxwell_control.hand import FingertipTask, MultiFingertipController
 from maxwell_control.loop_stability import spectral_radius
+from sim.loop.runner import simulate
 from sim.physics.finger import Q_INITIAL, finger_model
 from sim.physics.hand import (
     FINGER_SPACING,
@@ -33,13 +34,17 @@ from sim.physics.hand import (
     hand_urdf,
     load_hand,
 )
+from sim.physics.plant import Plant
 from sim.studies.hand import (
     ERROR_CASES,
     G_P_HAND,
     STUDY_RUNS,
+    hand_plant,
+    simulate_hand,
     study_rows,
     study_table,
 )
+from sim.world.forces import ConstantForce
 
 ROOT = Path(__file__).resolve().parent.parent
 PLANAR = dict(M_d=[0.5, 0.5], K_d=[100.0, 100.0], C_d=[2.0, 2.0])
@@ -307,6 +312,37 @@ def test_the_sampled_loop_on_the_hand_is_stable(ipl):
 
 
 # -- two fingertips pushed at once ----------------------------------------------------
+def test_the_hand_loop_is_the_single_frame_loop_for_one_pushed_tip():
+    """One fingertip task pushed: simulate_hand (the force as J^T F in the torque, the
+    clip in the runner) follows the project's single-frame runner (sim.loop.runner.simulate,
+    the plant applying the force on its own frame and clipping) to round-off."""
+    model, tips = load_hand()
+    d = maxwell_for(("x", "y"))
+    push = ConstantForce([0.0, 0.2], 0.0, 0.5)
+    q0 = hand_q0()
+    multi = MultiFingertipController(model, [FingertipTask(tips[1], d)])
+    ours = simulate_hand(multi, hand_plant(), {tips[1]: push}, 1.0, q0)
+    robot = RobotModel.from_urdf(HAND_URDF_PATH, tips[1])
+    single = PlasticDeformationController(RobotModel(model, tips[1]), d)
+    plant = Plant(robot, dt_sub=1e-3, integrator="trapezoidal")
+    ref = simulate(single, plant, push, 1.0, q0)
+    assert np.abs(ref.r_tip_true_world[-1] - ref.r_tip_true_world[0]).max() > 0.01  # it moved
+    assert np.allclose(ours.q, ref.q, rtol=0, atol=1e-10)
+    assert np.allclose(ours.r_tip_true_world[tips[1]], ref.r_tip_true_world, rtol=0, atol=1e-12)
+    assert np.allclose(ours.tau, ref.tau, rtol=0, atol=1e-9)
+
+
+def test_the_hand_loop_rejects_a_saturating_plant_and_unknown_pushes():
+    model, tips = load_hand()
+    c = MultiFingertipController(model, [FingertipTask(tips[0], maxwell_for(("x", "y")))])
+    push = ConstantForce([0.2, 0.0], 0.0, 0.5)
+    with pytest.raises(ParameterError, match="saturate"):
+        simulate_hand(c, Plant(RobotModel(model, tips[0])), {tips[0]: push}, 0.01, hand_q0())
+    with pytest.raises(ParameterError) as e:
+        simulate_hand(c, hand_plant(), {tips[2]: push}, 0.01, hand_q0())
+    assert e.value.name == "pushes" and tips[2] in str(e.value)
+
+
 @pytest.fixture(scope="module")
 def study():
     return study_rows()

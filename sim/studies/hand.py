@@ -24,7 +24,7 @@ C_d^-1 ∫F dt = 0.05 m along its push. The controller's hand carries one Sectio
 (:mod:`sim.paper.section4`: friction -0.01 N m s/rad, or +20% on mass, COM position,
 link length or link radius of every link), applied to the finger's parameters as for the
 single finger (:func:`sim.physics.errors.apply_errors`) and so to every finger of the
-hand alike.
+hand alike; the fingers' placements on the palm are not part of the error.
 """
 
 from __future__ import annotations
