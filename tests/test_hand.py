@@ -65,6 +65,36 @@ def hand_q0() -> np.ndarray:
     return HandParameters().q_initial()
 
 
+def wrist_hand() -> tuple[pin.Model, list[str], np.ndarray]:
+    """Two of the fingers on a palm that turns on a wrist (a revolute joint about z, 30 mm
+    behind the finger bases): joints shared by both fingertips. (model, tips, q0)."""
+    from sim.physics.finger import FingerParameters, finger_chain_elements
+
+    lines = [
+        '<?xml version="1.0"?>',
+        '<robot name="wrist_hand">',
+        '  <link name="base_link"/>',
+        '  <joint name="wrist" type="revolute">',
+        '    <parent link="base_link"/><child link="palm"/>',
+        '    <origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>',
+        '    <limit lower="-3.14" upper="3.14" effort="2" velocity="20"/>',
+        '    <dynamics damping="0.05" friction="0"/>',
+        "  </joint>",
+        '  <link name="palm"><inertial><origin xyz="0.02 0 0" rpy="0 0 0"/>',
+        '    <mass value="0.1"/><inertia ixx="2e-5" ixy="0" ixz="0" iyy="2e-5" iyz="0"'
+        ' izz="2e-5"/></inertial></link>',
+    ]
+    trans = []
+    for k, z in enumerate((-0.015, 0.015), start=1):
+        chain, tr = finger_chain_elements(FingerParameters(), f"f{k}_", "palm", (0.03, 0.0, z))
+        lines += chain
+        trans += tr
+    model = pin.buildModelFromXML("\n".join([*lines, *trans, "</robot>"]))
+    model.armature = np.array([2e-4, 1e-4, 4e-5, 1e-4, 4e-5])
+    q0 = np.array([0.3, *Q_INITIAL, *Q_INITIAL])
+    return model, ["f1_fingertip", "f2_fingertip"], q0
+
+
 # -- (a) one fingertip is the single-frame controller ------------------------------
 def _single_cases():
     hand, tips = load_hand()
@@ -73,6 +103,14 @@ def _single_cases():
         ("hand, one tip (redundant)", hand, tips[1], ("x", "y"), hand_q0()),
         ("ur5 position", load_robot("ur5").model, "tool0", "position", robot_spec("ur5").q0),
         ("ur5 pose", load_robot("ur5").model, "tool0", "pose", robot_spec("ur5").q0),
+        (
+            "panda pose (redundant)",
+            load_robot("panda").model,
+            "panda_hand_tcp",
+            "pose",
+            robot_spec("panda").q0,
+        ),
+        ("wrist hand, one tip", wrist_hand()[0], "f2_fingertip", ("x", "y"), wrist_hand()[2]),
     ]
 
 
@@ -125,8 +163,9 @@ def fk_task_coordinate(model, frame_id, rows, q, placement_0, phi_near):
 
 
 HAND_TASKS = {
-    "three tips (x, y)": [("x", "y"), ("x", "y"), ("x", "y")],
-    "two tips, one with rz (redundant)": [("x", "y"), ("y", "rz")],
+    "three tips (x, y)": (load_hand, [("x", "y"), ("x", "y"), ("x", "y")]),
+    "two tips, one with rz (redundant)": (load_hand, [("x", "y"), ("y", "rz")]),
+    "a wrist shared by two tips (redundant)": (wrist_hand, [("x", "y"), ("x", "y")]),
 }
 
 
@@ -137,20 +176,22 @@ def test_every_fingertip_accelerates_as_its_deformation_model(layout, ipl, rng):
     coordinates, twice differentiated by finite differences of forward kinematics along
     the motion, equal ``M_d,i^-1 (F_i + f_ve,i + f_pl,i) + a_fb,i`` (at states outside the
     damping zone of the generalised inverse, near and far from the start pose)."""
-    model, tips = load_hand()
+    make, layout_rows = HAND_TASKS[layout]
+    model, tips, *start = make()
     tasks = [
         FingertipTask(tip, maxwell_for(rows), rows, G_p=4000.0 * (i + 1), G_v=300.0 * (i + 1))
-        for i, (tip, rows) in enumerate(zip(tips, HAND_TASKS[layout], strict=False))
+        for i, (tip, rows) in enumerate(zip(tips, layout_rows, strict=False))
     ]
     c = MultiFingertipController(model, tasks, ipl=ipl)
-    q0 = hand_q0()
+    q0 = start[0] if start else hand_q0()
+    nv = model.nv
     checked = 0
     for trial in range(20):
         if checked == 3:
             break
         c.reset(q0)
-        q = pin.integrate(model, q0, rng.normal(scale=0.05 if trial == 0 else 0.4, size=6))
-        dq = rng.normal(scale=0.5, size=6)
+        q = pin.integrate(model, q0, rng.normal(scale=0.05 if trial == 0 else 0.4, size=nv))
+        dq = rng.normal(scale=0.5, size=nv)
         forces = {t.frame: rng.normal(scale=0.3, size=t.dim) for t in tasks}
         for _ in range(3):  # references that have moved
             c.step(q, dq, forces)
