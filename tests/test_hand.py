@@ -31,6 +31,7 @@ from sim.physics.hand import (
     FINGER_SPACING,
     HAND_URDF_PATH,
     HandParameters,
+    WristParameters,
     hand_urdf,
     load_hand,
 )
@@ -39,6 +40,7 @@ from sim.studies.hand import (
     ERROR_CASES,
     G_P_HAND,
     STUDY_RUNS,
+    WRIST_ERROR_CASES,
     hand_plant,
     simulate_hand,
     study_rows,
@@ -47,6 +49,7 @@ from sim.studies.hand import (
 from sim.world.forces import ConstantForce
 
 ROOT = Path(__file__).resolve().parent.parent
+WRIST = HandParameters(wrist=WristParameters())
 PLANAR = dict(M_d=[0.5, 0.5], K_d=[100.0, 100.0], C_d=[2.0, 2.0])
 LINEAR, ANGULAR = (2.0, 2000.0, 50.0), (0.05, 250.0, 2.5)  # M_d, K_d, C_d
 
@@ -166,6 +169,10 @@ HAND_TASKS = {
     "three tips (x, y)": (load_hand, [("x", "y"), ("x", "y"), ("x", "y")]),
     "two tips, one with rz (redundant)": (load_hand, [("x", "y"), ("y", "rz")]),
     "a wrist shared by two tips (redundant)": (wrist_hand, [("x", "y"), ("x", "y")]),
+    "the generated wrist hand, three tips (redundant)": (
+        lambda: (*load_hand(WRIST), WRIST.q_initial()),
+        [("x", "y"), ("x", "y"), ("x", "y")],
+    ),
 }
 
 
@@ -389,11 +396,11 @@ def study():
     return study_rows()
 
 
-def _row(study, case, controller, G_p=G_P_HAND):
+def _row(study, case, controller, G_p=G_P_HAND, wrist=False):
     return next(
         r
-        for r, (c, k, g) in zip(study, STUDY_RUNS, strict=True)
-        if (c, k, g) == (case, controller, G_p)
+        for r, (c, k, g, w) in zip(study, STUDY_RUNS, strict=True)
+        if (c, k, g, w) == (case, controller, G_p, wrist)
     )
 
 
@@ -416,6 +423,32 @@ def test_with_ipl_each_pushed_tip_ends_at_its_rest_and_the_unpushed_tip_stays(st
     assert row[tips[2]]["max_motion_mm"] <= 0.1
     assert row["finger2_before_push_mm"] <= 0.1
     assert row["saturated_fraction"] == 0.0
+
+
+@pytest.mark.parametrize("case", list(WRIST_ERROR_CASES))
+@pytest.mark.parametrize("G_p", [G_P_HAND, 25000.0])
+def test_on_a_wrist_the_tips_are_coupled_and_ipl_still_meets_the_bounds(study, case, G_p):
+    """The wrist hand (a joint every fingertip shares): each pushed tip ends within 0.5 mm
+    of its rest, the unpushed tip and finger 2 before its push move <= 0.1 mm, though they
+    do move (the coupling is real, unlike on the fixed palm)."""
+    row = _row(study, case, "ipl", G_p, wrist=True)
+    tips = WRIST.tip_frames()
+    for tip in tips[:2]:
+        assert row[tip]["end_error_mm"] <= 0.5, (tip, row[tip])
+    assert 0.0 < row[tips[2]]["max_motion_mm"] <= 0.1
+    assert 0.0 < row["finger2_before_push_mm"] <= 0.1
+    assert row["saturated_fraction"] == 0.0
+
+
+def test_on_a_wrist_a_higher_g_p_holds_the_unpushed_tip_closer(study):
+    """The wrist couples the fingers: under the friction error nominal control lets the
+    unpushed tip move more than 0.1 mm; IPL holds it within that, closer at G_p = 2.5e4."""
+    tip3 = WRIST.tip_frames()[2]
+    assert _row(study, "friction", "nominal", wrist=True)[tip3]["max_motion_mm"] > 0.1
+    for case in WRIST_ERROR_CASES:
+        low = _row(study, case, "ipl", G_P_HAND, wrist=True)
+        high = _row(study, case, "ipl", 25000.0, wrist=True)
+        assert high[tip3]["max_motion_mm"] < low[tip3]["max_motion_mm"], case
 
 
 def test_nominal_control_misses_the_rest_under_the_friction_error(study):

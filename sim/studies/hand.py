@@ -25,6 +25,13 @@ C_d^-1 ∫F dt = 0.05 m along its push. The controller's hand carries one Sectio
 link length or link radius of every link), applied to the finger's parameters as for the
 single finger (:func:`sim.physics.errors.apply_errors`) and so to every finger of the
 hand alike; the fingers' placements on the palm are not part of the error.
+
+The same pushes on the hand with a wrist (``wrist=True``: the palm turns on a revolute
+joint 30 mm behind the finger bases, :class:`sim.physics.hand.WristParameters`) probe a
+joint every fingertip shares: 7 joints for 6 task rows, so the law's generalised inverse
+and null-space posture loop act, and the fingertips are coupled through the wrist. There
+the mass and friction errors are applied to the Pinocchio model (every body, the palm
+too; every joint, the wrist too).
 """
 
 from __future__ import annotations
@@ -39,8 +46,8 @@ from maxwell_control import MaxwellModel, ParameterError
 from maxwell_control.hand import FingertipTask, MultiFingertipController
 from maxwell_control.validation import as_positive_scalar
 from sim.paper.section4 import F_PAPER, FRICTION_ERROR
-from sim.physics.errors import InjectedError, apply_errors
-from sim.physics.hand import HandParameters, hand_robot_model, load_hand
+from sim.physics.errors import InjectedError, apply_errors, apply_model_errors
+from sim.physics.hand import HandParameters, WristParameters, hand_robot_model, load_hand
 from sim.physics.plant import Plant
 from sim.world.forces import ConstantForce, ForceProfile
 
@@ -54,6 +61,12 @@ ERROR_CASES: dict[str, tuple[InjectedError, ...]] = {
         FRICTION_ERROR,
         *(InjectedError(kind, 0.2) for kind in ("mass", "com", "radius")),
     ),
+}
+#: The error cases of the wrist hand, applied to its Pinocchio model (every body, every
+#: joint): the mass and friction errors of Section 4.
+WRIST_ERROR_CASES: dict[str, tuple[InjectedError, ...]] = {
+    "friction": (FRICTION_ERROR,),
+    "mass": (InjectedError("mass", 0.2),),
 }
 #: The IPL gains of the study, 1/s^2 and 1/s (see docs/hand.md for why).
 G_P_HAND = 10000.0
@@ -203,11 +216,17 @@ def hand_controller(
     G_v: float = G_V_HAND,
     params: HandParameters | None = None,
 ) -> MultiFingertipController:
-    """The hand's controller on the hand with ``errors`` applied to every finger, one
-    fingertip task (x, y) with the paper's Maxwell model and the gains per fingertip."""
+    """The hand's controller: one fingertip task (x, y) per finger with the paper's
+    Maxwell model and the gains, on the hand with ``errors``: applied to the finger's
+    parameters on the fixed-palm hand, to the Pinocchio model (every body and joint, the
+    palm and wrist too: :func:`sim.physics.errors.apply_model_errors`) on a wrist hand."""
     p = params or HandParameters()
-    wrong = HandParameters(apply_errors(p.finger, errors), p.placements, p.name)
-    model, tips = load_hand(wrong)
+    if p.wrist is None:
+        wrong = HandParameters(apply_errors(p.finger, errors), p.placements, p.name)
+        model, tips = load_hand(wrong)
+    else:
+        model, tips = load_hand(p)
+        model = apply_model_errors(model, errors)
     tasks = [FingertipTask(f, MaxwellModel(**PAPER_MODEL), ("x", "y"), G_p, G_v) for f in tips]
     return MultiFingertipController(model, tasks, ipl=ipl)
 
@@ -226,8 +245,12 @@ def two_tip_push(
     duration: float = 3.0,
     G_p: float = G_P_HAND,
     G_v: float = G_V_HAND,
+    wrist: bool = False,
 ) -> dict:
     """The two-tip study for one error case and controller: its numbers (mm, s).
+
+    ``wrist=True`` runs it on the hand with a wrist (:class:`sim.physics.hand.WristParameters`,
+    cases :data:`WRIST_ERROR_CASES` only), where every fingertip shares the wrist joint.
 
     Returns a dict: per pushed tip ``end_mm`` (true end displacement, x y),
     ``target_mm`` (C_d^-1 ∫F dt), ``end_error_mm`` (their distance), ``end_error_model_mm``
@@ -239,17 +262,20 @@ def two_tip_push(
     finger 2's largest motion before its push starts; the saturated fraction and the
     largest |commanded torque| over the effort limit.
     """
-    if case not in ERROR_CASES:
-        raise ParameterError("case", case, f"must be one of {list(ERROR_CASES)}")
+    cases = WRIST_ERROR_CASES if wrist else ERROR_CASES
+    if case not in cases:
+        raise ParameterError("case", case, f"must be one of {list(cases)}")
     if controller not in ("nominal", "ipl"):
         raise ParameterError("controller", controller, "must be 'nominal' or 'ipl'")
-    ctrl = hand_controller(ERROR_CASES[case], controller == "ipl", G_p, G_v)
-    plant = hand_plant()
+    params = HandParameters(wrist=WristParameters() if wrist else None)
+    ctrl = hand_controller(cases[case], controller == "ipl", G_p, G_v, params)
+    plant = hand_plant(params)
     tips = list(ctrl.frames)
     pushes = two_tip_pushes(tips)
-    res = simulate_hand(ctrl, plant, pushes, duration, HandParameters().q_initial())
+    res = simulate_hand(ctrl, plant, pushes, duration, params.q_initial())
     C_d = np.array(PAPER_MODEL["C_d"])
-    row: dict = {"case": case, "controller": controller, "G_p": G_p, "G_v": G_v}
+    row: dict = {"hand": "wrist" if wrist else "fixed palm", "case": case}
+    row.update({"controller": controller, "G_p": G_p, "G_v": G_v})
     row["duration_s"] = duration
     for f in tips:
         d = res.displacement_world(f)
@@ -280,14 +306,22 @@ def two_tip_push(
     return row
 
 
-#: The study's runs: every error case with IPL and nominal control at the study's gains,
-#: and the mass case with IPL at G_p = 2.5e4 (the issue's feasibility study's gain).
-STUDY_RUNS: tuple[tuple[str, str, float], ...] = (
-    *((case, c, G_P_HAND) for case in ERROR_CASES for c in ("ipl", "nominal")),
-    ("mass", "ipl", 25000.0),
+#: The study's runs (case, controller, G_p 1/s^2, wrist): on the fixed palm every error
+#: case with IPL and nominal control at the study's gains, and the mass case with IPL at
+#: G_p = 2.5e4 (the issue's feasibility study's gain); on the wrist hand the friction and
+#: mass cases, IPL at both gains and nominal.
+STUDY_RUNS: tuple[tuple[str, str, float, bool], ...] = (
+    *((case, c, G_P_HAND, False) for case in ERROR_CASES for c in ("ipl", "nominal")),
+    ("mass", "ipl", 25000.0, False),
+    *(
+        (case, c, gp, True)
+        for case in WRIST_ERROR_CASES
+        for c, gp in (("ipl", G_P_HAND), ("ipl", 25000.0), ("nominal", G_P_HAND))
+    ),
 )
 #: Columns of the study's table: (header, row key, fingertip or None, format).
 _COLUMNS = (
+    ("hand", "hand", None, "{}"),
     ("error", "case", None, "{}"),
     ("control", "controller", None, "{}"),
     ("G_p 1/s^2", "G_p", None, "{:.3g}"),
@@ -307,7 +341,7 @@ _COLUMNS = (
 
 def study_rows(duration: float = 3.0) -> list[dict]:
     """Every run of :data:`STUDY_RUNS` (:func:`two_tip_push`), in order."""
-    return [two_tip_push(case, c, duration, G_p=gp) for case, c, gp in STUDY_RUNS]
+    return [two_tip_push(case, c, duration, G_p=gp, wrist=w) for case, c, gp, w in STUDY_RUNS]
 
 
 def study_table(rows: Sequence[dict]) -> str:
@@ -337,6 +371,7 @@ if __name__ == "__main__":
 
 __all__ = [
     "STUDY_RUNS",
+    "WRIST_ERROR_CASES",
     "study_rows",
     "study_table",
     "ERROR_CASES",
