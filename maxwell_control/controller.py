@@ -58,7 +58,13 @@ from .inverse import DampedInverse
 from .loop_stability import check_sampled_loop
 from .model_checks import check_rk4_stability, check_velocity_loop
 from .robot_model import RobotModel
-from .validation import as_finite_vector, as_matrix, as_nonnegative_scalar, as_positive_scalar
+from .validation import (
+    as_finite_vector,
+    as_joint_gain,
+    as_matrix,
+    as_nonnegative_scalar,
+    as_positive_scalar,
+)
 
 
 @dataclass(frozen=True)
@@ -105,16 +111,6 @@ class StepOutcome:
     sigma_min: float
     lambda2: float
     next_reference: ReferenceState
-
-
-def _as_joint_gain(name: str, value, nv: int, unit: str) -> np.ndarray:
-    """A per-joint gain (nv,) from a scalar or a vector, checked finite and >= 0."""
-    if np.ndim(value) == 0:
-        value = [as_nonnegative_scalar(name, value, unit)] * nv
-    arr = as_finite_vector(name, value, nv)
-    if np.any(arr < 0.0):
-        raise ParameterError(name, value, f"must be >= 0, {unit}")
-    return arr.copy()
 
 
 class PlasticDeformationController:
@@ -173,8 +169,8 @@ class PlasticDeformationController:
         self._G_v = as_matrix("G_v", G_v, m, spd=False, allow_zero=True)
         self.inverse = DampedInverse(singular_threshold, damping_max)
         self.redundant = nv > m
-        omega = _as_joint_gain("nullspace_frequency", nullspace_frequency, nv, "rad/s")
-        zeta = _as_joint_gain("nullspace_damping_ratio", nullspace_damping_ratio, nv, "")
+        omega = as_joint_gain("nullspace_frequency", nullspace_frequency, nv, "rad/s")
+        zeta = as_joint_gain("nullspace_damping_ratio", nullspace_damping_ratio, nv, "")
         #: null-space posture gains as accelerations: K_ns (1/s^2) and D_ns (1/s), (nv,)
         self.nullspace_stiffness = omega**2
         self.nullspace_damping = 2.0 * zeta * omega

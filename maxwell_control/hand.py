@@ -46,14 +46,20 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .controller import TorqueTerms, _as_joint_gain
+from .controller import TorqueTerms
 from .deformation import DeformationModel, ReferenceState
 from .exceptions import NumericalError, ParameterError
 from .inverse import DampedInverse
 from .loop_stability import closed_loop_matrix, radius_of
 from .model_checks import check_rk4_stability, check_velocity_loop
 from .robot_model import RobotModel, parse_task_rows
-from .validation import as_finite_vector, as_matrix, as_nonnegative_scalar, as_positive_scalar
+from .validation import (
+    as_finite_vector,
+    as_joint_gain,
+    as_matrix,
+    as_nonnegative_scalar,
+    as_positive_scalar,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -234,8 +240,8 @@ class MultiFingertipController:
             check_velocity_loop(t.deformation, t.G_v if self.ipl else None, self.dt)
         self.inverse = DampedInverse(singular_threshold, damping_max)
         self.redundant = self.nv > self.task_dim
-        omega = _as_joint_gain("nullspace_frequency", nullspace_frequency, self.nv, "rad/s")
-        zeta = _as_joint_gain("nullspace_damping_ratio", nullspace_damping_ratio, self.nv, "")
+        omega = as_joint_gain("nullspace_frequency", nullspace_frequency, self.nv, "rad/s")
+        zeta = as_joint_gain("nullspace_damping_ratio", nullspace_damping_ratio, self.nv, "")
         #: null-space posture gains as accelerations: K_ns (1/s^2) and D_ns (1/s), (nv,)
         self.nullspace_stiffness = omega**2
         self.nullspace_damping = 2.0 * zeta * omega

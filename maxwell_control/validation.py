@@ -121,3 +121,14 @@ def as_matrix(name: str, value: Any, n: int, *, spd: bool, allow_zero: bool = Fa
         if not allow_zero and np.all(mat == 0.0):
             raise ParameterError(name, value, "must not be zero")
     return mat
+
+
+def as_joint_gain(name: str, value, nv: int, unit: str) -> np.ndarray:
+    """A per-joint gain (nv,) from a scalar or a vector, checked finite and >= 0 (``unit``
+    only words the error)."""
+    if np.ndim(value) == 0:
+        value = [as_nonnegative_scalar(name, value, unit)] * nv
+    arr = as_finite_vector(name, value, nv)
+    if np.any(arr < 0.0):
+        raise ParameterError(name, value, f"must be >= 0, {unit}")
+    return arr
