@@ -24,6 +24,7 @@ from .exceptions import (
     ParameterError,
     SimulationDivergedError,
 )
+from .fast_planar import PlanarTwoJointController
 from .robot_model import TASK_PRESETS, RobotModel, armature_from_transmissions, lock_joints
 from .robots import (
     RobotSpec,
@@ -51,6 +52,7 @@ __all__ = [
     "SimulationDivergedError",
     "NumericalError",
     "ParameterError",
+    "PlanarTwoJointController",
     "PlasticDeformationController",
     "ReferenceState",
     "RobotModel",

@@ -31,7 +31,6 @@ so the damping grows smoothly from zero inside the damping zone and reaches
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,8 +40,9 @@ from .validation import as_nonnegative_scalar, as_positive_scalar
 
 
 def smallest_singular_value(J: np.ndarray) -> float:
-    """sigma_min of J (m, nv) with m <= nv, from the eigenvalues of ``J J^T``."""
-    return math.sqrt(max(float(np.linalg.eigvalsh(J @ J.T)[0]), 0.0))
+    """sigma_min of J (m, nv) with m <= nv, by a singular value decomposition (accurate
+    near a singularity, where the eigenvalues of ``J J^T`` lose half the digits)."""
+    return float(np.linalg.svd(J, compute_uv=False)[-1])
 
 
 @dataclass(frozen=True)

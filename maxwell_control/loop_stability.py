@@ -16,11 +16,15 @@ holds the torque over one period (zero-order hold, ``[Phi, Gamma] = expm([[A_c, 
 :func:`maxwell_control.model_checks.check_rk4_stability`). Directions the law leaves
 uncontrolled are neutral, an eigenvalue at 1 (within 1e-5): self-motion left free
 (``nullspace_frequency = 0`` on a redundant robot), or the singular direction when the
-reset pose is singular. They are allowed; they do not grow.
+reset pose is singular. They are allowed; they do not grow. Inside the singularity
+damping zone (sigma_min below the threshold at the reset pose) the loop is not checked:
+there the damped direction is a near-neutral mode that the linearisation cannot tell
+from a slow one.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -28,6 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from .exceptions import ParameterError
+from .inverse import smallest_singular_value
 
 if TYPE_CHECKING:
     from .controller import PlasticDeformationController
@@ -115,7 +120,8 @@ def spectral_radius(controller: PlasticDeformationController, q0: np.ndarray) ->
 
 
 def check_sampled_loop(controller: PlasticDeformationController, q0: np.ndarray) -> float:
-    """The spectral radius, or a ParameterError naming a gain and a stable value.
+    """The spectral radius (NaN: not checked, inside the damping zone), or a
+    ParameterError naming a gain and a stable value.
 
     The suggestion scales one parameter at a time by powers of 1/2 until the loop is
     stable: the null-space frequency, then the IPL gains (G_p by the square of G_v's
@@ -123,6 +129,9 @@ def check_sampled_loop(controller: PlasticDeformationController, q0: np.ndarray)
     compensates with a sampled ``damping * dq``).
     """
     bound = 1.0 - controller.stability_margin
+    J = controller.robot.kinematic_task_coordinates(q0, controller.placement_0)[1]
+    if smallest_singular_value(J) < controller.singular_threshold:
+        return math.nan  # inside the damping zone: not checked (see the module)
     rho = spectral_radius(controller, q0)
     if rho <= bound:
         return rho
@@ -142,6 +151,14 @@ def check_sampled_loop(controller: PlasticDeformationController, q0: np.ndarray)
                     )
         finally:
             apply(1.0)
+    if rho < 1.0 + 1e-3:
+        raise ParameterError(
+            "deformation",
+            controller.deformation,
+            f"the sampled loop is not damped (spectral radius {rho:.6g}): the law leaves a "
+            "mode of the endpoint undamped, e.g. nominal control of a Zener model, whose "
+            "damper state is the reference's; use the IPL or a model with damping",
+        )
     raise ParameterError(
         "dt",
         controller.dt,

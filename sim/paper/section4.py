@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationController
+from maxwell_control.fast_planar import PlanarTwoJointController
 from sim.loop.runner import SimulationResult, simulate
 from sim.physics.errors import InjectedError, apply_errors
 from sim.physics.finger import Q_INITIAL, FingerParameters, finger_model
@@ -87,7 +88,7 @@ class Scenario:
         if controller not in CONTROLLERS:
             raise ParameterError("controller", controller, f"must be one of {CONTROLLERS}")
         model_params = apply_errors(self.true_params, self.errors)
-        ctrl = PlasticDeformationController(
+        ctrl = PlanarTwoJointController(
             finger_model(model_params),
             self.deformation(),
             dt=self.dt,

@@ -15,7 +15,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from maxwell_control import MaxwellModel, PlasticDeformationController
+from maxwell_control import MaxwellModel
+from maxwell_control.fast_planar import PlanarTwoJointController
 from maxwell_control.safety import GuardSettings, SafetyGuard
 from sim.loop.runner import GuardedRun, run_guarded
 from sim.physics.finger import Q_INITIAL, finger_model
@@ -28,7 +29,7 @@ M_D, K_D, C_D = (0.5, 0.5), (100.0, 100.0), (2.0, 2.0)
 
 def build(settings: GuardSettings | None = None, dt_sub: float = 5e-4) -> tuple[SafetyGuard, Plant]:
     """The guarded paper controller on the nominal finger, and the plant."""
-    ctrl = PlasticDeformationController(
+    ctrl = PlanarTwoJointController(
         finger_model(), MaxwellModel(M_D, K_D, C_D), dt=1e-3, ipl=True, G_p=1e4, G_v=1e3
     )
     return SafetyGuard(ctrl, settings), Plant(finger_model(), dt_sub=dt_sub)

@@ -32,8 +32,8 @@ from maxwell_control import (
     MaxwellModel,
     NumericalError,
     ParameterError,
-    PlasticDeformationController,
 )
+from maxwell_control.fast_planar import PlanarTwoJointController
 from maxwell_control.model_checks import check_contact_stability, rk4_spectral_radius
 from sim.physics.finger import Q_INITIAL, finger_model
 from sim.world.wall import WallPlant
@@ -72,7 +72,7 @@ def wall_run(
     radius = rk4_spectral_radius(model, dt)
     robot = finger_model()
     try:
-        ctrl = PlasticDeformationController(robot, model, dt=dt, ipl=True, G_p=1e4, G_v=1e3)
+        ctrl = PlanarTwoJointController(robot, model, dt=dt, ipl=True, G_p=1e4, G_v=1e3)
     except ParameterError:
         return WallRun(M_d, K_d, C_d, "rejected", False, radius, 0.0, np.nan, np.nan)
     try:

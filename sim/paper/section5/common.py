@@ -15,6 +15,7 @@ from maxwell_control import (
     VoigtModel,
     ZenerModel,
 )
+from maxwell_control.fast_planar import PlanarTwoJointController
 from maxwell_control.joint_space import JointSpacePlasticController, stiction_deadband_gains
 from sim.loop.runner import SimulationResult, simulate
 from sim.physics.errors import InjectedError, apply_errors
@@ -122,7 +123,7 @@ def make_controller(kind: str, model: str = "maxwell", **kw) -> PlasticDeformati
         return JointSpacePlasticController(robot, deformation(model), G_p_joint=G_P, G_v_joint=G_V)
     if kind in ("nominal", "ipl", "ipl_stiff"):
         G_p, G_v = stiff_task_gains() if kind == "ipl_stiff" else (G_P, G_V)
-        return PlasticDeformationController(
+        return PlanarTwoJointController(
             robot, deformation(model), ipl=kind != "nominal", G_p=G_p, G_v=G_v, **kw
         )
     raise ParameterError("kind", kind, f"must be one of {CONTROLLER_KINDS}")

@@ -6,8 +6,8 @@ import numpy as np
 
 from maxwell_control import (
     MaxwellModel,
-    PlasticDeformationController,
 )
+from maxwell_control.fast_planar import PlanarTwoJointController
 from sim.loop.runner import SimulationResult
 from sim.paper.section5.common import (
     C_D,
@@ -47,7 +47,7 @@ def run_impact() -> dict[str, SimulationResult]:
         )  # fmt: skip
     # what does absorb it: the virtual mass M_d matched to the body's mass
     md = (IMPACT["mass"], IMPACT["mass"])
-    ctrl = PlasticDeformationController(
+    ctrl = PlanarTwoJointController(
         controller_model(), MaxwellModel(md, K_D, C_D), ipl=True, G_p=G_P, G_v=G_V
     )
     runs["maxwell_ipl_light"] = run_loop(
