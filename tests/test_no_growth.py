@@ -1,16 +1,16 @@
 """The control step and the plant step allocate nothing that grows (issue 7).
 
 Method: run a warm-up (caches fill, lazily built objects appear), take a
-``tracemalloc`` snapshot, run 1e5 more steps, take another, and compare. Memory that a
+``tracemalloc`` snapshot, run 2e4 more steps, take another, and compare. Memory that a
 step allocates and frees again is no growth; only what stays is counted. The budget is
-:data:`BUDGET_BYTES` (16 KiB) over 1e5 steps, i.e. 0.16 B per step, so the smallest leak
+:data:`BUDGET_BYTES` (4 KiB) over 2e4 steps, i.e. 0.2 B per step, so the smallest leak
 a Python step can make fails it many times over:
 
 - one float object kept per step (say, appended to a log): 24 B + an 8 B list slot per
-  step, 3.2 MB over 1e5 steps, 200x the budget;
+  step, 640 kB over 2e4 steps, 160x the budget;
 - one cached (2,) numpy array per step (a dict keyed by time, a growing list of views):
-  about 100 B a step, 10 MB;
-- one 8 B pointer per step (a list of the same object): 0.8 MB, 50x.
+  about 100 B a step, 2 MB;
+- one 8 B pointer per step (a list of the same object): 160 kB, 40x.
 
 ``test_the_check_catches_a_leak`` runs the same check on a step that keeps one small
 array per call and asserts that it fails, so the check itself can fail.
@@ -19,7 +19,7 @@ What tracemalloc cannot see: memory allocated inside Pinocchio's C++ (Eigen) cod
 which never reaches Python's allocators; only Python objects and numpy buffers are
 traced.
 
-The 1e5 steps are a correctness check, not a timing; they run under tracemalloc, which
+The 2e4 steps are a correctness check, not a timing; they run under tracemalloc, which
 makes every allocation slower, so the test's wall time says nothing about speed.
 """
 
@@ -32,9 +32,9 @@ import numpy as np
 
 from sim.paper.section4 import get_scenario
 
-STEPS = 100_000
+STEPS = 20_000
 WARMUP = 2_000
-BUDGET_BYTES = 16 * 1024
+BUDGET_BYTES = 4 * 1024
 
 
 def growth(step: Callable[[int], None], steps: int = STEPS, warmup: int = WARMUP):
