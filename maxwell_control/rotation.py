@@ -34,9 +34,13 @@ import pinocchio as pin
 _TWO_PI = 2.0 * math.pi
 
 
+def _norm(v: np.ndarray) -> float:
+    return math.sqrt(float(v @ v))
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """The cross-product matrix ``[v]x`` of a 3-vector (``[v]x w = v x w``)."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return pin.skew(np.asarray(v, dtype=float))
 
 
 def unwrapped_rotation_vector(rotation: np.ndarray, phi_near: np.ndarray) -> np.ndarray:
@@ -46,9 +50,9 @@ def unwrapped_rotation_vector(rotation: np.ndarray, phi_near: np.ndarray) -> np.
     vector of the same rotation; this returns the one closest to ``phi_near``.
     """
     phi = pin.log3(rotation)
-    theta = float(np.linalg.norm(phi))
+    theta = float(_norm(phi))
     if theta < 1e-12:  # the identity: the axis is free; a whole turn about phi_near's axis
-        t_near = float(np.linalg.norm(phi_near))
+        t_near = float(_norm(phi_near))
         if t_near < math.pi:
             return phi
         k = round(t_near / _TWO_PI)
@@ -83,14 +87,14 @@ def _beta(theta: float) -> tuple[float, float]:
 
 def left_jacobian_inverse(phi: np.ndarray) -> np.ndarray:
     """``J_l(phi)^-1`` (3, 3): maps the world angular velocity to ``dphi/dt``."""
-    beta, _ = _beta(float(np.linalg.norm(phi)))
+    beta, _ = _beta(float(_norm(phi)))
     S = skew(phi)
     return np.eye(3) - 0.5 * S + beta * (S @ S)
 
 
 def left_jacobian_inverse_rate(phi: np.ndarray, dphi: np.ndarray) -> np.ndarray:
     """``d/dt J_l(phi)^-1`` (3, 3) along ``dphi/dt = dphi`` (rad/s)."""
-    theta = float(np.linalg.norm(phi))
+    theta = float(_norm(phi))
     beta, dbeta = _beta(theta)
     S, dS = skew(phi), skew(dphi)
     dtheta = float(phi @ dphi) / theta if theta > 0.0 else 0.0

@@ -423,3 +423,28 @@ def test_singular_without_damping_is_a_numerical_error():
     c = make("finger", None, singular_threshold=0.0)
     with pytest.raises(NumericalError, match="singular"):
         c.pseudo_inverse(np.array([[0.0, 0.0], [0.1, 0.05]]))
+
+
+# -- the rotation coordinate against finite differences ----------------------------------
+@pytest.mark.parametrize("theta", [5e-4, 0.3, 1.5, 3.0, 3.5, 5.0])
+def test_the_rotation_vector_rate_and_its_jacobian_rate_match_finite_differences(theta, rng):
+    from maxwell_control.rotation import (
+        left_jacobian_inverse,
+        left_jacobian_inverse_rate,
+        unwrapped_rotation_vector,
+    )
+
+    phi = rng.normal(size=3)
+    phi *= theta / np.linalg.norm(phi)
+    omega, dphi = rng.normal(size=3), rng.normal(size=3)
+    R = pin.exp3(phi)
+    assert np.allclose(unwrapped_rotation_vector(R, phi), phi, rtol=0, atol=1e-12)  # past pi too
+    h = 1e-6
+    plus = unwrapped_rotation_vector(pin.exp3(omega * h) @ R, phi)  # R(t) = exp(omega t) R
+    minus = unwrapped_rotation_vector(pin.exp3(-omega * h) @ R, phi)
+    rate = (plus - minus) / (2 * h)
+    assert np.allclose(left_jacobian_inverse(phi) @ omega, rate, rtol=0, atol=1e-7)
+    A_rate = (left_jacobian_inverse(phi + h * dphi) - left_jacobian_inverse(phi - h * dphi)) / (
+        2 * h
+    )
+    assert np.allclose(left_jacobian_inverse_rate(phi, dphi), A_rate, rtol=0, atol=1e-8)
