@@ -1,0 +1,499 @@
+"""Tests written to kill mutants that survived ``mutmut run`` (docs/mutation.md).
+
+Each asserts against an independent reference: the model's ODE written out by hand, the
+definition of a rotation vector's whole-turn representatives searched by brute force,
+closed forms (the Zener relaxation time, the Bernoulli series of ``(x/2) cot(x/2)``),
+finite differences, or a scan over fresh controllers through the public API.
+"""
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.linalg import expm as scipy_expm
+
+from maxwell_control import (
+    MaxwellModel,
+    NumericalError,
+    ParameterError,
+    PlasticDeformationController,
+    VoigtModel,
+    ZenerModel,
+)
+from maxwell_control.joint_space import JointSpacePlasticController
+from maxwell_control.loop_stability import expm, sampled_loop_matrix, spectral_radius
+from maxwell_control.reference_limits import LimitedPlasticController, WorkspaceWall
+from maxwell_control.robots import load_robot, robot_spec
+from maxwell_control.rotation import (
+    left_jacobian_inverse,
+    left_jacobian_inverse_rate,
+    unwrapped_rotation_vector,
+)
+from sim.physics.finger import Q_INITIAL, finger_model
+
+PAPER = dict(M_d=[0.5, 0.5], K_d=[100.0, 100.0], C_d=[2.0, 2.0])
+LINEAR_MODEL = dict(M_d=[1.0], K_d=[300.0], C_d=[30.0])  # per position axis, kg N/m N s/m
+
+
+def _spd(rng, n, scale):
+    A = rng.normal(size=(n, n))
+    return scale * (A @ A.T / n + np.eye(n))
+
+
+# -- deformation models: the state matrices against the ODEs written out -------------
+def test_zener_derivative_is_the_ode_written_out(rng):
+    """``M ddx = F - K_e x - K_d (x - p)``, ``C_d dp = K_d (x - p)`` (ZenerModel docstring),
+    for random SPD (3, 3) matrices, against ``derivative``."""
+    n = 3
+    M, K, C, Ke = (_spd(rng, n, s) for s in (0.5, 100.0, 2.0, 10.0))
+    model = ZenerModel(M, K, C, Ke)
+    for _ in range(3):
+        x, dx, p, F = (rng.normal(size=n) for _ in range(4))
+        ddx = np.linalg.solve(M, F - Ke @ x - K @ (x - p))
+        dp = np.linalg.solve(C, K @ (x - p))
+        s = np.concatenate((x, dx, p))
+        assert np.allclose(model.derivative(s, F), np.concatenate((dx, ddx, dp)), atol=1e-10)
+        # the split M ddx = F + f_ve(x, dx) + f_pl(w) of the same ODE
+        assert np.allclose(model.elastic_force(x, dx), -(K + Ke) @ x, atol=1e-10)
+        assert np.allclose(model.plastic_force(p), K @ p, atol=1e-10)
+        assert np.allclose(model.acceleration(x, dx, p, F), ddx, atol=1e-10)
+
+
+@pytest.mark.parametrize("kind", ["maxwell", "voigt"])
+def test_maxwell_and_voigt_acceleration_is_the_ode_written_out(kind, rng):
+    """Maxwell eq. 7: ``M ddx = F - K C^-1 M dx - K x + K C^-1 w``; Voigt
+    ``M ddx = F - C dx - K x`` (w does not act)."""
+    n = 3
+    M, K, C = (_spd(rng, n, s) for s in (0.5, 100.0, 2.0))
+    x, dx, w, F = (rng.normal(size=n) for _ in range(4))
+    Ci = np.linalg.inv(C)
+    if kind == "maxwell":
+        model = MaxwellModel(M, K, C)
+        rhs = F - K @ Ci @ M @ dx - K @ x + K @ Ci @ w
+    else:
+        model = VoigtModel(M, K, C)
+        rhs = F - C @ dx - K @ x
+    ddx = np.linalg.solve(M, rhs)
+    assert np.allclose(model.acceleration(x, dx, w, F), ddx, atol=1e-10)
+    s = np.concatenate((x, dx, w))
+    assert np.allclose(model.derivative(s, F), np.concatenate((dx, ddx, F)), atol=1e-10)
+
+
+def test_zener_relaxation_time_is_the_slow_eigenvalue_for_a_small_mass():
+    """With M -> 0 the Zener model is first order, ``dp/dt = -p / tau`` with
+    ``tau = C (K + K_e) / (K K_e)``: the slowest eigenvalue of its state matrix is -1/tau
+    (per axis, diagonal parameters of different sizes on each axis)."""
+    K, C, Ke = np.array([100.0, 300.0, 50.0]), np.array([2.0, 5.0, 1.0]), np.array([10, 40, 7.0])
+    model = ZenerModel(1e-6, K, C, Ke)
+    tau = C * (K + Ke) / (K * Ke)
+    assert np.allclose(model.relaxation_time(), tau, rtol=1e-12)
+    eig = np.linalg.eigvals(model.A)
+    slow = np.sort(-eig[np.abs(eig.imag) < 1.0].real)  # the fast modes oscillate at ~1e4 rad/s
+    assert np.allclose(slow, np.sort(1.0 / tau), rtol=1e-3)
+
+
+@pytest.mark.parametrize("where", ["M_d", "K_d", "C_d", "K_e"])
+def test_zener_dimension_comes_from_any_argument(where):
+    """One (3,) diagonal among scalars makes a 3-dimensional model, whichever argument it is;
+    each matrix is then the scalar times I_3 or that diagonal."""
+    args = dict(M_d=0.5, K_d=100.0, C_d=3.0, K_e=10.0)
+    diag = np.array([1.0, 2.0, 3.0]) * args[where]
+    args[where] = diag
+    model = ZenerModel(**args)
+    assert model.dim == 3
+    for name in ("M_d", "K_d", "C_d", "K_e"):
+        expect = np.diag(diag) if name == where else args[name] * np.eye(3)
+        assert np.array_equal(getattr(model, name), expect), name
+
+
+def test_zener_explicit_dimension_with_scalars():
+    model = ZenerModel(0.5, 100.0, 3.0, 10.0, dim=3)
+    assert model.dim == 3
+    assert np.array_equal(model.C_d, 3.0 * np.eye(3))
+    assert np.array_equal(model.K_e, 10.0 * np.eye(3))
+    assert model.A.shape == (9, 9)
+
+
+@pytest.mark.parametrize("K_e", [-1.0, 0.0, [10.0, -1.0]])
+def test_zener_rejects_a_non_positive_definite_equilibrium_spring(K_e):
+    with pytest.raises(ParameterError) as info:
+        ZenerModel(**PAPER, K_e=K_e)
+    assert info.value.name == "K_e"
+
+
+def test_the_repr_names_the_model_and_its_matrices():
+    assert repr(ZenerModel(1.0, 2.0, 3.0, 4.0, dim=1)) == (
+        "ZenerModel(M_d=[[1.0]], K_d=[[2.0]], C_d=[[3.0]], K_e=[[4.0]])"
+    )
+    assert repr(MaxwellModel(1.0, 2.0, 3.0, dim=1)) == (
+        "MaxwellModel(M_d=[[1.0]], K_d=[[2.0]], C_d=[[3.0]])"
+    )
+
+
+# -- the controller: state after reset and step, extension points, null space --------
+def _finger_controller(cls=PlasticDeformationController, **kw):
+    return cls(finger_model(), MaxwellModel(**PAPER), **kw)
+
+
+def _mass_matrix(robot, q):
+    """M_q by Pinocchio's CRBA (upper triangle mirrored)."""
+    data = robot.model.createData()
+    M = pin.crba(robot.model, data, q)
+    return np.triu(M) + np.triu(M, 1).T
+
+
+def test_reset_and_step_errors_name_their_parameter():
+    c = _finger_controller()
+    with pytest.raises(ParameterError) as info:
+        c.step(Q_INITIAL, np.zeros(2), np.zeros(2))
+    assert info.value.name == "reset"
+    assert info.value.reason == "call reset(q) before the first step"
+    with pytest.raises(ParameterError) as info:
+        c.reset([0.1, 0.2, 0.3])
+    assert info.value.name == "q"
+
+
+def test_reset_forgets_the_last_step_and_step_keeps_its_torque(rng):
+    c = _finger_controller()
+    c.reset(Q_INITIAL)
+    q, dq, F = Q_INITIAL + 0.05, rng.normal(size=2), np.array([0.3, -0.2])
+    tau = c.step(q, dq, F)
+    assert np.array_equal(c.tau, tau)
+    assert c.last_step is not None and np.isfinite(c.sigma_min)
+    c.reset(Q_INITIAL)
+    assert np.array_equal(c.tau, np.zeros(2))
+    assert c.last_step is None
+    assert np.array_equal(c.r_e_world, np.zeros(2))
+    assert np.array_equal(c.dr_e_world, np.zeros(2))
+    assert math.isnan(c.sigma_min)
+    assert np.array_equal(c.terms.total, np.zeros(2))
+
+
+def test_the_logged_impulse_is_the_sum_of_force_times_dt(rng):
+    """``∫F dt`` over n steps of a held force sample: sum_k F_k dt."""
+    c = _finger_controller()
+    c.reset(Q_INITIAL)
+    forces = rng.normal(size=(7, 2))
+    for F in forces:
+        c.step(Q_INITIAL, np.zeros(2), F)
+    assert np.allclose(c.reference.impulse, forces.sum(axis=0) * c.dt, rtol=1e-12, atol=0)
+
+
+def test_a_non_finite_torque_from_finite_inputs_is_a_numerical_error():
+    """dq = 1e160 rad/s: the Coriolis terms ~ dq^2 overflow a float."""
+    c = _finger_controller()
+    c.reset(Q_INITIAL)
+    with pytest.raises(NumericalError, match="non-finite torque"):
+        c.step(Q_INITIAL, [1e160, 1e160], [0.0, 0.0])
+    assert c.last_step is None
+
+
+def test_a_workspace_wall_force_drives_the_reference_and_tau_in_but_not_the_impulse(rng):
+    """With the reference outside the wall's reach, ``F_w = -(k over + c dr.u) u`` (written
+    out): tau_IN grows by ``E F_w`` (``E = M_q J^-1 M_d^-1``), the reference is the model
+    stepped under ``F + F_w``, the logged impulse is ``F dt``, the other terms are those of
+    the controller without the wall."""
+    k, c_w, margin = 2000.0, 40.0, 0.002
+    q, dq, F = Q_INITIAL + np.array([0.02, -0.03]), rng.normal(size=2), np.array([0.2, 0.1])
+    plain = _finger_controller()
+    plain.reset(Q_INITIAL)
+    r0 = plain.r_0_world[:2]
+    center, reach = r0 - np.array([0.03, 0.01]), 0.025
+    walled = LimitedPlasticController(
+        finger_model(),
+        MaxwellModel(**PAPER),
+        None,
+        workspace=WorkspaceWall(center, reach, margin, k, c_w),
+    )
+    walled.reset(Q_INITIAL)
+    tau_plain, tau_walled = plain.step(q, dq, F), walled.step(q, dq, F)
+    p = r0 - center  # the reference is at r_0 and at rest at the first step
+    over = np.linalg.norm(p) - (reach - margin)
+    F_w = -(k * over) * p / np.linalg.norm(p)
+    J = plain.robot.J_task_world
+    E = _mass_matrix(plain.robot, q) @ np.linalg.inv(J) @ np.linalg.inv(np.diag(PAPER["M_d"]))
+    assert np.allclose(walled.terms.in_ - plain.terms.in_, E @ F_w, rtol=1e-9, atol=1e-9)
+    for name in ("nc", "ve", "pl"):
+        assert np.allclose(getattr(walled.terms, name), getattr(plain.terms, name), atol=1e-12)
+    assert np.allclose(tau_walled - tau_plain, E @ F_w, rtol=1e-9, atol=1e-9)
+    model = MaxwellModel(**PAPER)
+    expect = model.step(model.initial_state(), F + F_w, walled.dt)
+    assert np.allclose(walled.reference.x, expect.x, rtol=1e-12, atol=0)
+    assert np.allclose(walled.reference.dx, expect.dx, rtol=1e-12, atol=0)
+    assert np.allclose(walled.reference.internal, (F + F_w) * walled.dt, rtol=1e-12, atol=0)
+    assert np.allclose(walled.reference.impulse, F * walled.dt, rtol=1e-12, atol=0)
+
+
+def test_the_joint_space_ipl_adds_M_times_the_joint_feedback(rng):
+    """At the first step the joint reference is the reset pose at rest, so the joint IPL
+    adds ``M_q (G_v,j (0 - dq) + G_p,j (q_0 - q))`` to tau_NC of nominal control."""
+    G_p, G_v = 400.0, 40.0
+    q, dq = Q_INITIAL + np.array([0.02, -0.03]), rng.normal(size=2)
+    F = np.array([0.1, -0.2])
+    joint = _finger_controller(JointSpacePlasticController, G_p_joint=G_p, G_v_joint=G_v)
+    nominal = _finger_controller(ipl=False)
+    for c in (joint, nominal):
+        c.reset(Q_INITIAL)
+    tau_j, tau_n = joint.step(q, dq, F), nominal.step(q, dq, F)
+    a_j = G_v * (0.0 - dq) + G_p * (Q_INITIAL - q)
+    M = _mass_matrix(joint.robot, q)
+    assert np.allclose(joint.terms.nc - nominal.terms.nc, M @ a_j, rtol=1e-9, atol=1e-9)
+    assert np.allclose(tau_j - tau_n, M @ a_j, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize(("omega", "zeta"), [(0.5, 0.5), (1.0, 1.0), (10.0, 0.2)])
+def test_small_nullspace_gains_still_act(omega, zeta, rng):
+    """``tau_NS = M a_0 - J^T Lambda J a_0`` with ``Lambda = (J M^-1 J^T)^-1`` and
+    ``a_0 = omega^2 (q_p - q) - 2 zeta omega dq``, for gains below 1 too (ur5, position)."""
+    robot = load_robot("ur5")
+    q0 = np.array(robot_spec("ur5").q0)
+    diag = [LINEAR_MODEL[key] * 3 for key in ("M_d", "K_d", "C_d")]
+    c = PlasticDeformationController(
+        robot, MaxwellModel(*diag), nullspace_frequency=omega, nullspace_damping_ratio=zeta
+    )
+    c.reset(q0)
+    q, dq = q0 + rng.normal(scale=0.05, size=6), rng.normal(size=6)
+    c.step(q, dq, np.zeros(3))
+    M = _mass_matrix(robot, q)
+    J = robot.J_task_world
+    a_0 = omega**2 * (q0 - q) - 2.0 * zeta * omega * dq
+    Lam = np.linalg.inv(J @ np.linalg.solve(M, J.T))
+    expect = M @ a_0 - J.T @ Lam @ J @ a_0
+    assert np.abs(expect).max() > 1e-3  # not vacuous
+    assert np.allclose(c.terms.ns, expect, rtol=1e-8, atol=1e-10)
+
+
+# -- the sampled-loop check: which gain it names and the value it suggests -----------
+def _resets(**kw) -> bool:
+    """Does a fresh finger controller with these arguments pass reset's check?"""
+    robot = finger_model()
+    damping = kw.pop("friction", None)
+    if damping is not None:
+        robot.model.damping = np.array(damping, dtype=float)
+    c = PlasticDeformationController(robot, MaxwellModel(**PAPER), **kw)
+    try:
+        c.reset(Q_INITIAL)
+    except ParameterError:
+        return False
+    return True
+
+
+def test_an_unstable_ipl_names_G_v_with_the_largest_stable_halving():
+    """G_p = 3e6 1/s^2 makes the finger's sampled IPL unstable. The suggestion is the first
+    of G_v 2^-k (with G_p 4^-k) that passes reset, found here by a scan over fresh
+    controllers; the failed reset leaves the gains as they were."""
+    G_p, G_v = 3e6, 1000.0
+    c = PlasticDeformationController(finger_model(), MaxwellModel(**PAPER), G_p=G_p, G_v=G_v)
+    with pytest.raises(ParameterError) as info:
+        c.reset(Q_INITIAL)
+    assert info.value.name == "G_v"
+    assert info.value.value == [G_v, G_v]
+    k = next(k for k in range(1, 13) if _resets(G_p=G_p / 4.0**k, G_v=G_v / 2.0**k))
+    expect = G_v / 2.0**k
+    assert f"G_v = [{expect}, {expect}] makes it stable" in info.value.reason
+    assert np.array_equal(c.G_v, G_v * np.eye(2))
+    assert np.array_equal(c.G_p, G_p * np.eye(2))
+
+
+def test_an_unstable_nullspace_loop_names_the_largest_stable_halving_of_its_frequency():
+    """ur5 with omega_ns = 1500 rad/s: the suggestion is the first 1500 2^-k (damping ratio
+    kept, so K_ns = omega^2 and D_ns = 2 zeta omega) that passes reset, by a scan over fresh
+    controllers; the failed reset leaves the null-space gains as they were."""
+    robot = load_robot("ur5")
+    q0 = np.array(robot_spec("ur5").q0)
+    model = MaxwellModel(*[LINEAR_MODEL[key] * 3 for key in ("M_d", "K_d", "C_d")])
+    c = PlasticDeformationController(robot, model, nullspace_frequency=1500.0)
+    with pytest.raises(ParameterError) as info:
+        c.reset(q0)
+    assert info.value.name == "nullspace_frequency"
+
+    def stable(omega):
+        try:
+            PlasticDeformationController(robot, model, nullspace_frequency=omega).reset(q0)
+        except ParameterError:
+            return False
+        return True
+
+    k = next(k for k in range(1, 13) if stable(1500.0 / 2**k))
+    expect = round(1500.0 / 2**k, 6)
+    assert f"nullspace_frequency = [{expect}, " in info.value.reason
+    assert np.array_equal(c.nullspace_stiffness, np.full(6, 1500.0**2))
+    assert np.array_equal(c.nullspace_damping, np.full(6, 3000.0))
+
+
+def test_a_sluggish_friction_loop_names_the_model_damping_with_a_stable_halving():
+    """Viscous friction of 10 N m s/rad on the finger's joints, compensated by a sampled
+    ``damping * dq``, leaves a mode near 1 (rho about 0.9998 with nominal control). With a
+    margin of 1e-3 only the friction can be scaled (no IPL, no null space); the suggestion
+    is the first 10 * 2^-k that passes reset, and the failed reset restores the damping."""
+    robot = finger_model()
+    robot.model.damping = np.array([10.0, 10.0])
+    c = PlasticDeformationController(robot, MaxwellModel(**PAPER), ipl=False, stability_margin=1e-3)
+    with pytest.raises(ParameterError) as info:
+        c.reset(Q_INITIAL)
+    assert info.value.name == "robot.model.damping"
+    k = next(
+        k
+        for k in range(1, 13)
+        if _resets(ipl=False, stability_margin=1e-3, friction=[10.0 / 2**k] * 2)
+    )
+    expect = 10.0 / 2**k
+    assert f"robot.model.damping = [{expect}, {expect}] makes it stable" in info.value.reason
+    assert np.array_equal(robot.model.damping, [10.0, 10.0])
+
+
+def test_a_margin_no_gain_reaches_names_dt_and_restores_every_gain():
+    """A margin of 0.9 asks for a spectral radius <= 0.1, which lowering gains or friction
+    (slower loops, eigenvalues nearer 1) never gives: the error names dt, and the gains and
+    friction are those of before the reset."""
+    robot = finger_model()
+    robot.model.damping = np.array([0.05, 0.05])
+    c = PlasticDeformationController(robot, MaxwellModel(**PAPER), stability_margin=0.9)
+    with pytest.raises(ParameterError) as info:
+        c.reset(Q_INITIAL)
+    assert info.value.name == "dt"
+    assert "no single gain fixes it" in info.value.reason
+    assert np.array_equal(c.G_v, 1000.0 * np.eye(2))
+    assert np.array_equal(c.G_p, 10000.0 * np.eye(2))
+    assert np.array_equal(robot.model.damping, [0.05, 0.05])
+
+
+@pytest.mark.parametrize("norm", [0.0, 0.1, 0.25, 0.3, 1.0, 5.0, 50.0, 1000.0])
+def test_expm_is_scipys_matrix_exponential(norm, rng):
+    """The loop check's expm against SciPy's (Pade, Higham 2005) on random 5x5 matrices
+    scaled to a given max row sum, the squaring regime included."""
+    A = rng.normal(size=(5, 5))
+    A *= norm / np.abs(A).sum(axis=1).max()
+    ref = scipy_expm(A)
+    assert np.allclose(expm(A), ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+
+
+def test_expm_of_an_empty_matrix_is_empty():
+    assert expm(np.zeros((0, 0))).shape == (0, 0)
+
+
+def test_a_loop_the_law_leaves_uncontrolled_is_neutral_and_passes():
+    """Nominal control with a Voigt model of negligible K and C (1e-9) commands no feedback:
+    every eigenvalue of the sampled loop is within 1e-5 of 1 (a neutral mode), so the
+    radius with the neutral modes aside is that of nothing, 0, and reset accepts it."""
+    c = PlasticDeformationController(finger_model(), VoigtModel(1.0, 1e-9, 1e-9, dim=2), ipl=False)
+    c.reset(Q_INITIAL)
+    eig = np.linalg.eigvals(sampled_loop_matrix(c, Q_INITIAL))
+    assert np.all(np.abs(eig - 1.0) < 1e-5)
+    assert spectral_radius(c, Q_INITIAL) == 0.0
+
+
+# -- the rotation coordinate ----------------------------------------------------------
+def _nearest_representative(phi, phi_near):
+    """Brute force over the rotation vectors ``u (theta + 2 pi k)`` of exp([phi]x)."""
+    theta = np.linalg.norm(phi)
+    axis = phi / theta
+    cands = [axis * (theta + 2.0 * np.pi * k) for k in range(-5, 6)]
+    return min(cands, key=lambda c: np.linalg.norm(c - phi_near))
+
+
+@pytest.mark.parametrize(
+    ("phi", "phi_near"),
+    [
+        ([0.9, 0.0, 0.0], [-3.0, 0.0, 0.0]),  # small rotation, previous phi the other way
+        ([0.0, 0.5, 0.0], [0.0, 5.5, 0.0]),
+        ([0.3, -0.2, 0.1], [-2.0, 2.5, -1.0]),
+        ([2.5, 1.0, -0.5], [-9.0, -3.0, 2.0]),
+        ([0.2, 0.1, 0.0], [13.0, 6.2, 0.4]),
+    ],
+)
+def test_the_unwrapped_vector_is_the_nearest_whole_turn_representative(phi, phi_near):
+    phi, phi_near = np.array(phi), np.array(phi_near)
+    got = unwrapped_rotation_vector(pin.exp3(phi), phi_near)
+    assert np.allclose(got, _nearest_representative(phi, phi_near), atol=1e-9)
+    assert np.allclose(pin.exp3(got), pin.exp3(phi), atol=1e-9)  # the same rotation
+
+
+@pytest.mark.parametrize("t_near", [0.5, 3.0, 3.5, 5.0, 8.0, 10.0, 15.0])
+def test_the_identity_unwraps_to_the_nearest_whole_turn_along_phi_near(t_near):
+    """The rotation vectors of the identity are all vectors of length 2 pi k: the nearest
+    to phi_near is ``2 pi round(|phi_near| / 2 pi)`` along phi_near."""
+    axis = np.array([2.0, -1.0, 2.0]) / 3.0
+    phi_near = t_near * axis
+    got = unwrapped_rotation_vector(np.eye(3), phi_near)
+    expect = 2.0 * np.pi * round(t_near / (2.0 * np.pi)) * axis
+    assert np.allclose(got, expect, atol=1e-12)
+
+
+_BERNOULLI = [1 / 6, 1 / 30, 1 / 42, 1 / 30, 5 / 66]  # |B_2|, |B_4|, ..., |B_10|
+
+
+def _beta_series(theta):
+    """beta = (1 - (t/2) cot(t/2)) / t^2 = sum_n |B_2n| t^(2n-2) / (2n)! and its derivative
+    (the Bernoulli series of x cot x); five terms are exact in double precision for t <= 0.1."""
+    beta = sum(b * theta ** (2 * n) / math.factorial(2 * n + 2) for n, b in enumerate(_BERNOULLI))
+    dbeta = sum(
+        b * 2 * n * theta ** (2 * n - 1) / math.factorial(2 * n + 2)
+        for n, b in enumerate(_BERNOULLI)
+        if n > 0
+    )
+    return beta, dbeta
+
+
+_E111 = np.ones(3) / math.sqrt(3.0)
+
+
+def _tolerance(theta):
+    """Relative error of beta as read back from J_l^-1 (about 4e-15 / t), plus that of the
+    law's closed form above 1e-3 rad (the cancellation in ``1 - (t/2) cot(t/2)``, about
+    3e-15 / t^2); below 1e-3 rad the law's series is exact in double precision."""
+    return 4e-15 / theta + (3e-15 / theta**2 if theta >= 1e-3 else 0.0)
+
+
+@pytest.mark.parametrize("theta", [1e-4, 5e-4, 9.9e-4, 1.01e-3, 0.01, 0.1])
+def test_left_jacobian_inverse_has_the_bernoulli_beta(theta):
+    """``J_l^-1 = I - [phi]x / 2 + beta [phi]x^2``. An off-diagonal entry of
+    ``J_l^-1 + [phi]x / 2`` is ``beta ([phi]x^2)_01``: beta to about 1e-13, compared with
+    its Bernoulli series. And J_l^-1 J_l = I with the closed-form left Jacobian."""
+    phi = theta * _E111
+    Ji = left_jacobian_inverse(phi)
+    S = pin.skew(phi)
+    beta = (Ji[0, 1] + 0.5 * S[0, 1]) / (S @ S)[0, 1]
+    assert beta == pytest.approx(_beta_series(theta)[0], rel=_tolerance(theta), abs=0)
+    J_l = (
+        np.eye(3)
+        + (1 - math.cos(theta)) / theta**2 * S
+        + (theta - math.sin(theta)) / theta**3 * (S @ S)
+    )
+    assert np.allclose(Ji @ J_l, np.eye(3), rtol=0, atol=1e-12)
+
+
+def test_left_jacobian_inverse_at_zero_is_the_identity():
+    assert np.array_equal(left_jacobian_inverse(np.zeros(3)), np.eye(3))
+    assert np.array_equal(
+        left_jacobian_inverse_rate(np.zeros(3), np.ones(3)), -0.5 * pin.skew(np.ones(3))
+    )
+
+
+@pytest.mark.parametrize("theta", [1e-4, 5e-4, 9.9e-4, 1.01e-3, 0.01, 0.1])
+@pytest.mark.parametrize("c", [1.0, -2.5])
+def test_left_jacobian_inverse_rate_along_phi_has_the_bernoulli_dbeta(theta, c):
+    """Along ``dphi = c phi`` the diagonal of ``d/dt J_l^-1`` is
+    ``(dbeta c theta + 2 c beta) ([phi]x^2)_ii`` (``d theta/dt = c theta``, ``[dphi]x = c
+    [phi]x``, no ``[dphi]x / 2`` on the diagonal), with beta, dbeta from the series."""
+    phi = theta * _E111
+    dphi = c * phi
+    rate = left_jacobian_inverse_rate(phi, dphi)
+    S = pin.skew(phi)
+    beta, dbeta = _beta_series(theta)
+    expect = (dbeta * c * theta + 2.0 * c * beta) * np.diag(S @ S)
+    assert np.allclose(np.diag(rate), expect, rtol=_tolerance(theta), atol=0)
+    ref = -0.5 * c * S + (dbeta * c * theta) * (S @ S) + beta * 2.0 * c * (S @ S)
+    assert np.allclose(rate, ref, rtol=1e-9, atol=0)
+
+
+@pytest.mark.parametrize("theta", [2e-4, 8e-4, 0.05, 1.0, 2.5])
+def test_left_jacobian_inverse_rate_is_a_finite_difference(theta, rng):
+    """``d/dt J_l(phi)^-1`` along a random dphi against central differences in time."""
+    axis = rng.normal(size=3)
+    phi = theta * axis / np.linalg.norm(axis)
+    dphi = rng.normal(size=3)
+    h = 1e-5
+    fd = (left_jacobian_inverse(phi + h * dphi) - left_jacobian_inverse(phi - h * dphi)) / (2 * h)
+    assert np.allclose(left_jacobian_inverse_rate(phi, dphi), fd, rtol=0, atol=1e-9)
