@@ -21,6 +21,8 @@ from maxwell_control import (
     VoigtModel,
     ZenerModel,
 )
+from maxwell_control.deformation import ReferenceState
+from maxwell_control.inverse import DampedInverse
 from maxwell_control.joint_space import JointSpacePlasticController
 from maxwell_control.loop_stability import expm, sampled_loop_matrix, spectral_radius
 from maxwell_control.reference_limits import LimitedPlasticController, WorkspaceWall
@@ -58,6 +60,8 @@ def test_zener_derivative_is_the_ode_written_out(rng):
         assert np.allclose(model.elastic_force(x, dx), -(K + Ke) @ x, atol=1e-10)
         assert np.allclose(model.plastic_force(p), K @ p, atol=1e-10)
         assert np.allclose(model.acceleration(x, dx, p, F), ddx, atol=1e-10)
+        state = ReferenceState(x, dx, p, F)
+        assert np.array_equal(model.rest_position(state), np.zeros(n))  # K_e pulls back to 0
 
 
 @pytest.mark.parametrize("kind", ["maxwell", "voigt"])
@@ -131,6 +135,41 @@ def test_the_repr_names_the_model_and_its_matrices():
     )
 
 
+def test_the_rk4_map_is_cached_per_step_size():
+    model = MaxwellModel(**PAPER)
+    first = model.transition(1e-3)
+    assert model.transition(1e-3) is first
+    assert model.transition(2e-3) is not first
+
+
+@pytest.mark.parametrize(
+    ("model", "dt"),
+    [
+        (VoigtModel(1.0, 1.0, 1.0, dim=1), 1e200),  # (h A)^2 overflows: Phi and Gamma
+        # A of 5e7 1/s and B of 5e307 1/kg: Phi is finite, Gamma = h (I + hA/2 ...) B is not
+        (VoigtModel(2e-308, 1e-300, 1e-300, dim=1), 1e-3),
+    ],
+)
+def test_an_rk4_map_that_overflows_is_a_parameter_error_naming_dt(model, dt):
+    with pytest.raises(ParameterError) as info:
+        model.transition(dt)
+    assert info.value.name == "dt"
+    assert info.value.value == dt
+    assert info.value.reason == f"the RK4 map of {model!r} overflows a float"
+
+
+def test_a_bad_step_size_or_force_is_named():
+    model = MaxwellModel(**PAPER)
+    with pytest.raises(ParameterError) as info:
+        model.transition(0.0)
+    assert info.value.name == "dt"
+    with pytest.raises(ParameterError) as info:
+        model.step(model.initial_state(), [1.0, 2.0, 3.0], 1e-3)
+    assert info.value.name == "force"
+    assert np.array_equal(info.value.value, [1.0, 2.0, 3.0])
+    assert info.value.reason == "must have shape (2,)"
+
+
 # -- the controller: state after reset and step, extension points, null space --------
 def _finger_controller(cls=PlasticDeformationController, **kw):
     return cls(finger_model(), MaxwellModel(**PAPER), **kw)
@@ -168,6 +207,27 @@ def test_reset_forgets_the_last_step_and_step_keeps_its_torque(rng):
     assert np.array_equal(c.dr_e_world, np.zeros(2))
     assert math.isnan(c.sigma_min)
     assert np.array_equal(c.terms.total, np.zeros(2))
+
+
+def test_set_reference_copies_each_part_and_names_a_bad_one(rng):
+    c = _finger_controller()
+    c.reset(Q_INITIAL)
+    parts = {k: rng.normal(size=2) for k in ("x", "dx", "internal", "impulse")}
+    state = ReferenceState(**{k: v.copy() for k, v in parts.items()})
+    c.set_reference(state)
+    state.x += 1.0  # the controller keeps its own copy
+    for k, v in parts.items():
+        assert np.array_equal(getattr(c.reference, k), v), k
+    assert np.array_equal(c.r_c_world, parts["x"])
+    assert np.array_equal(c.dr_c_world, parts["dx"])
+    # Maxwell: the rest position is C_d^-1 w of the state just set
+    assert np.allclose(c.predicted_rest_world(), parts["internal"] / 2.0, rtol=1e-15)
+    for k in parts:
+        bad = dict(parts)
+        bad[k] = np.array([1.0, np.nan]) if k != "dx" else np.zeros(3)
+        with pytest.raises(ParameterError) as info:
+            c.set_reference(ReferenceState(**bad))
+        assert info.value.name == f"state.{k}"
 
 
 def test_the_logged_impulse_is_the_sum_of_force_times_dt(rng):
@@ -264,6 +324,190 @@ def test_small_nullspace_gains_still_act(omega, zeta, rng):
     assert np.allclose(c.terms.ns, expect, rtol=1e-8, atol=1e-10)
 
 
+# -- every bad argument is named, with its value and why ---------------------------
+_FINGER_BAD = [
+    # (keyword, value, fragment of the reason)
+    ("dt", 0.0, "> 0"),
+    ("dt", -1e-3, "> 0"),
+    ("ipl", "yes", "True or False"),
+    ("G_p", -1.0, "positive semi-definite"),
+    ("G_p", [1.0, 2.0, 3.0], "2 entries"),
+    ("G_v", -1.0, "positive semi-definite"),
+    ("singular_threshold", -1.0, ">= 0, m/rad"),
+    ("damping_max", 0.0, "> 0"),
+    ("nullspace_frequency", -1.0, ">= 0, rad/s"),
+    ("nullspace_damping_ratio", -1.0, ">= 0"),
+    ("stability_margin", -0.1, ">= 0"),
+    ("stability_margin", 1.0, "below 1"),
+]
+
+
+@pytest.mark.parametrize(("keyword", "value", "fragment"), _FINGER_BAD)
+def test_each_bad_controller_argument_is_named(keyword, value, fragment):
+    with pytest.raises(ParameterError) as info:
+        _finger_controller(**{keyword: value})
+    assert info.value.name == keyword
+    assert info.value.value == value
+    assert fragment in info.value.reason
+
+
+@pytest.mark.parametrize(
+    ("model", "fragment"),
+    [
+        ("maxwell", "must be a DeformationModel"),
+        (MaxwellModel(1.0, 1.0, 1.0, dim=3), "dimension 3 does not match"),
+        (MaxwellModel(1.0, 3000.0, 2.0, dim=2), "too fast for dt=0.001 s"),  # K/C dt = 1.5
+    ],
+)
+def test_a_bad_deformation_model_is_named(model, fragment):
+    with pytest.raises(ParameterError) as info:
+        PlasticDeformationController(finger_model(), model)
+    assert info.value.name == "deformation"
+    assert info.value.value is model
+    assert fragment in info.value.reason
+    c = _finger_controller()
+    with pytest.raises(ParameterError) as info:
+        c.deformation = model  # the setter checks the same
+    assert info.value.name == "deformation"
+    with pytest.raises(ParameterError) as info:
+        c.G_v = 1e6  # dt (G_m + G_v) = 1e3: the velocity loop check names the model
+    assert info.value.name == "deformation"
+    assert np.array_equal(c.G_v, 1000.0 * np.eye(2))  # a rejected gain is not kept
+
+
+_RAGGED = [[1.0, 2.0], [3.0]]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name", "value", "fragment"),
+    [
+        (dict(M_d=1e-310, K_d=1.0, C_d=1.0, dim=1), "M_d", [[1e-310]], "too small to invert"),
+        (dict(M_d=1.0, K_d=1.0, C_d=1e-310, dim=1), "C_d", [[1e-310]], "too small to invert"),
+        (dict(M_d=_RAGGED, K_d=1.0, C_d=1.0), "M_d", _RAGGED, "a scalar, a vector or a"),
+        (dict(M_d=1.0, K_d=1.0, C_d=_RAGGED), "C_d", _RAGGED, "a scalar, a vector or a"),
+        (dict(M_d=1.0, K_d=1.0, C_d=1.0, dim=2.5), "dim", 2.5, "positive integer"),
+        (dict(M_d=1.0, K_d=1.0, C_d=1.0, dim=True), "dim", True, "positive integer"),
+        (dict(M_d=1.0, K_d=1.0, C_d=1.0, dim=0), "dim", 0, "positive integer"),
+        (dict(M_d=1.0, K_d=1.0, C_d=1.0, dim="2"), "dim", "2", "positive integer"),
+        (
+            dict(M_d=[1.0, 1.0], K_d=[1.0, 1.0, 1.0], C_d=1.0),
+            "K_d",
+            [1.0, 1.0, 1.0],
+            "2 entries (as M_d), got 3",
+        ),
+    ],
+)
+def test_each_bad_model_argument_is_named(kwargs, name, value, fragment):
+    with pytest.raises(ParameterError) as info:
+        MaxwellModel(**kwargs)
+    assert info.value.name == name
+    assert info.value.value == value
+    assert fragment in info.value.reason
+
+
+def test_a_model_whose_state_matrix_overflows_is_named():
+    with pytest.raises(ParameterError) as info:
+        MaxwellModel(1e300, 1e300, 1e-300, dim=1)  # K C^-1 = 1e600
+    assert info.value.name == "M_d, K_d, C_d"
+    assert "MaxwellModel(M_d=[[1e+300]]" in info.value.value
+    assert "state matrix overflows a float" in info.value.reason
+
+
+def test_the_inverse_names_its_bad_parameters_and_stores_floats():
+    for kw, name, fragment in (
+        (dict(singular_threshold=-0.1), "singular_threshold", ">= 0, m/rad"),
+        (dict(damping_max=0.0), "damping_max", "> 0"),
+    ):
+        with pytest.raises(ParameterError) as info:
+            DampedInverse(**kw)
+        assert info.value.name == name
+        assert fragment in info.value.reason
+    inv = DampedInverse(np.int64(1), np.array(2))
+    assert type(inv.singular_threshold) is float and inv.singular_threshold == 1.0
+    assert type(inv.damping_max) is float and inv.damping_max == 2.0
+
+
+# -- the generalised inverse: its reported fields, its errors -------------------------
+def test_the_inverse_reports_lambda_and_its_scale(rng):
+    """``Lambda = (J W^-1 J^T + lambda^2 s I)^-1`` with ``s = u^T W^-1 u`` inside the damping
+    zone (u: the eigenvector of J^T J of the smallest eigenvalue, by eigh), ``s = 1`` for
+    W = I, ``s = 0`` outside the zone; and ``W J^+ = J^T Lambda``."""
+    inv = DampedInverse(singular_threshold=0.05, damping_max=0.01)
+    W = _spd(rng, 3, 1.0)
+    J_near = np.array([[1.0, 0.2, 0.0], [0.5, 0.1 + 0.01, 0.0]])  # sigma_min ~ 0.008
+    J_far = rng.normal(size=(2, 3))
+    for J in (J_near, J_far):
+        w, V = np.linalg.eigh(J.T @ J)
+        sigma = math.sqrt(max(w[1], 0.0))  # the m-th largest of 3: the smallest of J's 2
+        u = V[:, 1]
+        lam2 = (1 - (sigma / 0.05) ** 2) * 0.01**2 if sigma < 0.05 else 0.0
+        assert (lam2 > 0.0) == (J is J_near)  # one Jacobian inside the zone, one outside
+        for weight, s_expect in ((W, u @ np.linalg.solve(W, u)), (None, 1.0)):
+            out = inv.solve(J, weight)
+            Wm = np.eye(3) if weight is None else weight
+            s = s_expect if lam2 > 0.0 else 0.0
+            assert out.scale == pytest.approx(s, rel=1e-10, abs=0)
+            assert out.lambda2 == pytest.approx(lam2, rel=1e-10, abs=0)
+            assert out.sigma_min == pytest.approx(sigma, rel=1e-8)
+            Lam = np.linalg.inv(J @ np.linalg.solve(Wm, J.T) + lam2 * s * np.eye(2))
+            assert np.allclose(out.Lambda, Lam, rtol=1e-9, atol=0)
+            assert np.allclose(Wm @ out.J_pinv, J.T @ Lam, rtol=1e-9, atol=1e-12)
+
+
+def test_the_inverse_names_a_tall_jacobian_and_a_bad_weight():
+    with pytest.raises(ParameterError) as info:
+        DampedInverse().solve(np.ones((3, 2)))
+    assert info.value.name == "J"
+    assert info.value.value == (3, 2)
+    assert info.value.reason == "needs at least as many columns as rows"
+    with pytest.raises(NumericalError, match="weight not positive definite"):
+        DampedInverse().solve(np.eye(2), -np.eye(2))
+
+
+def test_the_controller_and_its_inverse_share_the_damping_defaults():
+    c = _finger_controller()
+    assert c.singular_threshold == DampedInverse().singular_threshold
+    assert c.damping_max == DampedInverse().damping_max
+
+
+def test_a_non_robot_is_named():
+    with pytest.raises(ParameterError) as info:
+        PlasticDeformationController("finger", MaxwellModel(**PAPER))
+    assert info.value.name == "robot"
+    assert info.value.value == "finger"
+    assert "must be a RobotModel" in info.value.reason
+
+
+def test_per_joint_nullspace_gains():
+    """Vectors (nv,) per joint: K_ns = omega^2, D_ns = 2 zeta omega elementwise; a zero
+    frequency is allowed (that joint's self-motion left free)."""
+    robot = load_robot("ur5")
+    model = MaxwellModel(*[LINEAR_MODEL[key] * 3 for key in ("M_d", "K_d", "C_d")])
+    omega = np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0])
+    zeta = np.array([1.0, 0.5, 0.7, 0.0, 2.0, 1.0])
+    c = PlasticDeformationController(
+        robot, model, nullspace_frequency=omega, nullspace_damping_ratio=zeta
+    )
+    assert np.array_equal(c.nullspace_stiffness, omega**2)
+    assert np.array_equal(c.nullspace_damping, 2.0 * zeta * omega)
+    bad = {
+        "negative": [1.0, -1.0, 1.0, 1.0, 1.0, 1.0],
+        "short": [1.0] * 5,
+        "long": [1.0] * 7,
+    }
+    for what, value in bad.items():
+        with pytest.raises(ParameterError) as info:
+            PlasticDeformationController(robot, model, nullspace_frequency=value)
+        assert info.value.name == "nullspace_frequency", what
+        assert info.value.value == value, what
+        if what == "negative":
+            assert info.value.reason == "must be >= 0, rad/s"
+    with pytest.raises(ParameterError) as info:
+        PlasticDeformationController(robot, model, nullspace_frequency=-2.0)
+    assert info.value.name == "nullspace_frequency"
+    assert info.value.reason.endswith("rad/s")
+
+
 # -- the sampled-loop check: which gain it names and the value it suggests -----------
 def _resets(**kw) -> bool:
     """Does a fresh finger controller with these arguments pass reset's check?"""
@@ -353,7 +597,8 @@ def test_a_margin_no_gain_reaches_names_dt_and_restores_every_gain():
     with pytest.raises(ParameterError) as info:
         c.reset(Q_INITIAL)
     assert info.value.name == "dt"
-    assert "no single gain fixes it" in info.value.reason
+    assert info.value.value == c.dt
+    assert "no single gain fixes it: shorten the control period" in info.value.reason
     assert np.array_equal(c.G_v, 1000.0 * np.eye(2))
     assert np.array_equal(c.G_p, 10000.0 * np.eye(2))
     assert np.array_equal(robot.model.damping, [0.05, 0.05])
