@@ -97,18 +97,35 @@ def test_zener_relaxation_time_is_the_slow_eigenvalue_for_a_small_mass():
     assert np.allclose(slow, np.sort(1.0 / tau), rtol=1e-3)
 
 
-@pytest.mark.parametrize("where", ["M_d", "K_d", "C_d", "K_e"])
-def test_zener_dimension_comes_from_any_argument(where):
+@pytest.mark.parametrize(
+    ("cls", "where"),
+    [(ZenerModel, w) for w in ("M_d", "K_d", "C_d", "K_e")]
+    + [(MaxwellModel, w) for w in ("M_d", "K_d", "C_d")],
+)
+def test_the_model_dimension_comes_from_any_argument(cls, where):
     """One (3,) diagonal among scalars makes a 3-dimensional model, whichever argument it is;
     each matrix is then the scalar times I_3 or that diagonal."""
-    args = dict(M_d=0.5, K_d=100.0, C_d=3.0, K_e=10.0)
+    args = dict(M_d=0.5, K_d=100.0, C_d=3.0)
+    if cls is ZenerModel:
+        args["K_e"] = 10.0
     diag = np.array([1.0, 2.0, 3.0]) * args[where]
     args[where] = diag
-    model = ZenerModel(**args)
+    model = cls(**args)
     assert model.dim == 3
-    for name in ("M_d", "K_d", "C_d", "K_e"):
+    for name in args:
         expect = np.diag(diag) if name == where else args[name] * np.eye(3)
         assert np.array_equal(getattr(model, name), expect), name
+
+
+@pytest.mark.parametrize("name", ["M_d", "K_d", "C_d"])
+def test_a_semi_definite_model_matrix_is_rejected(name):
+    """A zero on the diagonal (a massless, springless or damperless axis) is not SPD."""
+    args = dict(M_d=[0.5, 0.5], K_d=[100.0, 100.0], C_d=[2.0, 2.0])
+    args[name] = [args[name][0], 0.0]
+    with pytest.raises(ParameterError) as info:
+        MaxwellModel(**args)
+    assert info.value.name == name
+    assert "positive definite" in info.value.reason
 
 
 def test_zener_explicit_dimension_with_scalars():
@@ -119,7 +136,7 @@ def test_zener_explicit_dimension_with_scalars():
     assert model.A.shape == (9, 9)
 
 
-@pytest.mark.parametrize("K_e", [-1.0, 0.0, [10.0, -1.0]])
+@pytest.mark.parametrize("K_e", [-1.0, 0.0, [10.0, -1.0], [10.0, 0.0]])
 def test_zener_rejects_a_non_positive_definite_equilibrium_spring(K_e):
     with pytest.raises(ParameterError) as info:
         ZenerModel(**PAPER, K_e=K_e)
@@ -191,6 +208,20 @@ def test_reset_and_step_errors_name_their_parameter():
     with pytest.raises(ParameterError) as info:
         c.reset([0.1, 0.2, 0.3])
     assert info.value.name == "q"
+
+
+def test_a_new_controller_is_at_rest_before_its_first_reset():
+    """Before reset: no pose, a zero reference of the task's size, zero torque and terms,
+    no last step (sigma_min NaN)."""
+    c = _finger_controller()
+    assert c.placement_0 is None
+    assert np.array_equal(c.r_0_world, np.zeros(3))
+    for part in ("x", "dx", "internal", "impulse"):
+        assert np.array_equal(getattr(c.reference, part), np.zeros(2)), part
+    assert np.array_equal(c.tau, np.zeros(2))
+    assert np.array_equal(c.terms.total, np.zeros(2))
+    assert c.last_step is None and math.isnan(c.sigma_min)
+    assert np.array_equal(c.predicted_rest_world(), np.zeros(2))
 
 
 def test_reset_forgets_the_last_step_and_step_keeps_its_torque(rng):
@@ -370,9 +401,23 @@ def test_a_bad_deformation_model_is_named(model, fragment):
         c.deformation = model  # the setter checks the same
     assert info.value.name == "deformation"
     with pytest.raises(ParameterError) as info:
-        c.G_v = 1e6  # dt (G_m + G_v) = 1e3: the velocity loop check names the model
+        _finger_controller(G_v=1e6)  # dt (G_m + G_v) = 1e3: the velocity loop check
+    assert info.value.name == "deformation"
+    with pytest.raises(ParameterError) as info:
+        c.G_v = 1e6  # the same through the setter
     assert info.value.name == "deformation"
     assert np.array_equal(c.G_v, 1000.0 * np.eye(2))  # a rejected gain is not kept
+
+
+def test_nominal_control_does_not_check_an_unused_ipl_gain():
+    """Without the IPL, G_v is not in the loop: a G_v too fast for the IPL is accepted, and
+    switching the IPL on is then rejected (naming the model)."""
+    c = _finger_controller(ipl=False, G_v=1e6)
+    assert c.ipl is False
+    with pytest.raises(ParameterError) as info:
+        c.ipl = True
+    assert info.value.name == "deformation"
+    assert c.ipl is False
 
 
 _RAGGED = [[1.0, 2.0], [3.0]]
@@ -566,25 +611,29 @@ def test_an_unstable_nullspace_loop_names_the_largest_stable_halving_of_its_freq
     assert np.array_equal(c.nullspace_damping, np.full(6, 3000.0))
 
 
-def test_a_sluggish_friction_loop_names_the_model_damping_with_a_stable_halving():
-    """Viscous friction of 10 N m s/rad on the finger's joints, compensated by a sampled
-    ``damping * dq``, leaves a mode near 1 (rho about 0.9998 with nominal control). With a
-    margin of 1e-3 only the friction can be scaled (no IPL, no null space); the suggestion
-    is the first 10 * 2^-k that passes reset, and the failed reset restores the damping."""
+@pytest.mark.parametrize(("friction", "margin"), [(10.0, 1e-3), (0.8, 3e-3)])
+def test_a_sluggish_friction_loop_names_the_model_damping_with_a_stable_halving(friction, margin):
+    """Viscous friction on the finger's joints (N m s/rad), compensated by a sampled
+    ``damping * dq``, leaves a mode near 1 (rho 0.9998 at 10, 0.9978 at 0.8 with nominal
+    control). With a margin above that only the friction can be scaled (no IPL, no null
+    space); the suggestion is the first ``friction 2^-k`` that passes reset, and the failed
+    reset restores the damping."""
     robot = finger_model()
-    robot.model.damping = np.array([10.0, 10.0])
-    c = PlasticDeformationController(robot, MaxwellModel(**PAPER), ipl=False, stability_margin=1e-3)
+    robot.model.damping = np.array([friction, friction])
+    c = PlasticDeformationController(
+        robot, MaxwellModel(**PAPER), ipl=False, stability_margin=margin
+    )
     with pytest.raises(ParameterError) as info:
         c.reset(Q_INITIAL)
     assert info.value.name == "robot.model.damping"
     k = next(
         k
         for k in range(1, 13)
-        if _resets(ipl=False, stability_margin=1e-3, friction=[10.0 / 2**k] * 2)
+        if _resets(ipl=False, stability_margin=margin, friction=[friction / 2**k] * 2)
     )
-    expect = 10.0 / 2**k
+    expect = friction / 2**k
     assert f"robot.model.damping = [{expect}, {expect}] makes it stable" in info.value.reason
-    assert np.array_equal(robot.model.damping, [10.0, 10.0])
+    assert np.array_equal(robot.model.damping, [friction, friction])
 
 
 def test_a_margin_no_gain_reaches_names_dt_and_restores_every_gain():
@@ -612,6 +661,16 @@ def test_expm_is_scipys_matrix_exponential(norm, rng):
     A *= norm / np.abs(A).sum(axis=1).max()
     ref = scipy_expm(A)
     assert np.allclose(expm(A), ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("c", [0.3, 3.0, 8.0, 30.0])
+def test_expm_of_a_decaying_matrix_is_scipys(c):
+    """``expm(-c (B B^T / 3 + I))``: a Taylor series of a matrix with eigenvalues below -2
+    loses digits by cancellation; the scaling must bring the norm down to 0.25 first."""
+    B = np.array([[1.0, 0.5, -0.2], [0.3, -1.0, 0.4], [0.0, 0.2, 0.7]])
+    A = -c * (B @ B.T / 3.0 + np.eye(3))
+    ref = scipy_expm(A)
+    assert np.allclose(expm(A), ref, rtol=1e-11, atol=0)
 
 
 def test_expm_of_an_empty_matrix_is_empty():
