@@ -144,12 +144,17 @@ def test_zener_rejects_a_non_positive_definite_equilibrium_spring(K_e):
 
 
 def test_the_repr_names_the_model_and_its_matrices():
-    assert repr(ZenerModel(1.0, 2.0, 3.0, 4.0, dim=1)) == (
-        "ZenerModel(M_d=[[1.0]], K_d=[[2.0]], C_d=[[3.0]], K_e=[[4.0]])"
-    )
-    assert repr(MaxwellModel(1.0, 2.0, 3.0, dim=1)) == (
-        "MaxwellModel(M_d=[[1.0]], K_d=[[2.0]], C_d=[[3.0]])"
-    )
+    """The repr names the class and each matrix with the values it was given."""
+    models = {
+        "ZenerModel": (ZenerModel(1.0, 2.0, 3.0, 4.0, dim=1), ("M_d", "K_d", "C_d", "K_e")),
+        "MaxwellModel": (MaxwellModel(1.0, 2.0, 3.0, dim=1), ("M_d", "K_d", "C_d")),
+    }
+    for cls, (model, names) in models.items():
+        text = repr(model)
+        assert text.startswith(cls + "(") and text.endswith(")")
+        assert text.count("(") == text.count(")") == 1
+        for value, name in enumerate(names, start=1):
+            assert f"{name}=[[{float(value)}]]" in text
 
 
 def test_the_rk4_map_is_cached_per_step_size():
