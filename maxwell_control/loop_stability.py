@@ -124,9 +124,9 @@ def check_sampled_loop(controller: PlasticDeformationController, q0: np.ndarray)
     ParameterError naming a gain and a stable value.
 
     The suggestion scales one parameter at a time by powers of 1/2 until the loop is
-    stable: the null-space frequency, then the IPL gains (G_p by the square of G_v's
-    factor), then the model's viscous friction (``robot.model.damping``, which the law
-    compensates with a sampled ``damping * dq``).
+    stable: the null-space frequency, then the IPL gains (G_v by the factor and G_p by its
+    square, both named in the message), then the model's viscous friction
+    (``robot.model.damping``, which the law compensates with a sampled ``damping * dq``).
     """
     bound = 1.0 - controller.stability_margin
     J = controller.robot.kinematic_task_coordinates(q0, controller.placement_0)[1]
@@ -141,17 +141,19 @@ def check_sampled_loop(controller: PlasticDeformationController, q0: np.ndarray)
                 factor = 0.5**k
                 apply(factor)
                 if spectral_radius(controller, q0) <= bound:
-                    suggestion = np.round(current * (factor if name != "G_p" else factor**2), 6)
+                    suggestion = f"{name} = {np.round(current * factor, 6).tolist()}"
+                    if name == "G_v":  # G_p went down with the square of the factor
+                        g_p = np.round(np.diag(controller.G_p), 6).tolist()
+                        suggestion += f" with G_p = {g_p}"
                     raise ParameterError(
                         name,
                         current.tolist(),
                         f"the sampled loop at dt = {controller.dt} s is unstable (spectral "
-                        f"radius {rho:.4g} > {bound:.6g}); {name} = {suggestion.tolist()} "
-                        "makes it stable",
+                        f"radius {rho:.4g} > {bound:.6g}); {suggestion} makes it stable",
                     )
         finally:
             apply(1.0)
-    if rho < 1.0 + 1e-3:
+    if 1.0 - 1e-9 <= rho < 1.0 + 1e-3:  # on the unit circle: neither decays nor grows
         raise ParameterError(
             "deformation",
             controller.deformation,

@@ -130,5 +130,5 @@ def as_joint_gain(name: str, value, nv: int, unit: str) -> np.ndarray:
         value = [as_nonnegative_scalar(name, value, unit)] * nv
     arr = as_finite_vector(name, value, nv)
     if np.any(arr < 0.0):
-        raise ParameterError(name, value, f"must be >= 0, {unit}")
+        raise ParameterError(name, value, "must be >= 0" + (f", {unit}" if unit else ""))
     return arr

@@ -510,8 +510,8 @@ def test_the_inverse_names_a_tall_jacobian_and_a_bad_weight():
     assert info.value.name == "J"
     assert info.value.value == (3, 2)
     assert info.value.reason == "needs at least as many columns as rows"
-    with pytest.raises(NumericalError, match="weight not positive definite"):
-        DampedInverse().solve(np.eye(2), -np.eye(2))
+    with pytest.raises(NumericalError, match="singular weight"):
+        DampedInverse().solve(np.eye(2), np.zeros((2, 2)))
 
 
 def test_the_controller_and_its_inverse_share_the_damping_defaults():
@@ -584,8 +584,11 @@ def test_an_unstable_ipl_names_G_v_with_the_largest_stable_halving():
     assert info.value.name == "G_v"
     assert info.value.value == [G_v, G_v]
     k = next(k for k in range(1, 13) if _resets(G_p=G_p / 4.0**k, G_v=G_v / 2.0**k))
-    expect = G_v / 2.0**k
-    assert f"G_v = [{expect}, {expect}] makes it stable" in info.value.reason
+    expect, expect_p = G_v / 2.0**k, G_p / 4.0**k
+    assert (
+        f"G_v = [{expect}, {expect}] with G_p = [{expect_p}, {expect_p}] makes it stable"
+        in info.value.reason
+    )
     assert np.array_equal(c.G_v, G_v * np.eye(2))
     assert np.array_equal(c.G_p, G_p * np.eye(2))
 
