@@ -113,6 +113,14 @@ class StepOutcome:
     next_reference: ReferenceState
 
 
+def _freeze(out: StepOutcome) -> None:
+    """Make every array of a step's outcome read-only (the outcome is a record)."""
+    arrays = [out.tau, out.r_e, out.dr_e, out.phi, *vars(out.terms).values()]
+    arrays += list(vars(out.next_reference).values())
+    for a in arrays:
+        a.flags.writeable = False
+
+
 class PlasticDeformationController:
     """Task-space deformation control of one end-effector frame, nominal or with IPL.
 
@@ -264,7 +272,9 @@ class PlasticDeformationController:
 
         Raises:
             ParameterError: q is not a finite (nq,) vector, or the sampled loop is not
-                stable with the margin (the error names the gain to change).
+                stable with the margin (the error names the gain to change); then the
+                controller is left not reset, and ``step`` refuses to run. The check runs
+                here only: after changing a gain or the model, call ``reset`` again.
         """
         q, _ = self.robot.check_configuration("q", q)
         self.placement_0 = self.robot.frame_placement_world(q)
@@ -274,7 +284,11 @@ class PlasticDeformationController:
         self._phi = np.zeros(3)
         self._last = None
         self.tau = np.zeros(self.robot.nv)
-        check_sampled_loop(self, q)
+        try:
+            check_sampled_loop(self, q)
+        except ParameterError:
+            self.placement_0 = None  # not reset: step refuses to run until a reset passes
+            raise
 
     @property
     def reference(self) -> ReferenceState:
@@ -371,10 +385,11 @@ class PlasticDeformationController:
         dq = as_finite_vector("dq", dq, self.robot.nv)
         F = as_finite_vector("force_world", force_world, self.robot.task_dim)
         out = self.evaluate(q, dq, F, self._reference, self._phi)
+        _freeze(out)  # the record of the step: read-only, shared with nobody's state
         self._last = out
-        self._reference = out.next_reference
-        self._phi = out.phi
-        self.tau = out.tau
+        self._reference = out.next_reference.copy()
+        self._phi = out.phi.copy()
+        self.tau = out.tau.copy()
         return out.tau.copy()
 
     def evaluate(

@@ -14,7 +14,9 @@ written out for 2x2 matrices after the same three Pinocchio calls. Read the law 
     tau_NC = h + M_q J^+ (a_fb - dJ dq),   a_fb = G_v (dr_c - dr_e) + G_p (r_c - r_e)
     tau_VE = E f_ve(r_e, dr_e),  tau_IN = E F - J^T F,  tau_PL = E f_pl(w)
 
-It has no extension points (joint-space IPL and reference walls use the readable law).
+It has no extension points (joint-space IPL and reference walls use the readable law),
+and it does not keep a :class:`~maxwell_control.robot_model.RobotState` in the robot
+model (``robot.state`` is not updated by its steps).
 """
 
 from __future__ import annotations
@@ -187,7 +189,7 @@ class PlanarTwoJointController(PlasticDeformationController):
         pl0, pl1 = e_of(pl_f0, pl_f1)
         t0 = nc0 + ve0 + in0 + pl0
         t1 = nc1 + ve1 + in1 + pl1
-        if not math.isfinite(t0 + t1):
+        if not (math.isfinite(t0) and math.isfinite(t1)):
             raise NumericalError(f"non-finite torque {[t0, t1]} at q={q}, dq={dq}, F={force_world}")
         terms = TorqueTerms(
             np.array([nc0, nc1]),

@@ -16,7 +16,10 @@ controller and the motors. Per control period (``dt`` of the controller) it
    ``max_force_step`` (N; a quarter of the range by default) from both the last
    accepted and the previous reading is not believed yet: the controller gets the last
    accepted force for that sample. So a single-sample spike is dropped, and a real step
-   arrives one sample late;
+   arrives one sample late. ``max_bad_samples`` implausible readings in a row latch an
+   ``"implausible force"`` fault (a sensor that keeps jumping is not held for ever). The
+   automatic range is the start pose's: near a singularity a force along the stretched
+   links needs little torque, and more than the range there is taken as a fault;
 2. **watches the force sensor's freshness**: a sample is new when ``force_world`` is not
    None and (if given) ``force_seq`` changed. Older than ``stale_timeout`` (10 ms): the
    controller runs on ``F = 0``, so ``∫F`` stops and the plastic rest point
@@ -184,10 +187,11 @@ class GuardSettings:
                 as_positive_scalar(name, value)
         for name in ("force_range", "max_force_step"):
             value = getattr(self, name)
-            if value is not None and value != "auto":
-                as_positive_scalar(name, value)
+            if value is not None and not (isinstance(value, str) and value == "auto"):
+                object.__setattr__(self, name, as_positive_scalar(name, value))
         if self.drift_fault_time is not None:
-            as_positive_scalar("drift_fault_time", self.drift_fault_time)
+            value = as_positive_scalar("drift_fault_time", self.drift_fault_time)
+            object.__setattr__(self, "drift_fault_time", value)
         if self.bias_tracking_time is not None and self.deadband is None:
             raise ParameterError(
                 "bias_tracking_time",
@@ -390,6 +394,7 @@ class SafetyGuard:
             else int(round(s.drift_fault_time / self.dt))
         )
         self._implausible_total = 0
+        self._implausible_run = 0
 
     # -- queries (none of them changes state) ---------------------------------------
     @property
@@ -447,6 +452,7 @@ class SafetyGuard:
             self._set_force_limits(q)
         self._f_accepted = self._f_previous = None
         self._drift_steps = 0
+        self._implausible_run = 0
         self._mode = "waiting"
         self._fault = None
         self._bad = 0
@@ -557,8 +563,20 @@ class SafetyGuard:
             return self._bad_sample(q_arr, dq_arr)
         if f_arr is not None:
             verdict = self._plausibility(f_arr, q_arr)
-            if verdict != "ok":
+            if verdict == "ok":
+                self._implausible_run = 0
+            else:
                 self._implausible_total += 1
+                self._implausible_run += 1
+                run_long = self._implausible_run >= self.settings.max_bad_samples
+                if run_long and self._mode != "fault":
+                    detail = (
+                        f"{self._implausible_run} consecutive force readings beyond "
+                        f"force_range = {self._force_range} N or jumping more than "
+                        f"max_force_step = {self._force_step} N"
+                    )
+                    self._bad_total += 1
+                    return self._latch("implausible force", detail)
                 if verdict == "range":
                     return self._bad_sample(q_arr, dq_arr)
                 f_arr = self._f_accepted.copy()  # a jump: hold the last accepted force

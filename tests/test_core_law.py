@@ -448,3 +448,26 @@ def test_the_rotation_vector_rate_and_its_jacobian_rate_match_finite_differences
         2 * h
     )
     assert np.allclose(left_jacobian_inverse_rate(phi, dphi), A_rate, rtol=0, atol=1e-8)
+
+
+def test_a_step_record_is_read_only_and_shares_nothing_with_the_controller(rng):
+    c = make("finger", None)
+    q0 = np.array(robot_spec("finger").q0)
+    c.reset(q0)
+    c.step(q0, np.zeros(2), np.array([0.2, 0.1]))
+    out = c.last_step
+    with pytest.raises(ValueError):
+        out.next_reference.x[:] = 7.0
+    with pytest.raises(ValueError):
+        c.terms.nc[:] = 0.0
+    ref = c.reference
+    ref.x[:] = 7.0  # a copy
+    assert not np.any(c.reference.x == 7.0)
+
+
+def test_a_reset_that_fails_the_loop_check_leaves_the_controller_not_reset():
+    c = make("ur5", "position", nullspace_frequency=1500.0)
+    with pytest.raises(ParameterError, match="nullspace_frequency"):
+        c.reset(robot_spec("ur5").q0)
+    with pytest.raises(ParameterError, match="reset"):
+        c.step(robot_spec("ur5").q0, np.zeros(6), np.zeros(3))

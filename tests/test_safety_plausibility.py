@@ -112,3 +112,29 @@ def test_the_default_force_range_is_twice_what_the_effort_limits_hold(name):
             lo, hi = (mid, hi) if ok else (lo, mid)
         caps.append(lo)
     assert rng == pytest.approx(2.0 * max(caps), rel=1e-9)
+
+
+class _Alternating(FaultySensor):
+    """Reads ``base`` N, then from step ``k0`` on +-``swing`` N on both axes, alternating."""
+
+    def __init__(self, base, swing, k0):
+        super().__init__(2)
+        self.base, self.swing, self.k0 = base, swing, k0
+
+    def read(self, k, t, force_task):
+        if k < self.k0:
+            return np.full(2, self.base), k
+        return np.full(2, self.swing if k % 2 else -self.swing), k
+
+
+def test_a_sensor_that_keeps_jumping_latches_an_implausible_force_fault():
+    guard, plant = build(replace(GuardSettings(), tare_time=None))
+    run_guarded(guard, plant, _no_force, 0.5, Q_INITIAL, _Alternating(3.0, 15.0, 50))
+    status = guard.status
+    assert guard.mode == "fault" and status.fault.startswith("implausible force")
+    assert f"{guard.settings.max_bad_samples} consecutive force readings" in status.fault
+
+
+def test_numeric_settings_are_stored_as_numbers():
+    s = GuardSettings(force_range="5", max_force_step=2, drift_fault_time="0.25")
+    assert (s.force_range, s.max_force_step, s.drift_fault_time) == (5.0, 2.0, 0.25)
