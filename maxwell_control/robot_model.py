@@ -550,8 +550,18 @@ def lock_joints(
     armature = np.delete(
         model.armature, [model.joints[j].idx_v + k for j in ids for k in range(model.joints[j].nv)]
     )
-    # buildReducedModel looks joints up by frame name and fails when a link shares a
-    # joint's name (so100's "gripper"): such links are renamed for the call only.
+    reduced = reduce_model(model, ids, q_ref)
+    reduced.armature = armature
+    reduced.name = model.name
+    return reduced
+
+
+def reduce_model(model: pin.Model, joint_ids, q_ref: np.ndarray, geometry=None):
+    """``pin.buildReducedModel`` (with a geometry model when given: then a pair).
+
+    Pinocchio looks joints up by frame name and fails when a link shares a joint's name
+    (so100's ``gripper``): such links are renamed for the call only, and back after it.
+    """
     joint_names = set(model.names)
     work = pin.Model(model)
     renamed: dict[str, str] = {}
@@ -562,14 +572,16 @@ def lock_joints(
             tmp.name = f"{fr.name}__link{k}"
             renamed[tmp.name] = fr.name
             work.frames[k] = tmp
-    reduced = pin.buildReducedModel(work, ids, q_ref)
+    ids = list(joint_ids)
+    if geometry is None:
+        reduced, rgeom = pin.buildReducedModel(work, ids, q_ref), None
+    else:
+        reduced, rgeom = pin.buildReducedModel(work, geometry, ids, q_ref)
     for k in [k for k in range(len(reduced.frames)) if reduced.frames[k].name in renamed]:
         fr = pin.Frame(reduced.frames[k])
         fr.name = renamed[fr.name]
         reduced.frames[k] = fr
-    reduced.armature = armature
-    reduced.name = model.name
-    return reduced
+    return reduced if geometry is None else (reduced, rgeom)
 
 
 def build_model_from_xml(xml_text: str, source: str = "<urdf string>") -> pin.Model:

@@ -50,6 +50,7 @@ from meshcat.servers.tree import SceneTree, find_node, walk
 from pinocchio.visualize import MeshcatVisualizer
 
 from maxwell_control import ParameterError, PlasticDeformationController
+from maxwell_control.robot_model import reduce_model
 from maxwell_control.robots import FINGER_URDF as FINGER_URDF_PATH
 from sim.loop.runner import SimulationResult, simulate
 from sim.physics.plant import Plant
@@ -426,24 +427,8 @@ def _geometry_box(g) -> list[np.ndarray] | None:
 
 
 def _reduce_with_geometry(model: pin.Model, geom: pin.GeometryModel, ids, q_ref):
-    """buildReducedModel with the geometry; links named like joints are renamed for the
-    call (Pinocchio looks joints up by frame name) and back."""
-    joint_names = set(model.names)
-    work = pin.Model(model)
-    renamed = {}
-    for k in range(len(work.frames)):
-        fr = work.frames[k]
-        if fr.name in joint_names and fr.type != pin.FrameType.JOINT:
-            tmp = pin.Frame(fr)
-            tmp.name = f"{fr.name}__link{k}"
-            renamed[tmp.name] = fr.name
-            work.frames[k] = tmp
-    reduced, rgeom = pin.buildReducedModel(work, geom, list(ids), q_ref)
-    for k in [k for k in range(len(reduced.frames)) if reduced.frames[k].name in renamed]:
-        fr = pin.Frame(reduced.frames[k])
-        fr.name = renamed[fr.name]
-        reduced.frames[k] = fr
-    return reduced, rgeom
+    """buildReducedModel with the geometry (:func:`maxwell_control.robot_model.reduce_model`)."""
+    return reduce_model(model, ids, q_ref, geom)
 
 
 def _robot_source(robot) -> dict:
