@@ -92,6 +92,15 @@ RK4_STIFF_LIMIT = 0.5
 DIVERGED_SPEED = 1e6
 
 
+def _external_force(force_world) -> tuple[np.ndarray, bool, bool]:
+    """(the force as a float array, whether it is a 6-D wrench, whether it is non-zero)."""
+    F = force_world
+    if not (type(F) is np.ndarray and F.dtype is _F64):
+        F = np.asarray(force_world, dtype=float)
+    apply_force = any(F.tolist()) if F.ndim == 1 else bool(np.any(F != 0.0))
+    return F, F.shape == (6,), apply_force
+
+
 class Plant:
     """Forward-dynamics simulation of the true robot.
 
@@ -318,11 +327,8 @@ class Plant:
         start (farther, no stage reaches one); their torque is zero inside the limits.
         """
         model, data, fid, h = self.model, self.data, self.robot.frame_id, self.dt_sub
-        F = force_world
-        if not (type(F) is np.ndarray and F.dtype is _F64):
-            F = np.asarray(force_world, dtype=float)
-        apply_force = any(F.tolist()) if F.ndim == 1 else bool(np.any(F != 0.0))
-        rows = slice(0, 6) if F.shape == (6,) else slice(0, 3)
+        F, six, apply_force = _external_force(force_world)
+        rows = slice(0, 6) if six else slice(0, 3)
         limits, B = self.limits, self.damping
         has_b = self._has_damping
         aba, integrate, jac = pin.aba, pin.integrate, pin.computeFrameJacobian
@@ -409,11 +415,7 @@ class Plant:
         force, ABA places no frame, so by one forward kinematics).
         """
         model, data, fid, h = self.model, self.data, self.robot.frame_id, self.dt_sub
-        F = force_world
-        if not (type(F) is np.ndarray and F.dtype is _F64):
-            F = np.asarray(force_world, dtype=float)
-        six = F.shape == (6,)
-        apply_force = any(F.tolist()) if F.ndim == 1 else bool(np.any(F != 0.0))
+        F, six, apply_force = _external_force(force_world)
         q, dq, damping = self.q, self.dq, self.damping
         if not apply_force:  # ABA (local convention) places no frame: forward kinematics
             self.tip_start_world[:] = self.tip_position_world()
@@ -444,11 +446,7 @@ class Plant:
         kinematics; the accelerations agree with the local convention to 1e-15).
         """
         model, data, fid, h = self.model, self.data, self.robot.frame_id, self.dt_sub
-        F = force_world
-        if not (type(F) is np.ndarray and F.dtype is _F64):
-            F = np.asarray(force_world, dtype=float)
-        six = F.shape == (6,)
-        apply_force = any(F.tolist()) if F.ndim == 1 else bool(np.any(F != 0.0))
+        F, six, apply_force = _external_force(force_world)
         q, dq, damping = self.q, self.dq, self.damping
         total = self._total
         multiply, subtract, dot = np.multiply, np.subtract, np.dot
