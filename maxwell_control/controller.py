@@ -59,6 +59,7 @@ from .loop_stability import check_sampled_loop
 from .model_checks import check_rk4_stability, check_velocity_loop
 from .robot_model import RobotModel
 from .validation import (
+    all_finite,
     as_finite_vector,
     as_flag,
     as_joint_gain,
@@ -475,7 +476,7 @@ class PlasticDeformationController:
             )  # fmt: skip
         terms = TorqueTerms(nc, ve, in_, pl, ns)
         tau = terms.total
-        if not np.isfinite(tau).all():
+        if not all_finite(tau):
             raise NumericalError(f"non-finite torque {tau} at q={q}, dq={dq}, F={F}")
         next_ref = model.step(ref, F_model, self.dt)
         if F_extra is not None:  # the logged impulse is the measured force's

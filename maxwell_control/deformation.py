@@ -138,7 +138,7 @@ class DeformationModel:
         self.M_d_inv = _inverse("M_d", self.M_d)
         self.C_d_inv = _inverse("C_d", self.C_d)
         self._transition_cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
-        self._step_maps: dict[float, np.ndarray] = {}  # dt: [Phi Gamma] of transition(dt)
+        self._step_maps: dict[float, np.ndarray] = {}  # dt: the map of step(), from transition(dt)
         with np.errstate(all="ignore"):  # an overflow is reported just below
             self._build()
         if not (np.all(np.isfinite(self._A)) and np.all(np.isfinite(self._B))):
@@ -217,14 +217,26 @@ class DeformationModel:
         if force.shape != (self.dim,):
             raise ParameterError("force", force, f"must have shape ({self.dim},)")
         step_map = self._step_maps.get(dt) if type(dt) is float else None
-        if step_map is None:  # s+ = Phi s + Gamma F = [Phi Gamma] [s; F]
-            phi, gamma = self.transition(dt)
-            step_map = np.hstack((phi, gamma))
+        if step_map is None:
+            step_map = self._step_map(dt)
             if type(dt) is float:
                 self._step_maps[dt] = step_map
-        s = step_map @ np.concatenate((state.x, state.dx, state.internal, force))
+        s = step_map @ np.concatenate((state.x, state.dx, state.internal, state.impulse, force))
         n = self.dim
-        return ReferenceState(s[:n], s[n : 2 * n], s[2 * n :], state.impulse + dt * force)
+        return ReferenceState(s[:n], s[n : 2 * n], s[2 * n : 3 * n], s[3 * n :])
+
+    def _step_map(self, dt: float) -> np.ndarray:
+        """The map of one step, ``[s+; I+] = [[Phi, 0, Gamma], [0, I, dt I]] [s; I; F]``.
+
+        ``I`` is the impulse ``∫F dt``; under the held force it advances by ``dt F`` exactly
+        (what RK4 gives for ``dI/dt = F``).
+        """
+        phi, gamma = self.transition(dt)
+        n = self.dim
+        eye = np.eye(n)
+        top = np.hstack((phi, np.zeros((3 * n, n)), gamma))
+        bottom = np.hstack((np.zeros((n, 3 * n)), eye, dt * eye))
+        return np.vstack((top, bottom))
 
     def _stack(self, rows: list[list[np.ndarray]]) -> np.ndarray:
         return np.block(rows)

@@ -70,6 +70,7 @@ from .loop_stability import closed_loop_matrix, radius_of
 from .model_checks import VELOCITY_LOOP_LIMIT, check_rk4_stability, check_velocity_loop
 from .robot_model import RobotModel, parse_task_rows
 from .validation import (
+    all_finite,
     as_finite_vector,
     as_flag,
     as_force_map,
@@ -559,7 +560,7 @@ class MultiFingertipController:
         # the torque: every term of every fingertip and the shared part, summed
         parts = [*per_tip.values(), shared]
         tau = np.sum([a for p in parts for a in (p.nc, p.ve, p.in_, p.pl, p.ns)], axis=0)
-        if not np.all(np.isfinite(tau)):
+        if not all_finite(tau):
             raise NumericalError(f"non-finite torque {tau} at q={q}, dq={dq}, forces={forces}")
         return HandStepOutcome(
             tau=tau,

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import NumericalError, ParameterError
-from .validation import as_nonnegative_scalar, as_positive_scalar
+from .validation import all_finite, as_nonnegative_scalar, as_positive_scalar
 
 
 def smallest_singular_value(J: np.ndarray) -> float:
@@ -89,7 +89,7 @@ class DampedInverse:
             raise ParameterError("J", J.shape, "needs at least as many columns as rows")
         if W is not None and W_inv is not None:
             raise ParameterError("W_inv", "given with W", "give the weight or its inverse")
-        if W_inv is not None and (W_inv.shape != (nv, nv) or not np.isfinite(W_inv).all()):
+        if W_inv is not None and (W_inv.shape != (nv, nv) or not all_finite(W_inv)):
             raise ParameterError("W_inv", W_inv, f"must be a finite ({nv}, {nv}) matrix")
         sigma = smallest_singular_value(J)
         lam2 = self.lambda2(sigma)

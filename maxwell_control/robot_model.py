@@ -236,7 +236,7 @@ class RobotModel:
         #: True when the task rows are the position rows followed by the rotation rows.
         self.rows_sorted = bool(np.array_equal(rows, np.sort(rows)))
         self.has_rotation = len(self.rotation_rows) > 0
-        self._triu = np.triu_indices(self.nv, 1)
+        self._upper = np.triu(np.ones((self.nv, self.nv), dtype=bool))  # where crba writes M_q
         self._state: RobotState | None = None
 
     @classmethod
@@ -334,8 +334,7 @@ class RobotModel:
         q = np.array(q, dtype=float)
         dq = np.array(dq, dtype=float)
         pin.computeAllTerms(model, data, q, dq)
-        M = data.M.copy()
-        M[self._triu[1], self._triu[0]] = M[self._triu]  # computeAllTerms fills the upper one
+        M = np.where(self._upper, data.M, data.M.T)  # computeAllTerms fills the upper triangle
         pin.cholesky.decompose(model, data)  # of data.M, as computeAllTerms left it
         M_inv = pin.cholesky.computeMinv(model, data).copy()
         nle = data.nle.copy()

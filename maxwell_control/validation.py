@@ -27,6 +27,16 @@ def _real_array(name: str, value: Any) -> np.ndarray:
         raise ParameterError(name, value, "must be numeric") from exc
 
 
+def all_finite(a: np.ndarray) -> bool:
+    """True when every entry of the float array ``a`` is finite.
+
+    A finite sum proves it (a NaN or an Inf makes the sum NaN or Inf); a sum that
+    overflows is decided entry by entry. For the small arrays of a control step this is
+    several times faster than ``np.isfinite(a).all()``.
+    """
+    return math.isfinite(sum(a.ravel().tolist())) or bool(np.isfinite(a).all())
+
+
 def as_finite_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     """Return ``value`` as a new 1-D float array, checking its size and finiteness.
 
@@ -36,11 +46,7 @@ def as_finite_vector(name: str, value: Any, size: int | None = None) -> np.ndarr
         if size is not None and value.shape[0] != size:
             raise ParameterError(name, value, f"must have shape ({size},), got {value.shape}")
         out = value.copy()
-        # a finite sum of squares proves every entry finite (a NaN or Inf makes it
-        # non-finite); an overflowing one is decided entry by entry
-        with np.errstate(over="ignore", invalid="ignore"):
-            squares = out @ out
-        if not (math.isfinite(squares) or np.isfinite(out).all()):
+        if not all_finite(out):
             raise ParameterError(name, value, "must be finite (no NaN or Inf)")
         return out
     try:
