@@ -8,6 +8,15 @@ Groups (all by default):
   µs) for the finger, nominal and with IPL (the Fig. 5 controller), for a UR5 with a 3-D
   position task and a Panda (fingers locked, 7 DoF) with a 6-D task. A case the library
   cannot build yet is printed as ``not available yet: <reason>``.
+- ``floor``: where a control step's time goes, for the finger (IPL), the Panda (6-D) and
+  the Allegro hand (4 x 3 rows): the step's median; the median of the Pinocchio calls the
+  step makes, timed alone (``computeAllTerms``, the Cholesky factorisation and M_q^-1,
+  each frame's Jacobian, classical acceleration and placement); of those plus the two
+  LAPACK calls of the generalised inverse (the SVD of J and the inverse of
+  ``J M_q^-1 J^T``; the finger's 2x2 law has none); and the function calls one step
+  makes as cProfile counts them (Python functions and numpy's built-in functions and
+  methods; operators such as ``@`` and Pinocchio's calls are not counted). The rest of the
+  step is the own overhead of those calls and of the operators.
 - ``rk4``: one reference step: the textbook :func:`maxwell_control.deformation.rk4_step`
   and the cached linear map ``Phi s + Gamma F`` the controller uses (µs).
 - ``plant``: one plant sub-step (:meth:`sim.physics.plant.Plant.step` over one sub-step, with
@@ -49,7 +58,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-GROUPS = ("control", "rk4", "plant", "closed_loop", "reproduce", "sweep", "hand")
+GROUPS = ("control", "floor", "rk4", "plant", "closed_loop", "reproduce", "sweep", "hand")
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -228,6 +237,85 @@ def bench_control(rep: Report, n: int, warmup: int) -> None:
             rep.unavailable(key, label, f"{type(exc).__name__}: {exc}")
             continue
         rep.timing(key, label, stats_us(time_calls(ctrl.step, (q, dq, F), n, warmup)))
+
+
+def _pinocchio_calls(robot, frame_ids, q, dq, cholesky: bool) -> Callable[[], None]:
+    """The Pinocchio calls of one step of a controller on ``robot`` (a RobotModel)."""
+    model, data = robot.model, robot.model.createData()
+    lwa = pin.LOCAL_WORLD_ALIGNED
+
+    def calls() -> None:
+        pin.computeAllTerms(model, data, q, dq)
+        if cholesky:
+            pin.cholesky.decompose(model, data)
+            pin.cholesky.computeMinv(model, data)
+        for fid in frame_ids:
+            pin.getFrameJacobian(model, data, fid, lwa)
+            pin.getFrameClassicalAcceleration(model, data, fid, lwa)
+            data.oMf[fid].translation  # noqa: B018 (the placement read, as the step does)
+
+    return calls
+
+
+def _with_lapack(pin_calls: Callable[[], None], J: np.ndarray, A: np.ndarray) -> None:
+    pin_calls()
+    np.linalg.svd(J, compute_uv=False)
+    np.linalg.inv(A)
+
+
+def _calls_per_step(step: Callable, args: tuple, steps: int = 500) -> float:
+    import cProfile
+    import pstats
+
+    prof = cProfile.Profile()
+    prof.enable()
+    for _ in range(steps):
+        step(*args)
+    prof.disable()
+    return pstats.Stats(prof).total_calls / steps
+
+
+def bench_floor(rep: Report, n: int, warmup: int) -> None:
+    from benchmarks.hand import allegro_case
+
+    ctrl, q, dq, F = finger_ipl_case()
+    ctrl.reset(q)
+    cases = [("finger", "finger IPL (2x2 law)", ctrl, (q, dq, F), [ctrl.robot.frame_id], False)]
+    ctrl, q, dq, F = panda_case()
+    ctrl.reset(q)
+    cases.append(("panda", "Panda IPL (6-D)", ctrl, (q, dq, F), [ctrl.robot.frame_id], True))
+    _, ctrl, q, dq, forces = allegro_case()
+    cases.append(
+        ("allegro", "Allegro 4 x 3", ctrl, (q, dq, forces), [r.frame_id for r in ctrl.robots], True)
+    )
+    for key, label, ctrl, args, fids, general in cases:
+        robot = ctrl.robot if hasattr(ctrl, "robot") else ctrl.robots[0]
+        pin_calls = _pinocchio_calls(robot, fids, args[0], args[1], general)
+        step = stats_us(time_calls(ctrl.step, args, n, warmup))
+        alone = stats_us(time_calls(pin_calls, (), n, warmup))
+        entry = {
+            "step": step,
+            "pinocchio": alone,
+            "calls_per_step": _calls_per_step(ctrl.step, args),
+        }
+        text = f"pinocchio {alone['median_us']:6.2f} µs"
+        if general:
+            ctrl.step(*args)
+            if hasattr(ctrl, "robots"):  # the hand keeps its stacked Jacobian
+                J = ctrl.last_step.J
+            else:
+                state = robot.update(args[0], args[1])
+                J = robot.task_coordinates(state, ctrl.placement_0).J
+            A = J @ J.T  # the size of J M_q^-1 J^T (the inverse's cost does not depend on M_q)
+
+            lapack = stats_us(time_calls(_with_lapack, (pin_calls, J, A), n, warmup))
+            entry["pinocchio_and_lapack"] = lapack
+            text += f", + SVD and inverse {lapack['median_us']:6.2f} µs"
+        rep.data[f"floor_{key}"] = entry
+        rep.line(
+            f"{'floor, ' + label:<44s} step {step['median_us']:7.2f} µs; {text}; "
+            f"{entry['calls_per_step']:.0f} function calls per step"
+        )
 
 
 def bench_rk4(rep: Report, n: int, warmup: int) -> None:
@@ -476,6 +564,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     if "control" in args.only:
         bench_control(rep, n, warmup)
+    if "floor" in args.only:
+        bench_floor(rep, n, warmup)
     if "rk4" in args.only:
         bench_rk4(rep, n, warmup)
     if "plant" in args.only:

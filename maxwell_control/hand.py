@@ -541,12 +541,12 @@ class MultiFingertipController:
                 )
                 continue
             E_i = MJp_i @ d.M_d_inv
-            per_tip[task.frame] = TorqueTerms(
-                nc=MJp_i @ (a_fb - c.dJdq),
-                ve=E_i @ d.elastic_force(r_e, dr_e),
-                in_=E_i @ F - c.J_wrench.T @ F,
-                pl=E_i @ d.plastic_force(ref.internal),
-                ns=zero.copy(),
+            per_tip[task.frame] = TorqueTerms(  # nc, ve, in_, pl, ns
+                MJp_i @ (a_fb - c.dJdq),
+                E_i @ d.elastic_force(r_e, dr_e),
+                E_i @ F - c.J_wrench.T @ F,
+                E_i @ d.plastic_force(ref.internal),
+                zero.copy(),
             )
             next_refs.append(d.step(ref, F, self.dt))  # its impulse: ref's + dt F
         ns = np.zeros(self.nv)
@@ -557,9 +557,9 @@ class MultiFingertipController:
             )  # fmt: skip
         shared = TorqueTerms(state.h.copy(), zero.copy(), zero.copy(), zero.copy(), ns)
         terms = HandTerms(per_tip, shared)
-        # the torque: every term of every fingertip and the shared part, summed
-        parts = [*per_tip.values(), shared]
-        tau = np.sum([a for p in parts for a in (p.nc, p.ve, p.in_, p.pl, p.ns)], axis=0)
+        # the torque: every term of every fingertip and the shared part, summed (the
+        # fingertips' ns and the shared ve, in_, pl are zero by construction)
+        tau = sum((p.nc + p.ve + p.in_ + p.pl for p in per_tip.values()), shared.nc + shared.ns)
         if not all_finite(tau):
             raise NumericalError(f"non-finite torque {tau} at q={q}, dq={dq}, forces={forces}")
         return HandStepOutcome(

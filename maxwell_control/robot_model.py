@@ -236,6 +236,10 @@ class RobotModel:
         #: True when the task rows are the position rows followed by the rotation rows.
         self.rows_sorted = bool(np.array_equal(rows, np.sort(rows)))
         self.has_rotation = len(self.rotation_rows) > 0
+        # the task rows as a slice when they are consecutive (a view instead of a copy)
+        first = int(rows[0])
+        consecutive = bool(np.array_equal(rows, np.arange(first, first + len(rows))))
+        self._rows_index = slice(first, first + len(rows)) if consecutive else rows
         self._upper = np.triu(np.ones((self.nv, self.nv), dtype=bool))  # where crba writes M_q
         self._state: RobotState | None = None
 
@@ -373,13 +377,14 @@ class RobotModel:
         ``phi_near`` (rad, (3,)): the rotation vector the unwrapped one is chosen near
         (the last step's; zero by default).
         """
-        rows = self.task_rows
+        rows = self._rows_index
         six = np.zeros(6)
         six[:3] = state.position_world - placement_0.translation
         J6 = state.J6_world
         acc = state.dJdq6_world
         if not self.has_rotation:  # the rows of the frame's own quantities
-            return TaskCoordinates(six[rows], J6[rows], acc[rows], J6[rows], np.zeros(3))
+            J = J6[rows]
+            return TaskCoordinates(six[rows], J, acc[rows], J, np.zeros(3))
         Jc = J6.copy()
         acc = acc.copy()
         near = np.zeros(3) if phi_near is None else phi_near

@@ -94,3 +94,30 @@ def test_damped_general_step_matches_its_terms():
     for _ in range(3):
         tau_0 = undamped.step(q, dq, F)
     assert not np.allclose(tau, tau_0, rtol=1e-3)  # the damping changes the torque
+
+
+def test_all_finite_agrees_with_numpy_on_a_seeded_population():
+    """``all_finite`` (a sum of the entries, then entry by entry when the sum is not
+    finite) against numpy's entry-wise ``isfinite``: random vectors and matrices with a
+    NaN, an Inf or a -Inf at a random place, and finite entries whose sum overflows."""
+    from maxwell_control.validation import all_finite
+
+    rng = np.random.default_rng(12)
+    checked = {True: 0, False: 0}
+    for _ in range(2000):
+        shape = (int(rng.integers(1, 9)),) if rng.random() < 0.5 else tuple(rng.integers(1, 8, 2))
+        a = rng.standard_normal(shape) * 10.0 ** rng.integers(-300, 300)
+        kind = rng.integers(0, 5)
+        flat = a.reshape(-1)
+        if kind == 1:
+            flat[rng.integers(flat.size)] = np.nan
+        elif kind == 2:
+            flat[rng.integers(flat.size)] = np.inf
+        elif kind == 3:
+            flat[rng.integers(flat.size)] = -np.inf
+        elif kind == 4:
+            flat[:] = np.sign(rng.standard_normal(flat.size)) * 1.7e308  # the sum overflows
+        expected = bool(np.isfinite(a).all())
+        assert all_finite(a) is expected, a
+        checked[expected] += 1
+    assert min(checked.values()) > 500  # both outcomes sampled often
