@@ -351,15 +351,8 @@ class RobotModel:
             J6 = pin.getFrameJacobian(model, data, fid, _LWA)  # a new array, owned
             acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector.copy()
             oMf = data.oMf[fid]
-            states.append(
-                RobotState(
-                    *shared,
-                    J6_world=J6,
-                    dJdq6_world=acc,
-                    position_world=oMf.translation.copy(),
-                    rotation_world=oMf.rotation.copy(),
-                )
-            )
+            position, rotation = oMf.translation.copy(), oMf.rotation.copy()
+            states.append(RobotState(*shared, J6, acc, position, rotation))
         return states
 
     @property

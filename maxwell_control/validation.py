@@ -32,8 +32,10 @@ def all_finite(a: np.ndarray) -> bool:
 
     A finite sum proves it (a NaN or an Inf makes the sum NaN or Inf); a sum that
     overflows is decided entry by entry. For the small arrays of a control step this is
-    several times faster than ``np.isfinite(a).all()``.
+    several times faster than ``np.isfinite(a).all()``, which larger arrays use.
     """
+    if a.size > 64:
+        return bool(np.isfinite(a).all())
     return math.isfinite(sum(a.ravel().tolist())) or bool(np.isfinite(a).all())
 
 

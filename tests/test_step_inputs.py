@@ -105,7 +105,7 @@ def test_all_finite_agrees_with_numpy_on_a_seeded_population():
     rng = np.random.default_rng(12)
     checked = {True: 0, False: 0}
     for _ in range(2000):
-        shape = (int(rng.integers(1, 9)),) if rng.random() < 0.5 else tuple(rng.integers(1, 8, 2))
+        shape = (int(rng.integers(1, 90)),) if rng.random() < 0.5 else tuple(rng.integers(1, 12, 2))
         a = rng.standard_normal(shape) * 10.0 ** rng.integers(-300, 300)
         kind = rng.integers(0, 5)
         flat = a.reshape(-1)
