@@ -147,14 +147,43 @@ def test_rotation_rows_jacobian_and_dJdq_match_finite_differences(rng):
 
 
 # -- the control law for redundant robots ---------------------------------------------
+def reference_pin_model(name):
+    """``name``'s robot file built here by Pinocchio, not by the library: the URDF, its
+    locked joints held at the spec's positions (m or rad)."""
+    spec = robot_spec(name)
+    full = pin.buildModelFromUrdf(str(spec.urdf()))
+    if not spec.locked_joints:
+        return full
+    ids = [full.getJointId(j) for j in spec.locked_joints]
+    q_ref = pin.neutral(full)
+    for jid, value in zip(ids, spec.locked_positions, strict=True):
+        q_ref[full.joints[jid].idx_q] = value
+    return pin.buildReducedModel(full, ids, q_ref)
+
+
+def log_jacobian_world(model, data, fid, q, R_0):
+    """``A(q) = d phi / d omega`` for ``phi = log3(R R_0^T)`` under a world-axes rate omega:
+    Pinocchio's ``Jlog3`` (a right-perturbation Jacobian) times ``(R R_0^T)^T``."""
+    pin.framesForwardKinematics(model, data, q)
+    R_rel = data.oMf[fid].rotation @ R_0.T
+    return pin.Jlog3(R_rel) @ R_rel.T
+
+
 @pytest.mark.parametrize(("name", "model"), [("ur5", position_model), ("panda", pose_model)])
 def test_redundant_law_gives_the_task_acceleration_and_no_nullspace_leak(name, model, rng):
-    """With the model exact, ABA under tau and F gives J ddq + dJ dq = a_d, and
-    tau_NS makes no task acceleration (J M^-1 tau_NS = 0)."""
+    """With the model exact, ABA under tau and F gives the task acceleration a_d, and
+    tau_NS makes no task acceleration (J M^-1 tau_NS = 0).
+
+    The reference is built here, apart from the library's robot model: the robot file's
+    own Pinocchio model and Data give the frame Jacobian, the frame's classical
+    acceleration after ABA and M_q; a rotation row's coordinate is ``log3(R R_0^T)``, its
+    rate ``A omega`` with ``A`` from Pinocchio's ``Jlog3``, its acceleration
+    ``A alpha + (dA/dt) omega`` with ``dA/dt`` by central differences along dq."""
     robot = load_robot(name)
     c = PlasticDeformationController(robot, model(), ipl=True)
     q, dq = random_state(robot, rng)
-    c.reset(q + 0.01)
+    q_start = q + 0.01
+    c.reset(q_start)
     F = rng.normal(size=robot.task_dim)
     for _ in range(3):
         c.step(q, dq, F)
@@ -163,21 +192,50 @@ def test_redundant_law_gives_the_task_acceleration_and_no_nullspace_leak(name, m
     t = c.terms
     assert np.allclose(tau, t.nc + t.ve + t.in_ + t.pl + t.ns)
     assert np.linalg.norm(t.ns) > 1e-6
+
+    ref = reference_pin_model(name)
+    assert list(ref.names) == list(robot.model.names)
+    data = ref.createData()
+    fid = ref.getFrameId(robot_spec(name).ee_frame)
+    rows = robot.task_rows
+    rot = rows >= 3
+    pin.framesForwardKinematics(ref, data, q_start)
+    oMf_0 = pin.SE3(data.oMf[fid])
+    assert np.allclose(c.placement_0.homogeneous, oMf_0.homogeneous, rtol=0, atol=1e-12)
+    J6 = pin.computeFrameJacobian(ref, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+    oMf = pin.SE3(data.oMf[fid])
+    six = np.concatenate(
+        [oMf.translation - oMf_0.translation, pin.log3(oMf.rotation @ oMf_0.rotation.T)]
+    )
+    assert np.linalg.norm(six[3:]) < 1.0  # log3 is the unwrapped rotation vector here
+    A = log_jacobian_world(ref, data, fid, q, oMf_0.rotation)
+    h = 1e-5
+    dA = (
+        log_jacobian_world(ref, data, fid, pin.integrate(ref, q, h * dq), oMf_0.rotation)
+        - log_jacobian_world(ref, data, fid, pin.integrate(ref, q, -h * dq), oMf_0.rotation)
+    ) / (2 * h)
+    J = J6[rows].copy()
+    J[rot] = (A @ J6[3:])[rows[rot] - 3]
+    r_e, dr_e = six[rows], J @ dq
+    assert np.allclose(c.r_e_world, r_e, rtol=0, atol=1e-12)
+    assert np.allclose(c.dr_e_world, dr_e, rtol=0, atol=1e-12)
+
     d = model()
-    r_e, dr_e = c.r_e_world, c.dr_e_world
     a_d = (
         c.G_v @ (s.dx - dr_e)
         + c.G_p @ (s.x - r_e)
         + d.M_d_inv @ (F + d.elastic_force(r_e, dr_e) + d.plastic_force(s.internal))
     )
-    data = robot.model.createData()
-    state = robot.update(q, dq)
-    task = robot.task_coordinates(state, c.placement_0, c.last_step.phi)
-    J = task.J
-    ext = tau - robot.model.damping * dq + task.J_wrench.T @ F
-    ddq = pin.aba(robot.model, data, q, dq, ext)
-    assert np.allclose(J @ ddq + task.dJdq, a_d, rtol=1e-8, atol=1e-8)
-    Minv = np.linalg.inv(robot.M_q)
+    ext = tau - ref.damping * dq + J6[rows].T @ F  # aba ignores model.damping
+    ddq = pin.aba(ref, data, q, dq, ext)
+    pin.forwardKinematics(ref, data, q, dq, ddq)
+    acc6 = pin.getFrameClassicalAcceleration(ref, data, fid, pin.LOCAL_WORLD_ALIGNED)
+    omega = J6[3:] @ dq
+    acc = np.concatenate([acc6.linear, A @ acc6.angular + dA @ omega])[rows]
+    assert np.allclose(acc, a_d, rtol=1e-8, atol=1e-8)
+    M = pin.crba(ref, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    Minv = np.linalg.inv(M)
     assert np.allclose(J @ Minv @ t.ns, 0.0, atol=1e-9 * max(1.0, np.abs(t.ns).max()))
 
 
