@@ -179,21 +179,25 @@ class ArmScenario:
 
     def friction(self) -> np.ndarray:
         """The true viscous friction per joint velocity, N m s/rad (:func:`true_friction`)."""
-        if self.true_friction is not None:
-            return np.full(self.spec.dof, float(self.true_friction))
-        return true_friction(self.spec, self._pin_model(), self.q0())[0]
+        return self._friction_and_source()[0]
 
     def friction_source(self) -> str:
+        return self._friction_and_source()[1]
+
+    def _friction_and_source(self) -> tuple[np.ndarray, str]:
         if self.true_friction is not None:
-            return "given"
-        return true_friction(self.spec, self._pin_model(), self.q0())[1]
+            return np.full(self.spec.dof, float(self.true_friction)), "given"
+        return true_friction(self.spec, self._pin_model(), self.q0())
 
     def model_errors(self) -> tuple[InjectedError, ...]:
+        return self._model_errors(self.friction())
+
+    def _model_errors(self, b: np.ndarray) -> tuple[InjectedError, ...]:
+        """The errors: the given ones, else mass +20% and friction -50% of ``b`` (N m s/rad)."""
         if self.errors is not None:
             return tuple(self.errors)
         model = self._pin_model()
         names = list(model.names)[1:]
-        b = self.friction()
         fr = [
             ArmError("friction", -0.5 * float(b[model.joints[j].idx_v]), (names[j - 1],))
             for j in range(1, model.njoints)
@@ -203,8 +207,12 @@ class ArmScenario:
         return (ArmError("mass", 0.2), *fr)
 
     def true_model(self) -> RobotModel:
+        return self._true_model(self.friction())
+
+    def _true_model(self, b: np.ndarray) -> RobotModel:
+        """The true robot: the model with viscous friction ``b`` (N m s/rad per joint)."""
         model = pin.Model(self._pin_model())
-        model.damping = self.friction()
+        model.damping = b
         return RobotModel(
             model, self.ee_frame or self.spec.ee_frame, self.rows(), source=self.spec.name
         )
@@ -260,11 +268,18 @@ class ArmScenario:
         return self.push_scale(robot) * self.default_wrench_world(robot)
 
     def build(self, controller: str) -> tuple[PlasticDeformationController, Plant, WrenchPulse]:
+        b = self.friction()
+        return self._build(controller, b, self._model_errors(b))
+
+    def _build(
+        self, controller: str, b: np.ndarray, errors: tuple[InjectedError, ...]
+    ) -> tuple[PlasticDeformationController, Plant, WrenchPulse]:
+        """:meth:`build` with the true friction ``b`` (N m s/rad) and the model's errors."""
         if controller not in CONTROLLERS:
             raise ParameterError("controller", controller, f"must be one of {CONTROLLERS}")
-        true = self.true_model()
+        true = self._true_model(b)
         believed = RobotModel(
-            apply_model_errors(true.model, self.model_errors()),
+            apply_model_errors(true.model, errors),
             true.ee_frame,
             true.task_rows.tolist(),
             source=f"{self.spec.name} (with errors)",
@@ -285,7 +300,9 @@ class ArmScenario:
         return ctrl, plant, WrenchPulse(self.wrench_world(true), self.t_start, self.t_end)
 
     def run(self, controller: str) -> SimulationResult:
-        ctrl, plant, force = self.build(controller)
+        b, source = self._friction_and_source()
+        errors = self._model_errors(b)
+        ctrl, plant, force = self._build(controller, b, errors)
         meta = {
             "robot": self.spec.name,
             "urdf": str(self.spec.urdf()),
@@ -298,9 +315,9 @@ class ArmScenario:
             "C_d": np.diag(ctrl.deformation.C_d).tolist(),
             "G_p": self.G_p,
             "G_v": self.G_v,
-            "errors": [e.label() for e in self.model_errors()],
-            "true_friction": self.friction().tolist(),
-            "true_friction_source": self.friction_source(),
+            "errors": [e.label() for e in errors],
+            "true_friction": b.tolist(),
+            "true_friction_source": source,
             "push_scale": self.push_scale(plant.robot),
             "plant_scheme": None,
             "wrench_world": force.wrench_world.tolist(),
