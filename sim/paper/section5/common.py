@@ -45,6 +45,10 @@ V_REVERSAL = 1e-3  # m/s: hysteresis of the velocity-reversal counter
 SIGMA_STRETCHED = 1e-3  # m/rad: sigma_min(J) below this counts as the stretched singularity
 TIP_DEADBAND = 1e-3  # m: the joint-space IPL's stiction deadband at the tip (deadband_gains)
 LIMITS_NM = np.array(FINGER_MAX_TORQUE)  # the joints' effort limits, N m (Table 2)
+#: The nominal finger's tip at the start posture ``Q_INITIAL``, world frame, m (3,), read-only:
+#: where the stop, the human's pad, the grip and the impacting body are placed from.
+TIP_START_WORLD = finger_model().tip_position_world(Q_INITIAL)
+TIP_START_WORLD.setflags(write=False)
 
 
 # -- building blocks ----------------------------------------------------------------------
@@ -59,8 +63,7 @@ def joint2_limit_angle(x_travel: float = LIMIT_X_TRAVEL) -> float:
     """Joint 2 angle (rad) at which the tip, moved x_travel (m) along +x from the start, is."""
     p = FingerParameters()
     L1, L2 = p.links[0].length, p.links[1].length
-    tip0 = finger_model().tip_position_world(Q_INITIAL)
-    x, y = tip0[0] + x_travel, tip0[1]
+    x, y = TIP_START_WORLD[0] + x_travel, TIP_START_WORLD[1]
     c2 = (x * x + y * y - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
     return float(np.arccos(np.clip(c2, -1.0, 1.0)))  # the elbow branch of Q_INITIAL (q2 > 0)
 
@@ -140,10 +143,9 @@ def human_push(**changes: float) -> HumanFinger:
     if unknown:
         raise ParameterError("changes", sorted(unknown), f"must be among {sorted(p)}")
     p.update(changes)
-    tip0 = finger_model().tip_position_world(Q_INITIAL)
     return HumanFinger(
-        tip0 - np.array([p["gap"], 0.0, 0.0]), (1.0, 0.0, 0.0), p["travel"], p["t_start"],
-        p["t_push"], p["t_hold"], p["t_withdraw"], p["stiffness"], p["damping"],
+        TIP_START_WORLD - np.array([p["gap"], 0.0, 0.0]), (1.0, 0.0, 0.0), p["travel"],
+        p["t_start"], p["t_push"], p["t_hold"], p["t_withdraw"], p["stiffness"], p["damping"],
     )  # fmt: skip
 
 

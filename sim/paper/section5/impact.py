@@ -14,13 +14,13 @@ from sim.paper.section5.common import (
     G_P,
     G_V,
     K_D,
+    TIP_START_WORLD,
     controller_model,
     make_controller,
     make_record,
     run_loop,
     section5_plant,
 )
-from sim.physics.finger import Q_INITIAL, finger_model
 from sim.world.contact import FreeBody
 from sim.world.sensor import ForceSensor
 
@@ -29,10 +29,9 @@ IMPACT = dict(mass=0.05, speed=0.3, gap=0.001, stiffness=2000.0, damping=1.0)
 
 
 def impact_body() -> FreeBody:
-    tip0 = finger_model().tip_position_world(Q_INITIAL)
     n = np.array([0.0, 1.0, 0.0])  # the body comes from -y, moving +y (across the distal link)
     return FreeBody(
-        IMPACT["mass"], tip0 - IMPACT["gap"] * n, IMPACT["speed"] * n, n,
+        IMPACT["mass"], TIP_START_WORLD - IMPACT["gap"] * n, IMPACT["speed"] * n, n,
         IMPACT["stiffness"], IMPACT["damping"],
     )  # fmt: skip
 

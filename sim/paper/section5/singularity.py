@@ -17,6 +17,7 @@ from sim.loop.runner import GuardedRun, SimulationResult, run_guarded
 from sim.paper.section5.common import (
     G_P,
     G_V,
+    TIP_START_WORLD,
     controller_model,
     deformation,
     deviation_mm,
@@ -30,7 +31,7 @@ from sim.paper.section5.common import (
 from sim.paper.section5.push import (
     torque_jumps,
 )
-from sim.physics.finger import Q_INITIAL, FingerParameters, finger_model
+from sim.physics.finger import Q_INITIAL, FingerParameters
 from sim.world.forces import ForceSequence
 from sim.world.sensor import ForceSensor
 
@@ -86,7 +87,6 @@ def metrics_guarded_singularity(r: GuardedRun) -> dict[str, Any]:
 
     The torque is the emitted one.
     """
-    tip0 = finger_model().tip_position_world(Q_INITIAL)
     v = np.gradient(r.tip_world, r.t, axis=0)
     return make_record(
         "singularity", "stretch", "damped_guarded",
@@ -99,7 +99,7 @@ def metrics_guarded_singularity(r: GuardedRun) -> dict[str, Any]:
         torque_jumps=torque_jumps(r.tau),
         velocity_reversals=velocity_reversals(v[:, 0]) + velocity_reversals(v[:, 1]),
         max_tip_speed_mps=np.linalg.norm(v, axis=1).max(),
-        final_true_m=(r.tip_world[-1] - tip0)[:2], desired_final_m=r.r_c_world[-1],
+        final_true_m=(r.tip_world[-1] - TIP_START_WORLD)[:2], desired_final_m=r.r_c_world[-1],
         final_q2_deg=np.degrees(r.q[-1, 1]),
     )  # fmt: skip
 

@@ -9,6 +9,7 @@ import numpy as np
 from sim.loop.runner import SimulationResult
 from sim.paper.section5.common import (
     CONTROLLER_KINDS,
+    TIP_START_WORLD,
     deviation_mm,
     joint2_limit_angle,
     limit_contact_time,
@@ -18,7 +19,7 @@ from sim.paper.section5.common import (
     run_loop,
     section5_plant,
 )
-from sim.physics.finger import Q_INITIAL, FingerParameters, finger_model
+from sim.physics.finger import FingerParameters, finger_model
 from sim.physics.friction import (
     FINGER_COULOMB,
     FINGER_STRIBECK,
@@ -109,7 +110,6 @@ _FIG12_CASE = {
 
 def metrics_fig12(runs: dict[str, SimulationResult]) -> list[dict[str, Any]]:
     out = []
-    tip0 = finger_model().tip_position_world(Q_INITIAL)
     for kind, r in runs.items():
         dev = deviation_mm(r)
         desired = np.linalg.norm(r.r_c_world[-1])
@@ -124,7 +124,8 @@ def metrics_fig12(runs: dict[str, SimulationResult]) -> list[dict[str, Any]]:
                 travel_fraction=moved / desired, max_dev_mm=dev.max(),
                 max_dev_before_limit_mm=max_dev_before_limit_mm(r),
                 limit_contact_s=limit_contact_time(r),
-                end_dev_mm=dev[-1], stop_floor_mm=stop_floor_mm(tip0[:2] + r.r_c_world[-1]),
+                end_dev_mm=dev[-1],
+                stop_floor_mm=stop_floor_mm(TIP_START_WORLD[:2] + r.r_c_world[-1]),
                 path_dev_mm=path_deviation_mm(r), final_true_m=r.r_e_true_world[-1],
                 desired_final_m=r.r_c_world[-1], joint_start_s=start,
                 max_abs_tau_nm=np.abs(r.tau).max(axis=0),

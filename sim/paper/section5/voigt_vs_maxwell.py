@@ -9,6 +9,7 @@ from sim.paper.section5.common import (
     K_D,
     PAD_DAMPING,
     PAD_STIFFNESS,
+    TIP_START_WORLD,
     ZENER_K_E,
     deviation_mm,
     limit_contact_time,
@@ -17,7 +18,6 @@ from sim.paper.section5.common import (
     run_loop,
     section5_plant,
 )
-from sim.physics.finger import Q_INITIAL, finger_model
 from sim.world.contact import HumanGrip
 from sim.world.sensor import ForceSensor
 
@@ -29,8 +29,9 @@ GRIP = dict(travel=0.02, t_start=0.1, t_move=0.5, t_hold=1.0)
 
 def human_grip() -> HumanGrip:
     """:data:`GRIP` on the tip at the start posture (a two-sided pinch, :class:`HumanGrip`)."""
-    tip0 = finger_model().tip_position_world(Q_INITIAL)
-    return HumanGrip(tip0, (1.0, 0.0, 0.0), stiffness=PAD_STIFFNESS, damping=PAD_DAMPING, **GRIP)
+    return HumanGrip(
+        TIP_START_WORLD, (1.0, 0.0, 0.0), stiffness=PAD_STIFFNESS, damping=PAD_DAMPING, **GRIP
+    )
 
 
 AFTER_RELEASE = 2.0  # s: Voigt's free return (damping ratio 0.14) settles to ~2%
