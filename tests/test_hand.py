@@ -146,6 +146,116 @@ def test_one_fingertip_is_the_single_frame_controller(case, ipl, rng):
         assert np.abs(single.terms.ns).max() > 1e-6  # the null-space term was compared
 
 
+# -- (a') the same inside the damping zone of the generalised inverse ---------------
+def _stretched(rng, lo: float, hi: float) -> float:
+    """A joint angle near its stretched zero (rad), on either side: |angle| in [lo, hi)."""
+    return float(rng.choice([-1.0, 1.0]) * rng.uniform(lo, hi))
+
+
+def _damping_zone_cases():
+    """(id, model, frame, rows, q0, sample): sample(rng) draws a pose inside the damping
+    zone (sigma_min of the task Jacobian below 0.01 m/rad): a planar finger near its
+    stretched pose (q2 in 0.05-0.2 rad), finger_edu's knee near straight (a 3-D square
+    position task), the UR5's pose task near its wrist singularity (wrist_2 near 0) and
+    near its elbow singularity (elbow near straight)."""
+    hand, tips = load_hand()
+    edu = load_hand_by_name("finger_edu")
+    q_ur5 = np.asarray(robot_spec("ur5").q0, dtype=float)
+
+    def finger_q(rng):
+        return np.array([rng.uniform(-np.pi, np.pi), _stretched(rng, 0.05, 0.2)])
+
+    def near(q0, joint, lo, hi, scale=0.3):
+        def sample(rng):
+            q = q0 + rng.normal(scale=scale, size=len(q0))
+            q[joint] = _stretched(rng, lo, hi)
+            return q
+
+        return sample
+
+    return [
+        ("finger", load_robot("finger").model, "fingertip", ("x", "y"), Q_INITIAL, finger_q),
+        (
+            "hand, one stretched tip (redundant)",
+            hand, tips[1], ("x", "y"), hand_q0(), near(hand_q0(), 3, 0.05, 0.2),
+        ),
+        (
+            "finger_edu position, knee near straight",
+            edu.model, edu.tips[0], "position", edu.q0, near(edu.q0, 2, 0.02, 0.1),
+        ),
+        (
+            "ur5 pose, wrist near singular",
+            load_robot("ur5").model, "tool0", "pose", q_ur5, near(q_ur5, 4, 0.003, 0.02),
+        ),
+        (
+            "ur5 pose, elbow near straight",
+            load_robot("ur5").model, "tool0", "pose", q_ur5, near(q_ur5, 2, 0.002, 0.01),
+        ),
+    ]  # fmt: skip
+
+
+def fd_task_jacobian(model, frame_id, rows, q, placement_0, phi_near, h=1e-6):
+    """The task Jacobian by central differences of :func:`fk_task_coordinate` (m/rad):
+    the reference sigma_min is taken from, none of the controller's code."""
+    cols = []
+    for j in range(model.nv):
+        e = np.zeros(model.nv)
+        e[j] = h
+        plus = fk_task_coordinate(model, frame_id, rows, pin.integrate(model, q, e),
+                                  placement_0, phi_near)  # fmt: skip
+        minus = fk_task_coordinate(model, frame_id, rows, pin.integrate(model, q, -e),
+                                   placement_0, phi_near)  # fmt: skip
+        cols.append((plus - minus) / (2 * h))
+    return np.column_stack(cols)
+
+
+@pytest.mark.parametrize("case", _damping_zone_cases(), ids=lambda c: c[0])
+@pytest.mark.parametrize("ipl", [False, True])
+def test_one_fingertip_is_the_single_frame_controller_in_the_damping_zone(case, ipl, rng):
+    """As above at seeded random states where sigma_min of the task Jacobian is below
+    ``singular_threshold`` (0.01 m/rad), so the generalised inverse adds lambda^2 s I:
+    torque and every term agree to round-off, ``rtol=0, atol=1e-12 * max(1, max|tau|)``
+    (N m). That each sample is in the zone is checked against a Jacobian of the test's
+    own (central differences of forward kinematics): its sigma_min < 0.9 * threshold, and
+    both controllers report damping of at least 10% of damping_max^2."""
+    _, model, frame, rows, q0, sample = case
+    q0 = np.asarray(q0, dtype=float)
+    d = maxwell_for(rows)
+    hand = MultiFingertipController(model, [FingertipTask(frame, d, rows)], ipl=ipl)
+    single = PlasticDeformationController(RobotModel(model, frame, rows), d, ipl=ipl)
+    hand.reset(q0)
+    single.reset(q0)
+    threshold, lam_max = single.singular_threshold, single.damping_max
+    assert hand.inverse == single.inverse and threshold == 0.01
+    fid = model.getFrameId(frame)
+    for _ in range(8):
+        q = sample(rng)
+        dq = rng.normal(scale=0.5, size=model.nv)
+        F = rng.normal(scale=0.5, size=d.dim)
+        tau_h = hand.step(q, dq, {frame: F})
+        tau_s = single.step(q, dq, F)
+        out_h, out_s = hand.last_step, single.last_step
+        # inside the damping zone, by a Jacobian the controllers did not compute
+        J_fd = fd_task_jacobian(model, fid, single.robot.task_rows, q, single.placement_0,
+                                out_s.phi)  # fmt: skip
+        assert np.allclose(J_fd, out_h.J, rtol=0, atol=1e-7)
+        sigma_fd = np.linalg.svd(J_fd, compute_uv=False)[-1]
+        assert sigma_fd < 0.9 * threshold, sigma_fd
+        assert out_h.sigma_min == pytest.approx(sigma_fd, abs=1e-7)
+        assert out_s.sigma_min == pytest.approx(sigma_fd, abs=1e-7)
+        assert out_h.lambda2 >= 0.1 * lam_max**2 and out_s.lambda2 >= 0.1 * lam_max**2
+        # the same law: torque, every term, the references
+        scale = max(1.0, np.abs(tau_s).max())
+        assert np.allclose(tau_h, tau_s, rtol=0, atol=1e-12 * scale)
+        total, ts = hand.terms.total, single.terms
+        for k in ("nc", "ve", "in_", "pl", "ns"):
+            assert np.allclose(getattr(total, k), getattr(ts, k), rtol=0, atol=1e-12 * scale), k
+        assert np.allclose(hand.reference(frame).x, single.reference.x, rtol=0, atol=1e-15)
+        assert np.allclose(hand.predicted_rest_world(frame), single.predicted_rest_world())
+    if single.redundant:
+        assert np.abs(single.terms.ns).max() > 1e-6  # the null-space term was compared
+
+
 # -- (b) every fingertip accelerates as its own model -------------------------------
 def fk_task_coordinate(model, frame_id, rows, q, placement_0, phi_near):
     """r(q) from forward kinematics and log3 (unwrapped near phi_near): the reference."""
