@@ -27,7 +27,9 @@ from sim.physics.hands import (
     load_hand_by_name,
 )
 from sim.physics.plant import friction_rate
+from sim.studies.hand import simulate_hand
 from sim.studies.hands import push_run, study_table
+from sim.world.forces import ConstantForce
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -252,6 +254,76 @@ def test_a_pushed_fingertip_moves_as_its_maxwell_model_in_the_plant(name, error,
     assert ref[-1] / np.linalg.norm(target) == pytest.approx(0.9514, abs=1e-4)
     for t in h.tips[1:]:
         assert 1e3 * np.linalg.norm(res.displacement_world(t), axis=1).max() < others
+    assert np.all(np.isfinite(res.tau)) and not res.saturated.any()
+    assert np.all(np.abs(res.tau) <= h.model.effortLimit)
+
+
+#: Every fingertip of every hand: (name, index of the fingertip).
+EVERY_TIP = [(n, k) for n in HAND_NAMES for k in range(EXPECTED[n][1])]
+#: The run of the every-fingertip test, s: the study's push (0.1 N over [0, 0.2) s) and
+#: long enough that the Maxwell model itself ends within 1% of its rest (99.16%).
+EVERY_TIP_S = 1.2
+
+
+def most_mobile_direction(hand, tip: str) -> np.ndarray:
+    """``tip``'s most mobile direction at q0 (unit, world axes, (3,)): the first left
+    singular vector of the position rows of its task Jacobian."""
+    m = hand.model
+    J = pin.computeFrameJacobian(
+        m, m.createData(), hand.q0, m.getFrameId(tip), pin.LOCAL_WORLD_ALIGNED
+    )
+    rows = ["xyz".index(r) for r in hand.task_rows]
+    d = np.zeros(3)
+    d[rows] = np.linalg.svd(J[:3][rows])[0][:, 0]
+    return d
+
+
+@pytest.mark.parametrize(("name", "k"), EVERY_TIP, ids=[f"{n}-tip{k}" for n, k in EVERY_TIP])
+def test_each_fingertip_pushed_in_turn_moves_as_its_maxwell_model(name, k, hands):
+    """Fingertip k alone pushed with 0.1 N along its most mobile direction over [0, 0.2) s,
+    1.2 s in the plant (trapezoidal, one 1 ms sub-step per period, the exact model, IPL
+    with the hand's default gains): along the push it follows the Maxwell model's
+    closed-form response (matrix exponential) and ends near C_d^-1 ∫F dt = 10 mm (within
+    the model's own 0.084 mm still to go, plus that bound); off the push line it barely
+    moves; every other fingertip stays put; the controller predicts that rest.
+
+    Bounds: those of the first-fingertip test (PUSH_BOUNDS_MM, exact model). Measured on
+    this machine over all 11 fingertips, each along its own most mobile direction: at
+    most 0.00134 mm from the model, 0.0006 mm off the line, 5.4e-5 mm for the unpushed
+    tips (paper_wrist: the wrist couples the fingers; the fixed palms: < 1e-17 mm), the
+    same maxima as over the first fingertips. Four 0.25 ms sub-steps per period change
+    the largest deviation from the model by at most 0.00013 mm: one is accurate enough."""
+    h = hands[name]
+    tip = h.tips[k]
+    F, t_end = 0.1, 0.2
+    d = most_mobile_direction(h, tip)
+    ctrl = h.controller()
+    res = simulate_hand(ctrl, h.plant(), {tip: ConstantForce(F * d, 0.0, t_end)}, EVERY_TIP_S, h.q0)
+    # the push is what the test meant: F along d on [0, t_end), on this tip only
+    F_log = res.force_world[tip]
+    np.testing.assert_allclose(
+        F_log[res.t < t_end], np.outer(np.ones((res.t < t_end).sum()), F * d)
+    )
+    assert not F_log[res.t >= t_end].any()
+    target = res.impulse_world(tip) / h.maxwell_per_axis[2]
+    np.testing.assert_allclose(target, F * t_end / h.maxwell_per_axis[2] * d, atol=1e-12)
+    rows = ["xyz".index(r) for r in h.task_rows]
+    np.testing.assert_allclose(ctrl.predicted_rest_world(tip), target[rows], rtol=0, atol=1e-12)
+    # along the push: the Maxwell model's response; off the line: barely any motion
+    disp = res.displacement_world(tip)
+    along = disp @ d
+    ref = maxwell_response(res.t, F, t_end, *h.maxwell_per_axis)
+    dev, off, others = PUSH_BOUNDS_MM[None]
+    assert 1e3 * np.abs(along - ref).max() < dev
+    assert 1e3 * np.linalg.norm(disp - np.outer(along, d), axis=1).max() < off
+    # it ends near its rest: the model itself is within 1% of it at 1.2 s
+    rest = np.linalg.norm(target)
+    assert 0.99 < ref[-1] / rest < 1.0
+    assert 1e3 * np.linalg.norm(disp[-1] - target) < 1e3 * (rest - ref[-1]) + dev
+    # every other fingertip stays put
+    for other in h.tips:
+        if other != tip:
+            assert 1e3 * np.linalg.norm(res.displacement_world(other), axis=1).max() < others
     assert np.all(np.isfinite(res.tau)) and not res.saturated.any()
     assert np.all(np.abs(res.tau) <= h.model.effortLimit)
 
