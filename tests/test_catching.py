@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from scipy.interpolate import CubicSpline
 
 from maxwell_control import ParameterError
 from sim.physics.finger import FingerParameters
@@ -189,18 +190,63 @@ def test_halving_the_sub_step_moves_the_run_little(mass, speed):
     assert np.linalg.norm(a["log"]["tip"][-1] - b["log"]["tip"][-1]) < 1e-4
 
 
+def replay_ball(t, tip_world, p0, v0, mass, h):
+    """The ball alone, integrated here from (p0 m, v0 m/s) at the sub-step h (s) against
+    one fingertip sphere moving along ``tip_world`` (its centre at the logged times t, m;
+    a cubic spline between them, its derivative the sphere's velocity): the contact law
+    of sim.world.ball written out (k = 2000 N/m, c = 1 N s/m, R = 20 mm, r = 7 mm, the
+    force never pulls; gravity off, g = 0, as the study has it) and semi-implicit Euler,
+    ``v <- v + h (F / m + g)``, ``p <- p + h v``, the force at the sub-step's start.
+    Returns (∫F dt + m g T over the run N s (3,), v at the end m/s (3,))."""
+    k, c, R, r, g = 2000.0, 1.0, 0.020, 0.007, np.zeros(3)
+    n = int(round(t[-1] / h))
+    path = CubicSpline(t, tip_world)
+    ts = np.arange(n) * h
+    centre, velocity = path(ts), path.derivative()(ts)
+    p, v = np.array(p0, dtype=float), np.array(v0, dtype=float)
+    impulse = np.zeros(3)
+    for s in range(n):
+        d = p - centre[s]
+        dist = np.linalg.norm(d)
+        F = np.zeros(3)
+        if R + r - dist > 0.0:
+            normal = d / dist
+            f = k * (R + r - dist) - c * normal @ (v - velocity[s])
+            F = normal * max(f, 0.0)
+        impulse += h * (F + mass * g)
+        v = v + h * (F / mass + g)
+        p = p + h * v
+    return impulse, v
+
+
 def test_impulse_balance_ball_sensor_and_maxwell_rest():
-    r = C.catch_run(0.05, 2.0, "ipl", 0.1)
-    dv = r["log"]["v"][-1] - r["log"]["v"][0]
-    # the ball's momentum change is the contact impulse on it ...
-    assert np.allclose(0.05 * dv, r["impulse_ball_world"], atol=1e-12)
+    """The ball's momentum change over a catch (the simulator's ball) against the impulse
+    recomputed here by :func:`replay_ball`: the contact law and the integration rule
+    written out in the test, driven only by the logged path of the target fingertip (its
+    position per control period, the hand's state) and the ball's start. Independent of
+    the simulator's force and impulse sums (the ball's, the sensor's): a wrong contact
+    force, sign, mass or sub-step rule in the simulator, or a second fingertip touching,
+    would make them differ. Agreement measured on this machine: 5.5e-7 N s of 0.105 N s
+    (the spline between the 1 ms samples); the bound 5e-6 N s. Then, by the simulator's
+    own sums, the sensor's impulse is the ball's momentum change, and the Maxwell model
+    turned it into the rest C_d^-1 ∫F dt."""
+    mass = 0.05
+    assert (C.CONTACT.stiffness, C.CONTACT.damping, C.CONTACT.tip_radius) == (2000.0, 1.0, 0.007)
+    assert C.BALL_RADIUS == 0.020 and not C.CONTACT.tension  # the law replay_ball writes out
+    r = C.catch_run(mass, 2.0, "ipl", 0.1)
+    log = r["log"]
+    dv = log["v"][-1] - log["v"][0]
+    impulse, v_end = replay_ball(log["t"], log["tip"], log["p"][0], log["v"][0], mass, C.SUB_STEP)
+    # the ball's momentum change is the impulse the contact law gives on the logged path ...
+    assert np.allclose(mass * dv, impulse, rtol=0, atol=5e-6)
+    assert np.allclose(v_end, log["v"][-1], rtol=0, atol=5e-6 / mass)
     # ... minus the impulse the sensor reported on the fingertip ...
-    sensed = r["log"]["force_tip"].sum(axis=0) * C.DT
-    assert np.allclose(0.05 * dv, -sensed, atol=1e-12)
+    sensed = log["force_tip"].sum(axis=0) * C.DT
+    assert np.allclose(mass * dv, -sensed, atol=1e-12)
     # ... which the Maxwell model turned into the rest C_d^-1 ∫F dt (the last period's
     # sample not yet seen: the contact is long over)
     assert r["tip_rest_x_mm"] == pytest.approx(1e3 * sensed[0] / C.C_D, abs=1e-9)
-    assert abs(0.05 * dv[0]) > 0.1  # a real impact: more than 0.1 N s
+    assert abs(mass * dv[0]) > 0.1  # a real impact: more than 0.1 N s
 
 
 # -- the study --------------------------------------------------------------------------------
