@@ -47,17 +47,18 @@ advanced to t_{k+1} under the force sample held over the step.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from .deformation import DeformationModel, ReferenceState
-from .exceptions import NumericalError, ParameterError
+from .exceptions import ModelWarning, NumericalError, ParameterError
 from .inverse import DampedInverse
 from .loop_stability import check_sampled_loop
 from .model_checks import check_rk4_stability, check_velocity_loop
-from .robot_model import RobotModel
+from .robot_model import TASK_AXES, RobotModel
 from .validation import (
     all_finite,
     as_finite_vector,
@@ -156,6 +157,30 @@ def nullspace_torque(
     """
     a_0 = K_ns * pin.difference(model, q, q_posture) - D_ns * dq
     return M @ a_0 - MJp @ (J @ a_0)
+
+
+def warn_outside_position_limits(model: pin.Model, q: np.ndarray, what: str) -> None:
+    """A :class:`ModelWarning` naming every joint whose position in ``q`` (rad or m, (nq,))
+    is outside the model's position limits (the URDF's), with its value and limits.
+
+    A configuration a robot reports is where it is, so this warns instead of raising:
+    limits in a robot file are often conservative, but a pose far outside them is more
+    often a wrong ``q`` (units, joint order) than a real one. ``what`` words the message.
+    """
+    lower, upper = model.lowerPositionLimit, model.upperPositionLimit
+    outside = []
+    for joint, name in zip(model.joints[1:], model.names[1:], strict=True):
+        i, n = joint.idx_q, joint.nq
+        if n != joint.nv:  # a continuous joint's (cos, sin): no position limit
+            continue
+        for k in range(i, i + n):
+            if not lower[k] <= q[k] <= upper[k]:
+                outside.append(f"{name} = {q[k]:.6g} (limits [{lower[k]:.6g}, {upper[k]:.6g}])")
+    if outside:
+        warnings.warn(
+            ModelWarning(f"{what} is outside the position limits: " + "; ".join(outside)),
+            stacklevel=3,
+        )
 
 
 class PlasticDeformationController:
@@ -301,6 +326,13 @@ class PlasticDeformationController:
         q is also the null-space posture ``q_p`` of a redundant robot. Then the sampled
         closed loop is checked (:func:`maxwell_control.loop_stability.check_sampled_loop`).
 
+        Inside the singularity damping zone (``sigma_min`` of J below
+        ``singular_threshold``) the loop is not checked, as the linearisation there does
+        not hold (:mod:`maxwell_control.loop_stability`).
+
+        Warns:
+            ModelWarning: q is outside the robot's position limits (each joint named).
+
         Raises:
             ParameterError: q is not a finite (nq,) vector, or the sampled loop is not
                 stable with the margin (the error names the gain to change); then the
@@ -308,6 +340,7 @@ class PlasticDeformationController:
                 here only: after changing a gain or the model, call ``reset`` again.
         """
         q, _ = self.robot.check_configuration("q", q)
+        warn_outside_position_limits(self.robot.model, q, "q at reset")
         self.placement_0 = self.robot.frame_placement_world(q)
         self._q_posture = q.copy()
         self._reference = self._deformation.initial_state()
@@ -338,6 +371,10 @@ class PlasticDeformationController:
         The next :meth:`step` uses it as the state at t_k. For bumpless activation,
         anti-windup and online parameter changes (:mod:`maxwell_control.safety`).
         """
+        if not isinstance(state, ReferenceState):
+            raise ParameterError(
+                "state", state, "must be a ReferenceState (as `reference` gives it)"
+            )
         m = self.robot.task_dim
         parts = [
             as_finite_vector(f"state.{k}", getattr(state, k), m)
@@ -388,7 +425,8 @@ class PlasticDeformationController:
         return self._last
 
     def predicted_rest_world(self) -> np.ndarray:
-        """Rest displacement from r_0 once the force is gone (Maxwell: C_d^-1 ∫F dt), m."""
+        """Rest displacement from r_0 once the force is gone (Maxwell: C_d^-1 ∫F dt), m
+        (rad on rotation rows), world axes."""
         return self._deformation.rest_position(self._reference)
 
     def pseudo_inverse(self, J: np.ndarray) -> np.ndarray:
@@ -403,7 +441,10 @@ class PlasticDeformationController:
             q: Joint positions, rad (nq,).
             dq: Joint velocities, rad/s (nv,).
             force_world: Measured external force on the endpoint, task rows in world
-                axes (m,): N for position rows, N m for rotation rows.
+                axes (m,): N for position rows; for rotation rows N m, the torque about
+                the end-effector frame's origin (the frame Jacobian is Pinocchio's
+                ``LOCAL_WORLD_ALIGNED`` one). A wrench measured elsewhere (a wrist sensor)
+                is moved to that point first: ``tau_ee = tau_s + (p_s - p_ee) x f``.
 
         Returns:
             tau: Commanded joint torque, N m (nv,), a new array. The terms are in
@@ -420,7 +461,7 @@ class PlasticDeformationController:
             raise ParameterError("reset", None, "call reset(q) before the first step")
         q = as_finite_vector("q", q, self.robot.nq)
         dq = as_finite_vector("dq", dq, self.robot.nv)
-        F = as_finite_vector("force_world", force_world, self.robot.task_dim)
+        F = self._checked_force(force_world)
         out = self.evaluate(q, dq, F, self._reference, self._phi)
         _freeze(out)  # the record of the step: read-only, so it can be kept as the state
         self._last = out
@@ -428,6 +469,23 @@ class PlasticDeformationController:
         self._phi = out.phi
         self.tau = out.tau.copy()
         return out.tau.copy()
+
+    def _checked_force(self, force_world) -> np.ndarray:
+        """``force_world`` as a checked (m,) float array; a wrong size names the task rows."""
+        robot = self.robot
+        try:
+            return as_finite_vector("force_world", force_world, robot.task_dim)
+        except ParameterError as err:
+            if "shape" not in err.reason:
+                raise
+            axis_of = {i: name for name, i in TASK_AXES.items()}
+            rows = [axis_of[int(i)] for i in robot.task_rows]
+            raise ParameterError(
+                "force_world",
+                force_world,
+                f"{err.reason}: give the task rows {rows} of the measured force (in world "
+                "axes), not the whole wrench",
+            ) from None
 
     def evaluate(
         self,

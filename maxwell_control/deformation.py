@@ -4,6 +4,9 @@ Each model is a linear mechanical network of a virtual mass ``M``, spring ``K`` 
 damper ``C`` (all (n, n) symmetric positive definite matrices, SI units: kg, N/m, N s/m)
 driven by the measured external force ``F`` (N, world axes). The endpoint displacement
 ``x`` (m) is measured from the deformation equilibrium point ``r_0`` in world axes.
+On the rotation rows of a pose task the same entries are rotational: ``x`` in rad (the
+rotation vector of :mod:`maxwell_control.rotation`), ``F`` a torque in N m, ``M`` in
+kg m^2, ``K`` in N m/rad and ``C`` in N m s/rad.
 
 Every model is written as
 
@@ -42,13 +45,13 @@ from .validation import as_matrix, as_positive_scalar
 
 @dataclass
 class ReferenceState:
-    """State of a deformation model, all in world axes.
+    """State of a deformation model, all in world axes (rotation rows: rad, rad/s, N m s).
 
     Attributes:
-        x: Displacement from the equilibrium point r_0, m, shape (n,).
-        dx: Velocity, m/s, shape (n,).
+        x: Displacement from the equilibrium point r_0, m (rad on rotation rows), (n,).
+        dx: Velocity, m/s (rad/s), shape (n,).
         internal: The model's internal state ``w`` (see the model), shape (n,).
-        impulse: ``∫F dt`` since the last reset, N s, shape (n,).
+        impulse: ``∫F dt`` since the last reset, N s (N m s), shape (n,).
     """
 
     x: np.ndarray

@@ -62,7 +62,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from .controller import TorqueTerms, nullspace_torque, posture_gains
+from .controller import (
+    TorqueTerms,
+    nullspace_torque,
+    posture_gains,
+    warn_outside_position_limits,
+)
 from .deformation import DeformationModel, ReferenceState
 from .exceptions import NumericalError, ParameterError
 from .inverse import DampedInverse, smallest_singular_value
@@ -330,8 +335,12 @@ class MultiFingertipController:
                 reset and ``step`` refuses to run. Inside the singularity damping zone the
                 loop is not checked (``loop_spectral_radius`` is NaN), as in
                 :func:`maxwell_control.loop_stability.check_sampled_loop`.
+
+        Warns:
+            ModelWarning: q is outside the hand's position limits (each joint named).
         """
         q = as_finite_vector("q", q, self.nq)
+        warn_outside_position_limits(self.model, q, "q at reset")
         self._placements = tuple(r.frame_placement_world(q) for r in self.robots)
         self._q_posture = q.copy()
         self._references = _initial_references(self.tasks)

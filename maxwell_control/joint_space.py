@@ -111,7 +111,7 @@ class JointReferenceMixin:
             robot = self.robot
             q = as_finite_vector("q", q, robot.nq)
             dq = as_finite_vector("dq", dq, robot.nv)
-            force_world = as_finite_vector("force_world", force_world, robot.task_dim)
+            force_world = self._checked_force(force_world)
             ref = self.reference
             self.joint_reference.update(ref.x, ref.dx)
         return super().step(q, dq, force_world)

@@ -19,6 +19,16 @@ def _real_array(name: str, value: Any) -> np.ndarray:
         isinstance(value, list | tuple) and any(isinstance(v, complex) for v in np.ravel(value))
     ):
         raise ParameterError(name, value, "must be real (complex input is not accepted)")
+    if isinstance(value, np.ndarray):
+        text = value.dtype.kind in "SU" or (
+            value.dtype.kind == "O" and any(isinstance(v, str | bytes) for v in value.flat)
+        )
+    elif isinstance(value, list | tuple):
+        text = any(isinstance(v, str | bytes | np.str_ | np.bytes_) for v in np.ravel(value))
+    else:
+        text = isinstance(value, str | bytes)
+    if text:
+        raise ParameterError(name, value, "must be numeric, not text")
     try:
         return np.array(value, dtype=float)
     except OverflowError as exc:

@@ -126,7 +126,7 @@ def test_the_endpoint_accelerates_as_the_deformation_model(name, task, ipl, rng)
     ("finger", None, [0.0, 0.1]),
     ("ur5", "pose", [0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0]),
     ("ur5", "position", [0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0]),  # redundant
-    ("panda", "pose", [0.0, 0.0, 0.0, -0.07, 0.0, 3.0, 0.78]),  # redundant
+    ("panda", "pose", [0.0, 0.0, 0.0, -0.08, 0.0, 3.0, 0.78]),  # redundant, inside its limits
 ])  # fmt: skip
 def test_the_damped_inverse_is_the_formula_inside_the_damping_zone(name, task, q, rng):
     """``M J^+ = J^T (J M^-1 J^T + lambda^2 s I)^-1``, ``s = u^T M^-1 u`` (u: the right

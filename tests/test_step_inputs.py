@@ -121,3 +121,83 @@ def test_all_finite_agrees_with_numpy_on_a_seeded_population():
         assert all_finite(a) is expected, a
         checked[expected] += 1
     assert min(checked.values()) > 500  # both outcomes sampled often
+
+
+@pytest.mark.parametrize(
+    "text", ["1e4", ["1e4", "1e4", "1e4"], np.array(["1", "2", "3"]), b"1", [1.0, "2", 3.0]]
+)
+def test_text_is_not_a_number(text):
+    """A gain or an input given as text is rejected by name (numpy would parse "1e4")."""
+    with pytest.raises(ParameterError, match="numeric, not text") as info:
+        PlasticDeformationController(load_robot("ur5"), MaxwellModel(*LIN, dim=3), G_p=text)
+    assert info.value.name == "G_p"
+    c = ur5_controller()
+    c.reset(np.array(robot_spec("ur5").q0))
+    with pytest.raises(ParameterError, match="numeric, not text") as info:
+        c.step(c.robot.neutral(), np.zeros(6), text)
+    assert info.value.name == "force_world"
+
+
+def test_set_reference_names_a_state_that_is_not_one():
+    c = finger_controller()
+    c.reset(np.array(robot_spec("finger").q0))
+    before = c.reference
+    with pytest.raises(ParameterError, match="ReferenceState") as info:
+        c.set_reference([0.0, 0.0])
+    assert info.value.name == "state"
+    after = c.reference
+    assert all(np.array_equal(getattr(before, k), getattr(after, k)) for k in ("x", "dx"))
+
+
+def test_a_whole_wrench_for_a_position_task_names_the_task_rows():
+    c = ur5_controller()
+    q0 = np.array(robot_spec("ur5").q0)
+    c.reset(q0)
+    with pytest.raises(ParameterError, match=r"task rows \['x', 'y', 'z'\]") as info:
+        c.step(q0, np.zeros(6), np.zeros(6))
+    assert info.value.name == "force_world"
+
+
+def test_reset_warns_by_joint_outside_the_position_limits():
+    """Each joint outside the robot file's limits is named with its value; inside the
+    limits (and on a continuous joint, whose (cos, sin) has none) nothing is said."""
+    import warnings
+
+    from maxwell_control import ModelWarning
+
+    c = ur5_controller()
+    q0 = np.array(robot_spec("ur5").q0)
+    lower, upper = c.robot.model.lowerPositionLimit, c.robot.model.upperPositionLimit
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        c.reset(q0)
+        c.reset(np.clip(q0, lower, upper))
+    q = q0.copy()
+    q[2] = upper[2] + 0.5  # the elbow, limited to ±pi
+    q[4] = lower[4] - 0.25
+    with pytest.warns(ModelWarning) as rec:
+        c.reset(q)
+    text = str(rec[0].message)
+    names = c.robot.model.names
+    assert f"{names[3]} = {q[2]:.6g}" in text and f"{names[5]} = {q[4]:.6g}" in text
+    assert names[1] not in text and names[2] not in text  # the joints inside their limits
+
+
+def test_a_continuous_joint_has_no_position_limit_to_warn_about():
+    import warnings
+
+    import pinocchio as pin
+    from small_urdfs import chain_urdf
+
+    from maxwell_control.controller import warn_outside_position_limits
+
+    model = pin.buildModelFromXML(chain_urdf(types=("revolute", "continuous", "revolute")))
+    q = pin.neutral(model)
+    q[1:3] = np.cos(3.0), np.sin(3.0)  # the continuous joint at 3 rad
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warn_outside_position_limits(model, q, "q")
+    q[0] = 3.5  # past the revolute joint's 2.9 rad
+    with pytest.warns(UserWarning, match="outside the position limits: joint") as rec:
+        warn_outside_position_limits(model, q, "q")
+    assert str(rec[0].message).count("=") == 1
