@@ -40,6 +40,7 @@ from .robots import (
     robot_spec,
     spec_from_urdf,
 )
+from .sensor_frame import WrenchSensor, sensor_force_to_world
 
 __all__ = [
     "TASK_PRESETS",
@@ -60,6 +61,7 @@ __all__ = [
     "UrdfReport",
     "TorqueTerms",
     "VoigtModel",
+    "WrenchSensor",
     "ZenerModel",
     "armature_from_transmissions",
     "example_robot_data_dir",
@@ -71,6 +73,7 @@ __all__ = [
     "register_robot",
     "resolve_package_uri",
     "rk4_step",
+    "sensor_force_to_world",
     "robot_names",
     "robot_spec",
     "spec_from_urdf",

@@ -228,7 +228,7 @@ class PlasticDeformationController:
         stability_margin: float = 1e-6,
     ) -> None:
         if not isinstance(robot, RobotModel):
-            raise ParameterError("robot", robot, "must be a RobotModel")
+            raise ParameterError("robot", type(robot).__name__, "must be a RobotModel")
         self.robot = robot
         m, nv = robot.task_dim, robot.nv
         self.dt = as_positive_scalar("dt", dt)

@@ -58,7 +58,7 @@ class PlanarTwoJointController(PlasticDeformationController):
         stability_margin: float = 1e-6,
     ) -> None:
         if not isinstance(robot, RobotModel):
-            raise ParameterError("robot", robot, "must be a RobotModel")
+            raise ParameterError("robot", type(robot).__name__, "must be a RobotModel")
         if not (robot.nq == robot.nv == 2 and robot.task_dim == 2 and not robot.has_rotation):
             raise ParameterError(
                 "robot",

@@ -273,7 +273,9 @@ class MultiFingertipController:
         if isinstance(model, RobotModel):
             model, source = model.model, model.source
         if not isinstance(model, pin.Model):
-            raise ParameterError("model", model, "must be a pinocchio.Model or a RobotModel")
+            raise ParameterError(
+                "model", type(model).__name__, "must be a pinocchio.Model or a RobotModel"
+            )
         tasks = tuple(tasks)
         if not tasks or not all(isinstance(t, FingertipTask) for t in tasks):
             raise ParameterError("tasks", tasks, "must be a non-empty sequence of FingertipTask")

@@ -212,7 +212,7 @@ class RobotModel:
         source: str = "pinocchio model",
     ) -> None:
         if not isinstance(model, pin.Model):
-            raise ParameterError("model", model, "must be a pinocchio.Model")
+            raise ParameterError("model", type(model).__name__, "must be a pinocchio.Model")
         self.model = pin.Model(model)
         self.data = self.model.createData()
         self._fk_data = self.model.createData()

@@ -201,3 +201,12 @@ def test_a_continuous_joint_has_no_position_limit_to_warn_about():
     with pytest.warns(UserWarning, match="outside the position limits: joint") as rec:
         warn_outside_position_limits(model, q, "q")
     assert str(rec[0].message).count("=") == 1
+
+
+def test_a_pinocchio_model_for_a_robot_model_is_named_by_its_type():
+    """The error names the type, not a dump of the whole model."""
+    robot = load_robot("ur5")
+    with pytest.raises(ParameterError, match="must be a RobotModel") as info:
+        PlasticDeformationController(robot.model, MaxwellModel(*LIN, dim=3))
+    assert info.value.name == "robot" and info.value.value == "Model"
+    assert len(str(info.value)) < 100

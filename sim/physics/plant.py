@@ -126,7 +126,7 @@ class Plant:
         integrator: str = "euler",
     ) -> None:
         if not isinstance(robot, RobotModel):
-            raise ParameterError("robot", robot, "must be a RobotModel")
+            raise ParameterError("robot", type(robot).__name__, "must be a RobotModel")
         self.robot = robot
         self.model = robot.model
         self.data = self.model.createData()
