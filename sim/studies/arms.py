@@ -59,7 +59,7 @@ from sim.loop.runner import SimulationResult, simulate
 from sim.physics.errors import ArmError, InjectedError, apply_model_errors
 from sim.physics.friction import JointLimit
 from sim.physics.plant import Plant
-from sim.world.forces import ForceProfile
+from sim.world.forces import WrenchPulse
 
 ARM_SCENARIOS = ("push", "twist", "planar")
 #: The default friction of a joint whose URDF gives none: this rate (1/s) times M_q[i, i](q0).
@@ -73,23 +73,6 @@ TRUE_FRICTION = {"ur5": 2.0, "panda": 1.0, "double_pendulum": 0.05, "finger": 0.
 LINEAR = (2.0, 2000.0, 50.0)  # M_d kg, K_d N/m, C_d N s/m
 ANGULAR = (0.05, 250.0, 2.5)  # kg m^2, N m/rad, N m s/rad
 PLANAR = (0.5, 100.0, 2.0)  # the paper's
-
-
-class WrenchPulse(ForceProfile):
-    """A constant wrench ``[force N; torque N m]`` (world axes) on [t_start, t_end)."""
-
-    def __init__(self, wrench_world, t_start: float = 0.0, t_end: float = 0.5) -> None:
-        w = np.asarray(wrench_world, dtype=float).reshape(-1)
-        if w.shape != (6,) or not np.all(np.isfinite(w)):
-            raise ParameterError("wrench_world", wrench_world, "must be 6 finite numbers")
-        if not (np.isfinite(t_start) and np.isfinite(t_end) and t_end > t_start):
-            raise ParameterError("t_end", t_end, f"must be finite and > t_start={t_start}")
-        self.wrench_world, self.t_start, self.t_end = w, float(t_start), float(t_end)
-        self.end_time = self.t_end
-        self._zero = np.zeros(6)
-
-    def __call__(self, t: float) -> np.ndarray:
-        return self.wrench_world if self.t_start <= t < self.t_end else self._zero
 
 
 @functools.lru_cache(maxsize=64)

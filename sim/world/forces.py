@@ -1,7 +1,8 @@
 """Force profiles: the external force on the fingertip over time, N, world frame.
 
 Each profile is called with the time t (s) and returns the force as a (3,) world vector
-(the planar finger uses x and y). ``end_time`` is when the force stops for good (s), so
+(the planar finger uses x and y); :class:`WrenchPulse` returns a wrench (6,), force and
+torque, for a pose task. ``end_time`` is when the force stops for good (s), so
 that runners can size the settling time.
 """
 
@@ -131,3 +132,22 @@ class CallableForce(ForceProfile):
 
     def __call__(self, t: float) -> np.ndarray:
         return _as_world("force_world", self.fn(t))
+
+
+class WrenchPulse(ForceProfile):
+    """A constant wrench ``[force N; torque N m]`` (world axes; the torque about the tip
+    frame's origin, as :meth:`sim.physics.plant.Plant.step` applies it) on [t_start, t_end), s.
+    """
+
+    def __init__(self, wrench_world, t_start: float = 0.0, t_end: float = 0.5) -> None:
+        w = as_finite_vector("wrench_world", wrench_world, 6)
+        if not (np.isfinite(t_start) and np.isfinite(t_end) and t_end > t_start):
+            raise ParameterError("t_end", t_end, f"must be finite and > t_start={t_start}")
+        self.wrench_world, self.t_start, self.t_end = w, float(t_start), float(t_end)
+        self.end_time = self.t_end
+        self._zero = np.zeros(6)
+        w.setflags(write=False)  # returned by every call: shared, so read-only
+        self._zero.setflags(write=False)
+
+    def __call__(self, t: float) -> np.ndarray:
+        return self.wrench_world if self.t_start <= t < self.t_end else self._zero
