@@ -7,7 +7,7 @@ import pytest
 from small_urdfs import chain_urdf, hand_arm_urdf
 
 from benchmarks.arm_plant import DT, reference_rk4, torque_profile
-from maxwell_control import RobotModel, SimulationDivergedError
+from maxwell_control import ParameterError, RobotModel, SimulationDivergedError
 from maxwell_control.robots import load_robot, robot_spec
 from sim.physics.friction import JointLimit
 from sim.physics.plant import Plant, friction_rate
@@ -63,9 +63,14 @@ def test_stiff_friction_of_1e6_per_second_is_stable_and_decays(tmp_path):
     quasi_static = -g / robot.viscous_friction
     assert np.abs(quasi_static).max() > 0.05
     assert np.allclose(plant.dq, quasi_static, rtol=0.02, atol=1e-3)
-    # the explicit plant at the same friction diverges, and says so
+    # the explicit plant cannot integrate that friction: its reset says so (dt_sub lambda
+    # >= 2), and forced past the check by stepping from a state set without reset, the
+    # explicit scheme diverges, and says so too
     euler = Plant(robot, dt_sub=5e-4, saturate=False)
-    euler.reset(q0, np.array([5.0, -5.0, 5.0, -5.0]))
+    with pytest.raises(ParameterError, match="integrator='rk4'") as refused:
+        euler.reset(q0, np.array([5.0, -5.0, 5.0, -5.0]))
+    assert refused.value.name == "integrator"
+    euler.q, euler.dq = q0.copy(), np.array([5.0, -5.0, 5.0, -5.0])
     with pytest.raises(SimulationDivergedError) as info:
         for _ in range(200):
             euler.step(np.zeros(4), np.zeros(3), DT)
@@ -84,11 +89,8 @@ def test_light_wrist_arm_with_urdf_damping_runs_on_the_rk4_plant():
     for _ in range(500):
         plant.step(np.zeros(robot.nv), np.zeros(3), DT)
     assert np.all(np.isfinite(plant.q)) and np.abs(plant.dq).max() < 50.0
-    euler = Plant(robot, dt_sub=5e-4)
-    euler.reset(q0)
-    with pytest.raises(SimulationDivergedError):
-        for _ in range(500):
-            euler.step(np.zeros(robot.nv), np.zeros(3), DT)
+    with pytest.raises(ParameterError, match="explicit viscous friction"):
+        Plant(robot, dt_sub=5e-4).reset(q0)  # the 'euler' plant would diverge
 
 
 def test_rk4_plant_runs_continuous_and_prismatic_joints(tmp_path):

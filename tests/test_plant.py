@@ -1,6 +1,7 @@
 """The true plant: sub-step accuracy, force application, saturation, friction."""
 
 import dataclasses
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -153,3 +154,27 @@ def test_plant_rejects_bad_input(q_initial):
         plant.step(np.zeros(2), np.zeros(3), 1.3e-3)
     with pytest.raises(ParameterError, match="dt_sub"):
         Plant(finger_model(), dt_sub=-1.0)
+
+
+def test_the_euler_plant_refuses_friction_it_cannot_integrate():
+    """A robot file with friction and no armature (xarm7: dt_sub lambda = 7.2 at 0.5 ms)
+    diverged within 0.06 s; reset now names the integrator, the rate and a stable dt_sub,
+    and the plant the message suggests runs."""
+    from maxwell_control import load_robot, robot_spec
+    from sim.physics.plant import friction_rate
+
+    robot = load_robot("xarm7", task_rows="position")
+    q0 = np.array(robot_spec("xarm7").q0)
+    rate = friction_rate(robot.model, q0, robot.model.damping)
+    with pytest.raises(ParameterError, match="integrator='rk4'") as info:
+        Plant(robot).reset(q0)
+    assert info.value.name == "integrator"
+    h = float(re.search(r"dt_sub < ([\d.e+-]+) s", info.value.reason).group(1))
+    assert h == pytest.approx(2.0 / rate, rel=1e-2)
+    slow = Plant(robot, dt_sub=0.9 * h)
+    slow.reset(q0)  # below the limit: accepted, and it runs
+    slow.dq[:] = 0.1
+    for _ in range(20):
+        slow.step(np.zeros(robot.nv), np.zeros(3), slow.dt_sub)
+    assert np.all(np.isfinite(slow.dq))
+    Plant(robot, integrator="rk4").reset(q0)

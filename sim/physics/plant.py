@@ -88,6 +88,9 @@ _WORLD = pin.Convention.WORLD
 INTEGRATORS = ("euler", "trapezoidal", "rk4")
 #: h lambda_max(M^-1 B) above which the "rk4" plant uses its stiff (implicit) scheme.
 RK4_STIFF_LIMIT = 0.5
+#: h lambda from which the explicit friction of the 'euler' scheme grows: its velocity
+#: decays by 1 - h lambda per sub-step
+EULER_FRICTION_LIMIT = 2.0
 #: A joint speed above this (rad/s or m/s) means the simulation diverged.
 DIVERGED_SPEED = 1e6
 
@@ -191,7 +194,14 @@ class Plant:
         self.t = 0.0
 
     def reset(self, q, dq=None) -> None:
-        """Set the state: q (rad, (nq,)), dq (rad/s, (nv,), zero by default)."""
+        """Set the state: q (rad, (nq,)), dq (rad/s, (nv,), zero by default).
+
+        Raises:
+            ParameterError: named ``integrator``, when the 'euler' scheme's explicit
+                viscous friction is unstable at q: ``dt_sub lambda >= 2`` with ``lambda =
+                lambda_max(M_q(q)^-1 B)`` (a robot file with friction and no armature);
+                the message gives the largest stable dt_sub and names the 'rk4' plant.
+        """
         self.q = as_finite_vector("q", q, self.model.nq).copy()
         self.dq = (
             np.zeros(self.model.nv) if dq is None else as_finite_vector("dq", dq, self.model.nv)
@@ -201,6 +211,18 @@ class Plant:
         self.t = 0.0
         if self.friction is not None:
             self.friction.unconverged_solves = 0
+        if self.integrator == "euler":
+            rate = friction_rate(self.model, self.q, self.damping)
+            if self.dt_sub * rate >= EULER_FRICTION_LIMIT:
+                raise ParameterError(
+                    "integrator",
+                    self.integrator,
+                    f"explicit viscous friction at dt_sub = {self.dt_sub} s is unstable for "
+                    f"this robot at q: dt_sub lambda = {self.dt_sub * rate:.3g} >= "
+                    f"{EULER_FRICTION_LIMIT:g} (lambda = lambda_max(M_q^-1 B) = {rate:.4g} "
+                    "1/s: friction without armature); use integrator='rk4' (implicit "
+                    f"friction where stiff) or dt_sub < {EULER_FRICTION_LIMIT / rate:.3g} s",
+                )
         if self._rk4:
             self._has_damping = bool(np.any(self.damping))
             self.friction_rate = friction_rate(self.model, self.q, self.damping)
