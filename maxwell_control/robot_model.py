@@ -627,12 +627,40 @@ def build_checked_model(
     return lock_joints(model, locked_joints, locked_positions, source)
 
 
-def build_model_from_xml(xml_text: str, source: str = "<urdf string>") -> pin.Model:
-    """Build a Pinocchio model from URDF text, turning parser failures into ModelError."""
+def parse_urdf_xml(xml_text: str, source: str = "<urdf string>") -> ET.Element:
+    """The ``<robot>`` root of URDF text, checked before Pinocchio's parser sees it.
+
+    urdfdom (Pinocchio's URDF parser) prints its complaints on stderr, where Python cannot
+    catch them (``Error: No name given for the robot.``), before Pinocchio raises; the
+    structure it needs is checked here first: well-formed XML whose root is ``<robot>``
+    with a non-empty ``name``.
+
+    Raises:
+        ModelError: the text is not XML, or its root is not a named ``<robot>``.
+    """
     try:
-        ET.fromstring(xml_text)
+        root = ET.fromstring(xml_text)
     except ET.ParseError as exc:
         raise ModelError(source, f"malformed XML: {exc}") from exc
+    if root.tag != "robot":
+        raise ModelError(
+            source, f"not a URDF: the root element is <{root.tag}>, not <robot>", value=root.tag
+        )
+    if not (root.get("name") or "").strip():
+        raise ModelError(
+            source,
+            "not a usable URDF: the <robot> element has no name (URDF requires "
+            '<robot name="...">; Pinocchio\'s parser rejects the file)',
+            element="robot",
+            value=root.get("name"),
+        )
+    return root
+
+
+def build_model_from_xml(xml_text: str, source: str = "<urdf string>") -> pin.Model:
+    """Build a Pinocchio model from URDF text, turning parser failures into ModelError
+    (the text is checked by :func:`parse_urdf_xml` first)."""
+    parse_urdf_xml(xml_text, source)
     try:
         return pin.buildModelFromXML(xml_text)
     except (RuntimeError, ValueError) as exc:

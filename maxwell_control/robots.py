@@ -59,6 +59,7 @@ from .robot_model import (
     find_frame,
     frame_type_name,
     lock_joints,
+    parse_urdf_xml,
 )
 
 ERD_DISTRIBUTION = "example-robot-data"
@@ -700,10 +701,7 @@ def inspect_urdf(urdf: str | os.PathLike, search: Sequence[Path] | None = None) 
 
     path = Path(urdf)
     xml_text, source = _read_urdf(path)
-    try:
-        root = ET.fromstring(xml_text)
-    except ET.ParseError as exc:
-        raise ModelError(source, f"malformed XML: {exc}") from exc
+    root = parse_urdf_xml(xml_text, source)
     folders = list(search) if search is not None else []
     if search is None:
         try:
@@ -729,10 +727,7 @@ def inspect_urdf(urdf: str | os.PathLike, search: Sequence[Path] | None = None) 
     except Exception as exc:  # yourdfpy raises a variety of parser errors
         raise ModelError(source, f"yourdfpy could not read it: {exc}") from exc
     valid = bool(robot.validate())
-    try:
-        model = pin.buildModelFromXML(xml_text)
-    except (RuntimeError, ValueError) as exc:
-        raise ModelError(source, f"Pinocchio could not build the model: {exc}") from exc
+    model = build_model_from_xml(xml_text, source)
     return UrdfReport(
         path=path,
         robot_name=robot.robot.name,
