@@ -31,6 +31,7 @@ parsers ignore the extra element. ``armature=`` overrides it.
 from __future__ import annotations
 
 import os
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -39,7 +40,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import FrameNotFoundError, ModelError, ParameterError
+from .exceptions import FrameNotFoundError, ModelError, ModelWarning, ParameterError
 from .model_checks import check_urdf_physics
 from .rotation import (
     left_jacobian_inverse,
@@ -248,9 +249,9 @@ class RobotModel:
         cls,
         urdf: str | os.PathLike,
         ee_frame: str,
-        task_rows: str | Sequence[str | int] = ("x", "y"),
+        task_rows: str | Sequence[str | int] | None = None,
         armature: Sequence[float] | None = None,
-        locked_joints: Sequence[str] = (),
+        locked_joints: Sequence[str] | None = None,
         locked_positions: Sequence[float] | None = None,
         check_physics: bool = True,
     ) -> RobotModel:
@@ -259,11 +260,17 @@ class RobotModel:
         Args:
             urdf: Path to a ``.urdf`` file, or the XML text itself.
             ee_frame: End-effector frame name.
-            task_rows: Controlled rows of the frame twist (see the class).
-            armature: Reflected rotor inertia per joint velocity, kg m^2; by default read
-                from the URDF's transmissions (zero where none is given).
+            task_rows: Controlled rows of the frame twist (see the class). Not given: the
+                planar finger's ``("x", "y")``, with a :class:`ModelWarning` when the model
+                has more than 2 joint velocities (pass it: ``"position"``, ``"pose"``...).
+            armature: Reflected rotor inertia per joint velocity of the file (locked joints
+                included), kg m^2, finite and >= 0; by default read from the URDF's
+                transmissions (zero where none is given).
             locked_joints: Joint names to lock (removed from the model with Pinocchio's
-                ``buildReducedModel``), e.g. the Panda's two finger joints.
+                ``buildReducedModel``), e.g. the Panda's two finger joints. Not given:
+                none, with a :class:`ModelWarning` naming the joints that ``load_robot``'s
+                gripper rule would lock (:func:`maxwell_control.robots.gripper_joints`);
+                ``()`` keeps every joint without the warning.
             locked_positions: Positions (rad or m) the locked joints are held at, one per
                 locked joint; the model's neutral positions by default.
             check_physics: Run the robot-file checks of
@@ -274,11 +281,49 @@ class RobotModel:
             ModelError: the file is missing, malformed or fails the checks (naming the
                 file, the element and the value).
             FrameNotFoundError: ``ee_frame`` is missing or ambiguous.
+            ParameterError: ``armature`` is not finite, negative or of the wrong length.
+
+        Warns:
+            ModelWarning: ``task_rows`` or ``locked_joints`` not given where the default
+                is doubtful (above).
         """
         xml_text, source = _read_urdf(urdf)
         model = build_checked_model(
-            xml_text, source, locked_joints, locked_positions, check_physics, armature
+            xml_text,
+            source,
+            () if locked_joints is None else locked_joints,
+            locked_positions,
+            check_physics,
+            armature,
         )
+        if locked_joints is None:
+            from .robots import gripper_joints  # robots builds on this module
+
+            grippers = gripper_joints(model, xml_text)
+            if grippers:
+                warnings.warn(
+                    ModelWarning(
+                        f"{source}: joints {grippers} look like gripper or finger joints "
+                        "(load_robot's rule, maxwell_control.robots.gripper_joints) and move "
+                        f"as arm joints here (nv={model.nv}); lock them with "
+                        f"locked_joints={grippers} (load_robot holds them at 0, clipped into "
+                        "their limits: locked_positions=), or pass locked_joints=() to keep "
+                        "them"
+                    ),
+                    stacklevel=2,
+                )
+        if task_rows is None:
+            task_rows = TASK_PRESETS["planar"]
+            if model.nv > len(task_rows):
+                warnings.warn(
+                    ModelWarning(
+                        f"{source}: task_rows not given: the planar finger's default "
+                        f"('x', 'y') is used on a model with nv={model.nv} joint velocities; "
+                        "pass task_rows= (e.g. 'position', 'pose', or rows such as "
+                        "('x', 'y', 'z')) to choose the task"
+                    ),
+                    stacklevel=2,
+                )
         return cls(model, ee_frame, task_rows, source=source)
 
     # -- quantities -------------------------------------------------------------------
@@ -621,7 +666,7 @@ def build_checked_model(
     if armature is None:
         model.armature = armature_from_transmissions(xml_text, model, source)
     else:
-        model.armature = as_finite_vector("armature", armature, model.nv)
+        model.armature = _checked_armature(armature, model)
     if check_physics:
         check_urdf_physics(xml_text, model, source, locked_joints)
     return lock_joints(model, locked_joints, locked_positions, source)
@@ -655,6 +700,27 @@ def parse_urdf_xml(xml_text: str, source: str = "<urdf string>") -> ET.Element:
             value=root.get("name"),
         )
     return root
+
+
+def _checked_armature(armature, model: pin.Model) -> np.ndarray:
+    """``armature`` (kg m^2, one per joint velocity of ``model``) as a checked array."""
+    arm = as_finite_vector("armature", armature)
+    if arm.shape != (model.nv,):
+        raise ParameterError(
+            "armature",
+            armature,
+            f"needs one reflected rotor inertia (kg m^2) per joint velocity of the file "
+            f"(locked joints included): {model.nv} for joints {list(model.names)[1:]}, "
+            f"got {arm.size}",
+        )
+    negative = np.flatnonzero(arm < 0.0)
+    if negative.size:
+        raise ParameterError(
+            "armature",
+            armature,
+            f"a reflected rotor inertia is >= 0 kg m^2; entries {negative.tolist()} are negative",
+        )
+    return arm
 
 
 def build_model_from_xml(xml_text: str, source: str = "<urdf string>") -> pin.Model:

@@ -102,3 +102,91 @@ def test_bad_task_rows():
         RobotModel.from_urdf(finger_urdf(), TIP_FRAME, ("x", "x"))
     with pytest.raises(ParameterError, match="task_rows"):
         RobotModel.from_urdf(finger_urdf(), TIP_FRAME, ("w",))
+
+
+def _erd_file(name):
+    from maxwell_control.robots import robot_spec
+
+    return robot_spec(name).urdf()
+
+
+def _no_model_warning(load):
+    import warnings
+
+    from maxwell_control import ModelWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ModelWarning)
+        return load()
+
+
+def test_default_task_rows_warn_on_an_arm_and_not_on_the_finger():
+    from maxwell_control import ModelWarning
+
+    with pytest.warns(ModelWarning, match=r"task_rows not given.*nv=7") as rec:
+        arm = RobotModel.from_urdf(_erd_file("xarm7"), "link_eef")
+    assert "xarm7.urdf" in str(rec[0].message) and arm.task_rows.tolist() == [0, 1]
+    chosen = _no_model_warning(lambda: RobotModel.from_urdf(_erd_file("xarm7"), "link_eef", "pose"))
+    assert chosen.task_dim == 6
+    finger = _no_model_warning(lambda: RobotModel.from_urdf(finger_urdf(), TIP_FRAME))
+    assert finger.task_rows.tolist() == [0, 1]  # the finger's usage is unchanged
+
+
+def test_gripper_joints_left_moving_warn_naming_them_and_how_to_lock():
+    from maxwell_control import ModelWarning, load_robot
+
+    path = _erd_file("z1")
+    with pytest.warns(ModelWarning, match="jointGripper") as rec:
+        loose = RobotModel.from_urdf(path, "gripperMover", "pose")
+    text = str(rec[0].message)
+    assert "locked_joints=['jointGripper']" in text and "locked_joints=()" in text
+    assert loose.nq == 7
+    locked = _no_model_warning(
+        lambda: RobotModel.from_urdf(path, "gripperMover", "pose", locked_joints=["jointGripper"])
+    )
+    assert locked.nq == load_robot("z1").nq == 6
+    kept = _no_model_warning(
+        lambda: RobotModel.from_urdf(path, "gripperMover", "pose", locked_joints=())
+    )
+    assert kept.nq == 7  # () keeps them, knowingly
+
+
+def test_the_gripper_warning_names_what_load_robot_locks_on_every_discovered_arm():
+    import warnings
+
+    from maxwell_control import ModelWarning
+    from maxwell_control.robots import list_robots, robot_spec
+
+    rows = [r for r in list_robots() if r["origin"] in ("curated", "example-robot-data")]
+    with_grippers = 0
+    for row in rows:
+        spec = robot_spec(row["name"])
+        with warnings.catch_warnings(record=True) as rec:
+            warnings.simplefilter("always", ModelWarning)
+            RobotModel.from_urdf(spec.urdf(), "universe", ("x",), check_physics=False)
+        named = [str(w.message) for w in rec if "gripper or finger joints" in str(w.message)]
+        if spec.locked_joints:
+            with_grippers += 1
+            assert len(named) == 1 and str(list(spec.locked_joints)) in named[0], row["name"]
+        else:
+            assert not named, (row["name"], named)
+    assert with_grippers >= 3  # panda, z1, ... : the rule is exercised
+
+
+@pytest.mark.parametrize(
+    ("armature", "words"),
+    [
+        ([-1.0] * 7, ("armature", ">= 0", "negative")),
+        ([1e-3] * 6, ("armature", "7", "joint1")),
+        ([float("nan")] * 7, ("armature", "finite")),
+    ],
+    ids=["negative", "short", "nan"],
+)
+def test_bad_armature_is_a_parameter_error_naming_it(armature, words):
+    with pytest.raises(ParameterError) as info:
+        RobotModel.from_urdf(_erd_file("xarm7"), "link_eef", "pose", armature=armature)
+    assert info.value.name == "armature"
+    assert not isinstance(info.value, ModelError)
+    assert all(w in str(info.value) for w in words), str(info.value)
+    good = RobotModel.from_urdf(_erd_file("xarm7"), "link_eef", "pose", armature=[1e-3] * 7)
+    assert np.allclose(good.model.armature, 1e-3)
