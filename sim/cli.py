@@ -188,14 +188,32 @@ def _parse_finger_errors(texts: list[str]):
 
 
 def _run_robot(args: argparse.Namespace) -> int:
+    from maxwell_control import FrameNotFoundError
     from sim.studies.arms import run_from_cli
 
     controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
-    return run_from_cli(
-        args.robot, args.scenario or "push", controllers, args.out, frame=args.frame,
-        task=args.task, errors=args.error, duration=args.duration, html=args.html,
-        check_physics=not args.no_physics_checks, quiet=args.quiet,
-    )  # fmt: skip
+    try:
+        return run_from_cli(
+            args.robot, args.scenario or "push", controllers, args.out, frame=args.frame,
+            task=args.task, errors=args.error, duration=args.duration, html=args.html,
+            check_physics=not args.no_physics_checks, quiet=args.quiet,
+        )  # fmt: skip
+    except FrameNotFoundError as exc:
+        if args.frame is None or exc.frame != args.frame:
+            raise
+        raise CliError(f"--frame {args.frame}: {_robot_file(args.robot)}: {exc.problem}") from None
+
+
+def _robot_file(robot: str) -> str:
+    """The file ``--robot`` names: the path given, or the named robot's file."""
+    from maxwell_control.robots import robot_spec
+
+    if robot.endswith(".urdf") or os.sep in robot:
+        return robot
+    try:
+        return f"{robot} ({robot_spec(robot).urdf()})"
+    except MaxwellControlError:
+        return robot
 
 
 def _run_section5(args: argparse.Namespace) -> int:

@@ -139,3 +139,17 @@ def test_example_robot_data_files_are_rejected_only_for_wrong_dynamics():
     assert "singular" in rejected["icub.urdf"]
     assert "zero mass" in rejected["romeo.urdf"]
     assert "not positive semi-definite" in rejected["romeo_laas_small.urdf"]
+
+
+def test_a_wrong_spec_type_is_named_without_dumping_the_object():
+    import pinocchio as pin
+
+    from maxwell_control import ParameterError
+
+    model = load_robot("finger").model
+    with pytest.raises(ParameterError) as info:
+        register_robot(model)
+    text = str(info.value)
+    assert info.value.name == "spec" and "Model" in text and "must be a RobotSpec" in text
+    assert "Joint" not in text and len(text) < 200, text  # not pin.Model's many-line dump
+    assert isinstance(model, pin.Model)

@@ -152,6 +152,11 @@ def test_cli_runs_any_urdf_with_frame_task_and_planar_scenario(tmp_path):
 def test_cli_reports_a_bad_frame_and_a_bad_file(tmp_path):
     proc = _cli("run", "--robot", "ur5", "--frame", "flange", "--out", str(tmp_path))
     assert proc.returncode == 2 and "no frame named 'flange'" in proc.stderr
+    assert "--frame flange: ur5 (" in proc.stderr and "ur5_robot.urdf" in proc.stderr
+    arm = _write(tmp_path, chain_urdf("frameless"), "frameless")
+    proc = _cli("run", "--robot", str(arm), "--frame", "tool0", "--out", str(tmp_path))
+    assert proc.returncode == 2 and f"--frame tool0: {arm}: no frame named 'tool0'" in proc.stderr
+    assert "pinocchio model" not in proc.stderr and "link3" in proc.stderr  # the frames it has
     bad = _write(
         tmp_path, chain_urdf("bad").replace('<mass value="1.0"/>', '<mass value="-1"/>', 1), "bad"
     )
