@@ -15,22 +15,62 @@ from pathlib import Path
 
 import pytest
 
-from maxwell_control.robots import FINGER_URDF, load_robot
-from sim.physics.finger import FINGER_URDF_PATH, finger_urdf
+import maxwell_control
+from maxwell_control import ParameterError
+from maxwell_control.robots import FINGER_URDF, HAND_URDF, load_robot
+from sim.physics import finger as finger_module
+from sim.physics import hand as hand_module
+from sim.physics.finger import FINGER_URDF_PATH, finger_urdf, write_finger_urdf
+from sim.physics.hand import HAND_URDF_PATH, hand_urdf, write_hand_urdf
 
 ROOT = Path(__file__).resolve().parent.parent
+PACKAGE_DATA = Path(maxwell_control.__file__).resolve().parent / "data"
 
 
-def test_packaged_finger_urdf_is_the_generated_one():
-    assert FINGER_URDF.parent.name == "data" and FINGER_URDF.parent.parent.name == (
-        "maxwell_control"
-    )
-    text = finger_urdf()
-    assert FINGER_URDF.read_text() == text, (
-        "refresh: sim.physics.finger.write_finger_urdf(maxwell_control.robots.FINGER_URDF)"
-    )
-    assert FINGER_URDF_PATH.read_text() == text  # and the repository's urdf/finger.urdf
+@pytest.mark.parametrize(
+    ("shipped", "sim_path", "generate", "name"),
+    [
+        (FINGER_URDF, FINGER_URDF_PATH, finger_urdf, "finger.urdf"),
+        (HAND_URDF, HAND_URDF_PATH, hand_urdf, "hand.urdf"),
+    ],
+    ids=["finger", "hand"],
+)
+def test_shipped_robot_files_are_package_data_equal_to_the_generated_and_the_source(
+    shipped, sim_path, generate, name
+):
+    # sim's path is the shipped file, inside the package: it exists after a normal install
+    assert sim_path == shipped == PACKAGE_DATA / name and shipped.is_file()
+    text = generate()
+    assert shipped.read_text() == text, f"refresh: sim.physics.{name[:-5]}.write_{name[:-5]}_urdf()"
+    assert (ROOT / "urdf" / name).read_text() == text  # the documented source in the repository
+
+
+def test_the_finger_loads_from_the_package_data():
     assert load_robot("finger").source == str(FINGER_URDF)
+
+
+@pytest.mark.parametrize("write", [write_finger_urdf, write_hand_urdf], ids=["finger", "hand"])
+def test_the_writers_refresh_both_committed_copies_or_write_the_path_given(
+    write, tmp_path, monkeypatch
+):
+    name = "finger.urdf" if write is write_finger_urdf else "hand.urdf"
+    source, packaged = tmp_path / "urdf", tmp_path / "data"
+    source.mkdir()
+    packaged.mkdir()
+    (source / "README.md").write_text("the documented source\n")
+    monkeypatch.setattr(finger_module, "URDF_DIR", source)  # a stand-in checkout
+    target = "FINGER_URDF" if name == "finger.urdf" else "HAND_URDF"
+    module = finger_module if name == "finger.urdf" else hand_module
+    monkeypatch.setattr(module, target, packaged / name)
+    written = write()
+    assert written == (source / name, packaged / name)
+    assert (source / name).read_text() == (packaged / name).read_text() != ""
+    one = write(tmp_path / "elsewhere.urdf")
+    assert one == (tmp_path / "elsewhere.urdf",) and one[0].read_text().startswith("<?xml")
+    monkeypatch.setattr(finger_module, "URDF_DIR", tmp_path / "no_checkout" / "urdf")
+    with pytest.raises(ParameterError) as info:  # a normal install: no copies to refresh
+        write()
+    assert info.value.name == "path" and "not a source checkout" in str(info.value)
 
 
 def test_pyproject_ships_the_urdf_as_package_data():

@@ -3,9 +3,11 @@
 The URDF is written from :class:`FingerParameters` so that every inertia follows from a
 link's mass, length, radius and centre-of-mass position (a solid cylinder along the
 link's x axis), and a 20% error in any one of them gives a consistent rigid body.
-``urdf/finger.urdf`` in the repository is this function's output for the nominal
-parameters (a test checks that they agree); ``urdf/README.md`` lists which values come
-from the paper and which are assumptions, with the reasons.
+``urdf/finger.urdf`` in the repository (the documented source; ``urdf/README.md`` lists
+which values come from the paper and which are assumptions, with the reasons) and its copy
+shipped as package data, ``maxwell_control/data/finger.urdf`` (:data:`FINGER_URDF_PATH`,
+the file that exists after a normal install), are this function's output for the nominal
+parameters (tests check that all three agree); :func:`write_finger_urdf` refreshes both.
 
 Frames: ``base_link`` is the world; joints ``joint1`` and ``joint2`` turn about z
 (parallel axes, motion in the horizontal x-y plane, gravity along -z does no work);
@@ -15,16 +17,21 @@ at the end of link 2.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from maxwell_control import ParameterError, RobotModel
+from maxwell_control.robots import FINGER_URDF
 
 RPM = 2.0 * np.pi / 60.0
+#: The repository's ``urdf/`` folder, the documented source of the robot files; it exists
+#: in a source checkout only (a normal install has the package data copies instead).
 URDF_DIR = Path(__file__).resolve().parents[2] / "urdf"
-FINGER_URDF_PATH = URDF_DIR / "finger.urdf"
+#: The finger's URDF as shipped (package data, ``maxwell_control/data/finger.urdf``).
+FINGER_URDF_PATH = FINGER_URDF
 TIP_FRAME = "fingertip"
 #: Initial posture: distal link parallel to +x (Fig. 4a); link 1 along -y, elbow at 90 deg.
 Q_INITIAL = np.array([-np.pi / 2.0, np.pi / 2.0])
@@ -244,10 +251,37 @@ def finger_model(params: FingerParameters | None = None) -> RobotModel:
     return RobotModel.from_urdf(finger_urdf(params), TIP_FRAME, ("x", "y"))
 
 
-def write_finger_urdf(path: Path = FINGER_URDF_PATH) -> Path:
-    """Write the nominal finger URDF (used to refresh ``urdf/finger.urdf``)."""
-    path.write_text(finger_urdf())
-    return path
+def source_checkout_files(name: str, packaged: Path) -> tuple[Path, Path]:
+    """The committed copies of the robot file ``name``: the repository's ``urdf/NAME`` and
+    the package data ``packaged``.
+
+    Raises:
+        ParameterError: (``path``) not a source checkout (no ``urdf/README.md`` beside
+            ``sim/``): a normal install has no committed copies to refresh.
+    """
+    if not (URDF_DIR / "README.md").is_file():
+        raise ParameterError(
+            "path",
+            None,
+            f"not given, and this is not a source checkout ({URDF_DIR} does not exist): "
+            f"the default refreshes the committed urdf/{name} and its package data copy; "
+            f"pass the file to write instead",
+        )
+    return URDF_DIR / name, packaged
+
+
+def _write(text: str, paths: tuple[Path, ...]) -> tuple[Path, ...]:
+    for p in paths:
+        p.write_text(text)
+    return paths
+
+
+def write_finger_urdf(path: str | os.PathLike | None = None) -> tuple[Path, ...]:
+    """Write the nominal finger URDF to ``path``; by default (in a source checkout)
+    refresh the committed copies, ``urdf/finger.urdf`` and the package data
+    ``maxwell_control/data/finger.urdf``. Returns the files written."""
+    paths = (Path(path),) if path is not None else source_checkout_files("finger.urdf", FINGER_URDF)
+    return _write(finger_urdf(), paths)
 
 
 __all__ = [
@@ -259,5 +293,6 @@ __all__ = [
     "finger_chain_elements",
     "finger_model",
     "finger_urdf",
+    "source_checkout_files",
     "write_finger_urdf",
 ]

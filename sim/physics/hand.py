@@ -3,8 +3,11 @@
 The URDF is written from :class:`HandParameters`: one :class:`FingerParameters` (every
 finger the same, each link's inertia from its mass, length and radius, as
 :mod:`sim.physics.finger` does) and the placement of each finger's joint 1 on the palm.
-``urdf/hand.urdf`` in the repository is this module's output for the nominal parameters
-(a test checks that they agree); ``urdf/README.md`` lists the assumptions.
+``urdf/hand.urdf`` in the repository (the documented source; ``urdf/README.md`` lists the
+assumptions) and its copy shipped as package data, ``maxwell_control/data/hand.urdf``
+(:data:`HAND_URDF_PATH`, the file that exists after a normal install), are this module's
+output for the nominal parameters (tests check that all three agree);
+:func:`write_hand_urdf` refreshes both.
 
 Frames: ``palm`` is the world (fixed). Finger k (1-based) is the finger of
 :mod:`sim.physics.finger` with every name prefixed ``finger{k}_`` (``finger1_joint1``,
@@ -16,6 +19,7 @@ single finger, so each fingertip has the single finger's workspace about its own
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -24,17 +28,19 @@ import numpy as np
 import pinocchio as pin
 
 from maxwell_control import ParameterError, RobotModel
+from maxwell_control.robots import HAND_URDF
 from sim.physics.errors import InjectedError, apply_errors
 from sim.physics.finger import (
     Q_INITIAL,
     RPM,
     TIP_FRAME,
-    URDF_DIR,
     FingerParameters,
     finger_chain_elements,
+    source_checkout_files,
 )
 
-HAND_URDF_PATH = URDF_DIR / "hand.urdf"
+#: The hand's URDF as shipped (package data, ``maxwell_control/data/hand.urdf``).
+HAND_URDF_PATH = HAND_URDF
 #: Spacing of the fingers' planes along z, m (see urdf/README.md).
 FINGER_SPACING = 0.030
 
@@ -248,10 +254,15 @@ def hand_robot_model(params: HandParameters | None = None, frame: str | None = N
     return RobotModel.from_urdf(hand_urdf(p), frame, ("x", "y"))
 
 
-def write_hand_urdf(path: Path = HAND_URDF_PATH) -> Path:
-    """Write the nominal hand URDF (used to refresh ``urdf/hand.urdf``)."""
-    path.write_text(hand_urdf())
-    return path
+def write_hand_urdf(path: str | os.PathLike | None = None) -> tuple[Path, ...]:
+    """Write the nominal hand URDF to ``path``; by default (in a source checkout) refresh
+    the committed copies, ``urdf/hand.urdf`` and the package data
+    ``maxwell_control/data/hand.urdf``. Returns the files written."""
+    paths = (Path(path),) if path is not None else source_checkout_files("hand.urdf", HAND_URDF)
+    text = hand_urdf()
+    for p in paths:
+        p.write_text(text)
+    return paths
 
 
 __all__ = [
