@@ -207,3 +207,31 @@ def test_run_a_section5_scenario_by_name_writes_its_records_and_figure(tmp_path,
     assert {r["scenario"] for r in recs} == {"impact"} and len(recs) == 4
     assert (tmp_path / "impact.png").stat().st_size > 10_000
     assert "maxwell_ipl" in out
+
+
+def test_help_prints_percent_signs_not_their_escapes():
+    top = _parser()
+    for name, p in {"": top, **_subparsers(top)}.items():
+        assert "%%" not in p.format_help(), name
+    sweep_help = " ".join(_subparsers(top)["sweep"].format_help().split())
+    assert "(-0.2 = -20% of the true 0.05 N m s/rad" in sweep_help
+    run_help = " ".join(_subparsers(top)["run"].format_help().split())
+    assert "(0.2 = +20%)" in run_help  # option help: argparse's own %-formatting
+
+
+def test_report_update_docs_outside_a_source_checkout_is_a_clear_error(
+    tmp_path, capsys, monkeypatch
+):
+    from sim.paper import report
+
+    (tmp_path / "metrics.json").write_text("[]")
+    installed = tmp_path / "site-packages"  # what an installed package's root is
+    installed.mkdir()
+    monkeypatch.setattr(report, "SOURCE_ROOT", installed)
+    with pytest.raises(SystemExit) as info:
+        report.main([str(tmp_path), "--update-docs"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "source checkout" in err and str(installed) in err and "README.md" in err
+    assert "Traceback" not in err and "FileNotFoundError" not in err
+    assert not (installed / "README.md").exists()  # nothing written

@@ -220,6 +220,11 @@ def write_report(records: list[dict[str, Any]], out: Path, prov: dict[str, Any])
     return paths
 
 
+#: The source checkout's root, whose README.md and docs/ ``--update-docs`` rewrites (in an
+#: installed package: the site-packages folder, which has neither).
+SOURCE_ROOT = Path(__file__).resolve().parent.parent.parent
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog="python -m sim.paper.report",
@@ -232,13 +237,20 @@ def main(argv: list[str] | None = None) -> int:
         help="rewrite the generated tables in README.md and docs/reproduction.md",
     )  # fmt: skip
     args = p.parse_args(argv)
+    if args.update_docs:
+        missing = [rel for rel, _, _ in DOC_BLOCKS if not (SOURCE_ROOT / rel).is_file()]
+        if missing:
+            p.error(
+                f"--update-docs rewrites {', '.join(rel for rel, _, _ in DOC_BLOCKS)} of a "
+                f"source checkout; {SOURCE_ROOT} is not one (no {', '.join(missing)}: an "
+                "installed package): run it from a git checkout of maxwell-control"
+            )
     records = json.loads((args.out / "metrics.json").read_text())
     if args.summary:
         print(_readme_results(records))
         return 0
     if args.update_docs:
-        root = Path(__file__).resolve().parent.parent.parent
-        for path in update_docs(records, root):
+        for path in update_docs(records, SOURCE_ROOT):
             print(f"updated {path}")
         return 0
     prov_path = args.out / "provenance.json"
