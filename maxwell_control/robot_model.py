@@ -689,13 +689,13 @@ def parse_urdf_xml(xml_text: str, source: str = "<urdf string>") -> ET.Element:
         raise ModelError(source, f"malformed XML: {exc}") from exc
     if root.tag != "robot":
         raise ModelError(
-            source, f"not a URDF: the root element is <{root.tag}>, not <robot>", value=root.tag
+            source, f"not a URDF: the root element is `{root.tag}`, not `robot`", value=root.tag
         )
     if not (root.get("name") or "").strip():
         raise ModelError(
             source,
-            "not a usable URDF: the <robot> element has no name (URDF requires "
-            '<robot name="...">; Pinocchio\'s parser rejects the file)',
+            "not a usable URDF: its `robot` element has no name (URDF requires a "
+            "`name` attribute there; Pinocchio's parser rejects the file)",
             element="robot",
             value=root.get("name"),
         )

@@ -573,9 +573,16 @@ def spec_from_urdf(
 
 
 _ALIASES: dict[str, str] = {}
-#: Files of example-robot-data that are not discovered as arms, with the reason.
+#: Files of example-robot-data that are not discovered as arms, with the reason (paths in
+#: it relative to :func:`example_robot_data_dir`).
 SKIPPED: dict[str, str] = {}
 _DISCOVERED = False
+
+
+def skip_reason(exc: ModelError, root: Path) -> str:
+    """The reason a file of ``root`` is skipped: ``exc.problem`` with paths in ``root``
+    written relative to it (no machine-specific folder in listings and docs)."""
+    return exc.problem.replace(f"{root}{os.sep}", "").replace(str(root), ".")
 
 
 def _discover() -> None:
@@ -605,7 +612,7 @@ def _discover() -> None:
             spec = spec_from_urdf(path, origin="example-robot-data", check_physics=False)
             spec = replace(spec, check_physics=True)
         except ModelError as exc:
-            SKIPPED[rel] = exc.problem
+            SKIPPED[rel] = skip_reason(exc, root)
             continue
         found.setdefault(path.stem, []).append((path, spec))
     for stem, entries in found.items():

@@ -54,7 +54,7 @@ def test_the_nameless_ur3_file_is_skipped_with_the_reason():
         pytest.skip(f"{path} is not in this example-robot-data")
     robot_names()
     reason = SKIPPED["ur_description/urdf/ur3.urdf"]
-    assert "no name" in reason and "<robot>" in reason
+    assert "no name" in reason and "`robot` element" in reason
     assert str(example_robot_data_dir()) not in reason  # no machine-specific path
 
 
@@ -63,7 +63,7 @@ def test_the_nameless_ur3_file_is_skipped_with_the_reason():
     [
         ('<robot><link name="a"/></robot>', ("no name",)),
         ('<robot name="  "><link name="a"/></robot>', ("no name",)),
-        ('<sdf name="x"><link name="a"/></sdf>', ("<sdf>", "not <robot>")),
+        ('<sdf name="x"><link name="a"/></sdf>', ("`sdf`", "not `robot`")),
         ('<robot name="x"><link name="a"/>', ("malformed XML",)),
     ],
     ids=["no-name", "blank-name", "not-robot", "malformed"],

@@ -153,3 +153,21 @@ def test_a_wrong_spec_type_is_named_without_dumping_the_object():
     assert info.value.name == "spec" and "Model" in text and "must be a RobotSpec" in text
     assert "Joint" not in text and len(text) < 200, text  # not pin.Model's many-line dump
     assert isinstance(model, pin.Model)
+
+
+def test_skipped_files_are_listed_without_this_machines_folders():
+    from pathlib import Path
+
+    from maxwell_control.robots import SKIPPED, example_robot_data_dir, robot_names, skip_reason
+
+    root = example_robot_data_dir()
+    err = ModelError(str(root / "x" / "a.urdf"), f"The file {root}/x/a.urdf is not valid")
+    assert skip_reason(err, root) == "The file x/a.urdf is not valid"
+    robot_names()
+    assert SKIPPED and not any(str(root) in why for why in SKIPPED.values())
+    text = (Path(__file__).resolve().parent.parent / "docs" / "robots.md").read_text()
+    for machine in (str(root), "site-packages", ".venv", "/work/"):
+        assert machine not in text, machine  # regenerate: python -m sim.studies.arms
+    listed = text.split("## Files of example-robot-data that are not in the table")[1]
+    files = {ln.split("|")[1].strip() for ln in listed.splitlines() if ln.startswith("| ")}
+    assert files - {"file", "---"} == set(SKIPPED)
