@@ -93,13 +93,16 @@ def test_wheel_installs_into_a_fresh_venv_and_runs(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     env["PIP_DISABLE_PIP_VERSION_CHECK"] = "1"
 
-    def run(*cmd, cwd=tmp_path, timeout=900):
+    def call(*cmd, cwd=tmp_path, timeout=900, status=0) -> subprocess.CompletedProcess:
         proc = subprocess.run(
             [str(c) for c in cmd], cwd=cwd, env=env, capture_output=True, text=True,
             timeout=timeout,
         )  # fmt: skip
-        assert proc.returncode == 0, f"{cmd}: {proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
-        return proc.stdout
+        assert proc.returncode == status, f"{cmd}: {proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+        return proc
+
+    def run(*cmd, cwd=tmp_path, timeout=900) -> str:
+        return call(*cmd, cwd=cwd, timeout=timeout).stdout
 
     run(py, "-m", "pip", "wheel", "-q", "--no-deps", "-w", tmp_path / "wheels", src)
     wheel = next((tmp_path / "wheels").glob("maxwell_control-*.whl"))
@@ -117,6 +120,21 @@ def test_wheel_installs_into_a_fresh_venv_and_runs(tmp_path):
     for line in lines[:3]:  # the installed copy, not this checkout
         assert line.startswith(str(env_dir)), lines
     assert lines[3] == "2 fingertip"
+    out = run(
+        py, "-c",
+        "from sim.physics.finger import FINGER_URDF_PATH as f; "
+        "from sim.physics.hand import HAND_URDF_PATH as h; print(f, f.is_file(), h, h.is_file())",
+        cwd=work,
+    )  # fmt: skip
+    finger_path, finger_ok, hand_path, hand_ok = out.split()
+    assert finger_path.startswith(str(env_dir)) and hand_path.startswith(str(env_dir))
+    assert finger_ok == hand_ok == "True"  # the shipped package data, not site-packages/urdf
+    listing = call(bin_dir / "maxwell-sim", "list", "--robots", cwd=work)
+    assert listing.stderr == ""  # no urdfdom complaint about example-robot-data's ur3.urdf
+    (work / "m").mkdir()
+    (work / "m" / "metrics.json").write_text("[]")
+    docs = call(py, "-m", "sim.paper.report", "m", "--update-docs", cwd=work, status=2)
+    assert "source checkout" in docs.stderr and "Traceback" not in docs.stderr
     run(bin_dir / "maxwell-sim", "run", "--scenario", "fig5", "--html", "--out", "fig5",
         "--quiet", cwd=work)  # fmt: skip
     assert (work / "fig5" / "metrics.json").is_file()
