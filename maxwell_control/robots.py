@@ -18,7 +18,9 @@ reason in :data:`SKIPPED`. The curated robots:
 
 The finger's URDF is the committed output of ``sim.physics.finger.finger_urdf()``, shipped
 as package data (a test keeps it, ``urdf/finger.urdf`` and the generator equal); the
-library reads the file and never imports ``sim``. :func:`register_robot` adds any other
+library reads the file and never imports ``sim``. The paper's hand (three fingers on a
+palm, not a ``load_robot`` name: the registry holds serial arms) ships the same way,
+:data:`HAND_URDF`. :func:`register_robot` adds any other
 robot, including a finger with parameter errors, under a name (for the running process).
 
 example-robot-data 6.x ships its robot files under ``cmeel.prefix/share/example-robot-data
