@@ -33,8 +33,25 @@ class CliError(Exception):
     """A usage error found after parsing (a flag that does not apply, a bad folder)."""
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """argparse's formatter, reading ``%%`` as ``%`` in descriptions and epilogs too.
+
+    argparse %-formats option help (where a percent sign is written ``%%``), but a
+    description only when it contains ``%(prog)``: elsewhere ``%%`` would be printed as is.
+    """
+
+    def _format_text(self, text: str) -> str:
+        if "%(prog)" not in text:
+            text = text.replace("%%", "%")
+        return super()._format_text(text)
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse whose errors are one line: ``maxwell-sim: error: ... (see --help)``."""
+    """argparse whose errors are one line: ``maxwell-sim: error: ... (see --help)``, and
+    whose help reads ``%%`` as ``%`` everywhere (:class:`_HelpFormatter`)."""
+
+    def __init__(self, *args, formatter_class=_HelpFormatter, **kwargs) -> None:
+        super().__init__(*args, formatter_class=formatter_class, **kwargs)
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
@@ -188,14 +205,32 @@ def _parse_finger_errors(texts: list[str]):
 
 
 def _run_robot(args: argparse.Namespace) -> int:
+    from maxwell_control import FrameNotFoundError
     from sim.studies.arms import run_from_cli
 
     controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
-    return run_from_cli(
-        args.robot, args.scenario or "push", controllers, args.out, frame=args.frame,
-        task=args.task, errors=args.error, duration=args.duration, html=args.html,
-        check_physics=not args.no_physics_checks, quiet=args.quiet,
-    )  # fmt: skip
+    try:
+        return run_from_cli(
+            args.robot, args.scenario or "push", controllers, args.out, frame=args.frame,
+            task=args.task, errors=args.error, duration=args.duration, html=args.html,
+            check_physics=not args.no_physics_checks, quiet=args.quiet,
+        )  # fmt: skip
+    except FrameNotFoundError as exc:
+        if args.frame is None or exc.frame != args.frame:
+            raise
+        raise CliError(f"--frame {args.frame}: {_robot_file(args.robot)}: {exc.problem}") from None
+
+
+def _robot_file(robot: str) -> str:
+    """The file ``--robot`` names: the path given, or the named robot's file."""
+    from maxwell_control.robots import robot_spec
+
+    if robot.endswith(".urdf") or os.sep in robot:
+        return robot
+    try:
+        return f"{robot} ({robot_spec(robot).urdf()})"
+    except MaxwellControlError:
+        return robot
 
 
 def _run_section5(args: argparse.Namespace) -> int:

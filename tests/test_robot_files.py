@@ -139,3 +139,35 @@ def test_example_robot_data_files_are_rejected_only_for_wrong_dynamics():
     assert "singular" in rejected["icub.urdf"]
     assert "zero mass" in rejected["romeo.urdf"]
     assert "not positive semi-definite" in rejected["romeo_laas_small.urdf"]
+
+
+def test_a_wrong_spec_type_is_named_without_dumping_the_object():
+    import pinocchio as pin
+
+    from maxwell_control import ParameterError
+
+    model = load_robot("finger").model
+    with pytest.raises(ParameterError) as info:
+        register_robot(model)
+    text = str(info.value)
+    assert info.value.name == "spec" and "Model" in text and "must be a RobotSpec" in text
+    assert "Joint" not in text and len(text) < 200, text  # not pin.Model's many-line dump
+    assert isinstance(model, pin.Model)
+
+
+def test_skipped_files_are_listed_without_this_machines_folders():
+    from pathlib import Path
+
+    from maxwell_control.robots import SKIPPED, example_robot_data_dir, robot_names, skip_reason
+
+    root = example_robot_data_dir()
+    err = ModelError(str(root / "x" / "a.urdf"), f"The file {root}/x/a.urdf is not valid")
+    assert skip_reason(err, root) == "The file x/a.urdf is not valid"
+    robot_names()
+    assert SKIPPED and not any(str(root) in why for why in SKIPPED.values())
+    text = (Path(__file__).resolve().parent.parent / "docs" / "robots.md").read_text()
+    for machine in (str(root), "site-packages", ".venv", "/work/"):
+        assert machine not in text, machine  # regenerate: python -m sim.studies.arms
+    listed = text.split("## Files of example-robot-data that are not in the table")[1]
+    files = {ln.split("|")[1].strip() for ln in listed.splitlines() if ln.startswith("| ")}
+    assert files - {"file", "---"} == set(SKIPPED)
