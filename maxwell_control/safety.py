@@ -28,11 +28,18 @@ controller and the motors. Per control period (``dt`` of the controller) it
    sample the controller does not start (the safe torque is emitted);
 3. **tares** the sensor at start: the first ``tare_time`` (0.2 s) of samples, taken while
    the safe torque holds the robot, give the bias ``b`` (their mean). A window whose
-   samples spread more than ``tare_max_spread`` (0.05 N) on an axis is discarded and
-   started again (the robot was touched);
-4. **conditions the force**: ``F_c = F - b``; while ``|F_c| < deadband`` the bias tracks
-   the reading, ``b += (F - b) dt / bias_tracking_time`` (drift compensation); the
-   controller sees the soft deadband ``F_c max(0, 1 - deadband / |F_c|)`` (continuous);
+   samples spread (max - min) more than ``tare_max_spread`` (0.05 N) on a force row, or
+   ``tare_max_spread_torque`` (0.0025 N m) on a torque row, is discarded and started
+   again (the robot was touched). Still taring after ``tare_fault_time`` (1 s): a
+   ``"tare failed"`` fault whose reason gives the spread of the last ``tare_time`` of
+   samples per row group and the setting to raise (a sensor noisier than the defaults,
+   which are sized for the paper's finger sensor, would otherwise never finish); no
+   new sample for ``stale_fault_timeout`` while taring: a ``"stale force sensor"`` fault;
+4. **conditions the force**, per row group: force rows (task rows x, y, z; N) with
+   ``d = deadband``, torque rows (rx, ry, rz; N m) with ``d = deadband_torque``, each
+   group ``F_c`` with its own norm. ``F_c = F - b``; while ``|F_c| < d`` the group's bias
+   tracks the reading, ``b += (F - b) dt / bias_tracking_time`` (drift compensation); the
+   controller sees the soft deadband ``F_c max(0, 1 - d / |F_c|)`` (continuous);
    optionally the Maxwell integral leaks, ``w <- w exp(-dt / leak_time)``. The tracker
    follows a drift up to ``deadband / bias_tracking_time`` (0.01 N/s); a faster drift
    leaves the deadband slowly, and a bias-corrected force that stays between
@@ -40,14 +47,16 @@ controller and the motors. Per control period (``dt`` of the controller) it
    ``"sensor drift"`` fault instead of creeping. That catches drifts up to
    ``2 deadband / drift_fault_time`` (0.08 N/s); a faster one is as fast as a gentle
    push and cannot be told from it (a person who holds a force of 0.02-0.06 N still
-   for 0.5 s latches the fault too);
+   for 0.5 s latches the fault too). With both groups a period counts towards the
+   drift fault when one group is in its band and neither is beyond three times its ``d``;
 5. **limits the torque**: optional rate limit ``|tau_k - tau_{k-1}| <= max_torque_rate dt``
    per joint (libfranka: 1000 N m/s) and clipping at the model's effort limits;
 6. **anti-windup**: while the emitted torque differs from the controller's (saturation or
-   rate limit) the reference is kept on a leash of ``windup_leash`` (0.5 mm) per axis
-   around the robot and moves with the robot's velocity; for the Maxwell model the
-   damper position ``p = C_d^-1 (w - M_d dx)`` is kept, so the plastic state stays
-   consistent (``w`` then includes the impulse of the constraint);
+   rate limit) the reference is kept on a leash of ``windup_leash`` per row (0.5 mm on a
+   position row, 0.5 mrad on a rotation row) around the robot and moves with the
+   robot's velocity; for the Maxwell model the damper position
+   ``p = C_d^-1 (w - M_d dx)`` is kept, so the plastic state stays consistent (``w``
+   then includes the impulse of the constraint);
 7. **bumpless transfer**: activation (after the tare, after :meth:`clear_fault`) starts
    the controller at the measured pose with the reference moving at the measured
    velocity. There, after a run of bad samples and after :meth:`set_parameters`, the
@@ -116,25 +125,36 @@ class GuardSettings:
         stale_timeout: Force age after which integration stops, s (rounded to periods).
         stale_fault_timeout: Force age after which a fault latches, s (> stale_timeout).
         tare_time: Length of the tare window, s (None: no tare, bias 0).
-        tare_max_spread: Largest max-min spread per axis accepted in the window, N.
-        deadband: Soft deadband on the bias-corrected force norm, N (None: off).
+        tare_max_spread: Largest max-min spread per force row (x, y, z) accepted in the
+            window, N. It must exceed the sensor's peak-to-peak noise over ``tare_time``;
+            the default is sized for the paper's finger sensor (noise std below ~8 mN).
+        tare_max_spread_torque: The same on torque rows (rx, ry, rz), N m; the default is
+            ``tare_max_spread`` times 0.05 m.
+        tare_fault_time: Longest time the guard may stay in ``"taring"`` before it
+            latches a ``"tare failed"`` fault, s (> ``tare_time``; None: off).
+        deadband: Soft deadband on the norm of the bias-corrected force rows, N (None: off).
+        deadband_torque: Soft deadband on the norm of the bias-corrected torque rows, N m
+            (None: off); the default is ``deadband`` times 0.05 m. Force and torque rows
+            are two groups, each with its own norm and deadband.
         bias_tracking_time: Time constant of the drift tracker, s (None: off; needs a
-            deadband, which gates it).
+            deadband, which gates it; torque rows track only with ``deadband_torque``).
         leak_time: Leak time constant of the Maxwell integral, s (None: off).
         max_torque_rate: Per-joint torque rate limit, N m/s (None: off).
         saturate: Clip the output at the robot model's effort limits.
-        windup_leash: Anti-windup leash of the reference around the robot, m (None: off).
+        windup_leash: Anti-windup leash of the reference around the robot, per row: m on
+            position rows, rad on rotation rows (None: off).
         ramp_time: Fade-out time of a torque offset at a bumpless transfer, s (None: off).
         raise_on_fault: Raise :class:`SafetyFault` when a fault latches.
         contact_stiffness: Stiffest contact the robot is expected to meet, N/m; the
             model must be damped enough for it (:func:`check_contact_stability`; None: off).
         force_range: Largest plausible magnitude of a force element, N (N m on rotation
             rows); ``"auto"``: :func:`default_force_range` at the start pose; None: off.
-        max_force_step: Largest plausible change of a force element between samples, N;
-            ``"auto"``: a quarter of the force range; None: off.
+        max_force_step: Largest plausible change of a force element between samples, N
+            (N m on rotation rows); ``"auto"``: a quarter of the force range; None: off.
         drift_fault_time: Longest time the bias-corrected force may dwell between the
             deadband and three times it before a drift fault, s (None: off; off, too,
-            without a deadband).
+            without a deadband). With force and torque rows: a period dwells when one
+            group is in its band and none is beyond three times its deadband.
     """
 
     max_bad_samples: int = 10
@@ -143,7 +163,10 @@ class GuardSettings:
     stale_fault_timeout: float = 0.100
     tare_time: float | None = 0.2
     tare_max_spread: float = 0.05
+    tare_max_spread_torque: float = 0.0025
+    tare_fault_time: float | None = 1.0
     deadband: float | None = 0.02
+    deadband_torque: float | None = 0.001
     bias_tracking_time: float | None = 2.0
     leak_time: float | None = None
     max_torque_rate: float | None = 1000.0
@@ -163,6 +186,7 @@ class GuardSettings:
         as_positive_scalar("stale_timeout", self.stale_timeout)
         as_positive_scalar("stale_fault_timeout", self.stale_fault_timeout)
         as_positive_scalar("tare_max_spread", self.tare_max_spread)
+        as_positive_scalar("tare_max_spread_torque", self.tare_max_spread_torque)
         if not self.stale_fault_timeout > self.stale_timeout:
             raise ParameterError(
                 "stale_fault_timeout",
@@ -174,7 +198,9 @@ class GuardSettings:
             raise ParameterError("safe_damping", self.safe_damping, "must be finite and >= 0")
         for name in (
             "tare_time",
+            "tare_fault_time",
             "deadband",
+            "deadband_torque",
             "bias_tracking_time",
             "leak_time",
             "max_torque_rate",
@@ -192,6 +218,16 @@ class GuardSettings:
         if self.drift_fault_time is not None:
             value = as_positive_scalar("drift_fault_time", self.drift_fault_time)
             object.__setattr__(self, "drift_fault_time", value)
+        if (
+            self.tare_time is not None
+            and self.tare_fault_time is not None
+            and not self.tare_fault_time > self.tare_time
+        ):
+            raise ParameterError(
+                "tare_fault_time",
+                self.tare_fault_time,
+                f"must be > tare_time={self.tare_time} (or None: no tare fault)",
+            )
         if self.bias_tracking_time is not None and self.deadband is None:
             raise ParameterError(
                 "bias_tracking_time",
@@ -209,6 +245,7 @@ class GuardSettings:
         return cls(
             tare_time=None,
             deadband=None,
+            deadband_torque=None,
             bias_tracking_time=None,
             drift_fault_time=None,
             force_range=None,
@@ -279,10 +316,16 @@ def _reject_constant(name: str) -> float:
     raise ValueError(f"{name} is not allowed in a settings file")
 
 
-def _drift_band(settings: GuardSettings) -> str:
-    """The drift band of ``settings`` as text, for the fault message."""
-    d = settings.deadband
-    return f"[{d:g}, {3 * d:g}]"
+def _deadband_groups(rows: np.ndarray, deadband, deadband_torque) -> list[tuple]:
+    """``(rows, deadband, unit)`` per row group with a deadband: force rows (task rows
+    x, y, z; N) and torque rows (rx, ry, rz; N m). A group that is the whole task is the
+    slice ``[:]``."""
+    groups = []
+    for sel, d, unit in ((rows < 3, deadband, "N"), (rows >= 3, deadband_torque, "N m")):
+        if d is None or not sel.any():
+            continue
+        groups.append((slice(None) if sel.all() else np.flatnonzero(sel), float(d), unit))
+    return groups
 
 
 def _is_number(x: Any) -> bool:
@@ -300,7 +343,8 @@ class GuardStatus:
         bad_samples_total: All non-finite samples since construction.
         force_age: Age of the last force sample, s (inf before the first).
         stale: The force is older than ``stale_timeout``.
-        bias_world: Current bias estimate, N (task rows, world axes).
+        bias_world: Current bias estimate (task rows, world axes): N on force rows, N m
+            on torque rows.
         tare_restarts: Tare windows discarded for too much spread.
         limited: The last output was changed by saturation or the rate limit.
         steps: Control periods since construction.
@@ -353,6 +397,15 @@ class SafetyGuard:
         self._limit = robot.effort_limit
         s = self.settings
         self._tare_steps = 0 if s.tare_time is None else max(1, int(round(s.tare_time / self.dt)))
+        self._tare_fault_steps = (
+            None
+            if s.tare_fault_time is None or not self._tare_steps
+            else int(round(s.tare_fault_time / self.dt))
+        )
+        rows = robot.task_rows
+        #: per-row tare spread limit: N on force rows, N m on torque rows
+        self._spread_limit = np.where(rows < 3, s.tare_max_spread, s.tare_max_spread_torque)
+        self._bands = _deadband_groups(rows, s.deadband, s.deadband_torque)
         self._ramp_steps = 0 if s.ramp_time is None else max(1, int(round(s.ramp_time / self.dt)))
         self._max_dtau = None if s.max_torque_rate is None else s.max_torque_rate * self.dt
         self._leak = None if s.leak_time is None else float(np.exp(-self.dt / s.leak_time))
@@ -374,6 +427,10 @@ class SafetyGuard:
         self._tare_count = 0
         self._tare_restarts = 0
         self._tare_done = False
+        self._tare_periods = 0
+        self._tare_restarts_start = 0
+        self._tare_ring = np.zeros((self._tare_steps, m))
+        self._tare_ring_count = 0
         self._q_good = robot.neutral()
         self._dq_good = np.zeros(nv)
         self._have_good = False
@@ -390,7 +447,7 @@ class SafetyGuard:
         self._drift_steps = 0
         self._drift_limit = (
             None
-            if s.drift_fault_time is None or s.deadband is None
+            if s.drift_fault_time is None or not self._bands
             else int(round(s.drift_fault_time / self.dt))
         )
         self._implausible_total = 0
@@ -533,8 +590,9 @@ class SafetyGuard:
         Args:
             q: Measured joint positions, rad (nq,).
             dq: Measured joint velocities, rad/s (nv,).
-            force_world: The force sensor's sample, N, task rows in world axes (m,), or
-                None when no new sample arrived this period.
+            force_world: The force sensor's sample in world axes, task rows (m,): N on
+                force rows (x, y, z), N m on torque rows (rx, ry, rz); or None when no new
+                sample arrived this period.
             force_seq: Optional sequence number (or timestamp) of the sample; a sample
                 whose ``force_seq`` equals the previous one is not new.
 
@@ -598,10 +656,24 @@ class SafetyGuard:
             self._mode = "taring" if self._tare_steps and not self._tare_done else "active"
             if self._mode == "active":
                 self._activate(q_arr, dq_arr)
+            else:
+                self._restart_tare()
+                self._tare_periods = 0
+                self._tare_ring_count = 0
+                self._tare_restarts_start = self._tare_restarts
         if self._mode == "taring":
             if new and self._tare(f_arr):
                 self._activate(q_arr, dq_arr)
             else:
+                self._tare_periods += 1
+                if self._age_steps > self._fault_steps:
+                    return self._latch(
+                        "stale force sensor",
+                        f"no new force sample for {self._age_steps} periods while taring",
+                    )
+                limit = self._tare_fault_steps
+                if limit is not None and self._tare_periods > limit:
+                    return self._latch("tare failed", self._tare_failure())
                 return self._emit(self.safe_torque(), safe=True)
         # active
         age = self._age_steps
@@ -612,7 +684,7 @@ class SafetyGuard:
         if self._drift_limit is not None and self._drift_steps > self._drift_limit:
             return self._latch(
                 "sensor drift",
-                f"the bias-corrected force stayed within {_drift_band(self.settings)} N for "
+                f"the bias-corrected force stayed within {self._drift_band()} for "
                 f"{self._drift_steps} periods",
             )
         ctrl = self.controller
@@ -711,11 +783,14 @@ class SafetyGuard:
 
     def _tare(self, f: np.ndarray) -> bool:
         """Add a sample to the window; True when the bias is known."""
+        if self._tare_fault_steps is not None:  # the last tare_steps samples, for the fault
+            self._tare_ring[self._tare_ring_count % self._tare_steps] = f
+            self._tare_ring_count += 1
         self._tare_sum += f
         np.minimum(self._tare_min, f, out=self._tare_min)
         np.maximum(self._tare_max, f, out=self._tare_max)
         self._tare_count += 1
-        if np.any(self._tare_max - self._tare_min > self.settings.tare_max_spread):
+        if np.any(self._tare_max - self._tare_min > self._spread_limit):
             self._tare_restarts += 1
             self._restart_tare()
             return False
@@ -724,6 +799,44 @@ class SafetyGuard:
         self._bias = self._tare_sum / self._tare_count
         self._tare_done = True
         return True
+
+    def _tare_failure(self) -> str:
+        """The tare fault's detail: the spread of the last full window and what to set."""
+        s = self.settings
+        n = min(self._tare_ring_count, self._tare_steps)
+        window = self._tare_ring[:n]
+        spread = window.max(axis=0) - window.min(axis=0) if n else np.zeros(len(self._bias))
+        rows = self.robot.task_rows
+        discarded = self._tare_restarts - self._tare_restarts_start
+        parts = []
+        for is_force, name, unit, limit in (
+            (True, "tare_max_spread", "N", s.tare_max_spread),
+            (False, "tare_max_spread_torque", "N m", s.tare_max_spread_torque),
+        ):
+            sel = (rows < 3) == is_force
+            if sel.any():
+                x = float(spread[sel].max())
+                where = f"{x:.3g} {unit} on the {'force' if is_force else 'torque'} rows"
+                if x > limit:
+                    parts.append(
+                        f"{where}, more than {name} = {limit:g} {unit} (to accept it, set "
+                        f"{name} above {x:.3g} {unit}, e.g. {1.5 * x:.2g})"
+                    )
+                else:
+                    parts.append(f"{where} (within {name} = {limit:g} {unit})")
+        return (
+            f"still taring after {self._tare_periods * self.dt:g} s "
+            f"(tare_fault_time = {s.tare_fault_time:g} s): {discarded} tare "
+            f"windows discarded, the last {n} samples spread {'; '.join(parts)}. If nothing "
+            "touched the robot, the sensor is noisier than the defaults assume (they are "
+            "sized for the paper's finger sensor): the spread limits must exceed the "
+            f"sensor's peak-to-peak noise over tare_time = {s.tare_time:g} s"
+        )
+
+    def _drift_band(self) -> str:
+        """The drift band(s) as text, for the fault message."""
+        bands = [f"[{d:g}, {3 * d:g}] {unit}" for _, d, unit in self._bands]
+        return " and ".join(bands) + ("" if len(bands) < 2 else " (force and torque rows)")
 
     def _activate(self, q: np.ndarray, dq: np.ndarray) -> None:
         """Start the controller at the measured pose, the reference moving with the robot."""
@@ -740,18 +853,27 @@ class SafetyGuard:
         self._pending_ramp = True
 
     def _condition(self, f_raw: np.ndarray, new: bool) -> np.ndarray:
-        s = self.settings
+        """Bias, soft deadband and drift tracking, per row group (see the module, 4.)."""
         fc = f_raw - self._bias
-        if s.deadband is None:
+        if not self._bands:
             return fc
-        norm = float(np.sqrt(fc @ fc))
+        in_band = beyond = False
+        for rows, d, _ in self._bands:
+            part = fc[rows]
+            norm = float(np.sqrt(part @ part))
+            if norm >= 3 * d:
+                beyond = True
+            elif norm >= d:
+                in_band = True
+            if norm < d:
+                if new and self._track is not None:
+                    self._bias[rows] += self._track * (f_raw[rows] - self._bias[rows])
+                fc[rows] = 0.0
+            else:
+                fc[rows] = part * (1.0 - d / norm)
         if self._drift_limit is not None:
-            self._drift_steps = self._drift_steps + 1 if s.deadband <= norm < 3 * s.deadband else 0
-        if norm < s.deadband:
-            if new and self._track is not None:
-                self._bias += self._track * (f_raw - self._bias)
-            return np.zeros_like(fc)
-        return fc * (1.0 - s.deadband / norm)
+            self._drift_steps = self._drift_steps + 1 if in_band and not beyond else 0
+        return fc
 
     def _emit(self, tau_target: np.ndarray, safe: bool) -> np.ndarray:
         if safe:
