@@ -21,11 +21,24 @@ stops at the wall and stays there when the push ends: the reference and the robo
 The edge of the workspace (full stretch, a singularity) is better walled in the task
 space (:class:`WorkspaceWall`, a sphere of the arm's reach): a joint-space wall there
 would be mapped to a task force through the near-singular ``J^{+T}``.
+
+Sizing the wall. Under a push whose joint torque is ``tau_i = (J^T F)_i`` the reference
+comes to rest ``|tau_i| / k`` inside the wall zone, so it stays within the joint limit
+while ``k >= |tau_i| / margin``. The defaults (k = 20 N m/rad, c = 0.2 N m s/rad) are the
+finger's (its torques are below 1 N m); on an arm a push of tens of newtons at a lever of
+tenths of a metre puts several N m on a joint, and the reference goes tenths of a radian
+past the limit. :func:`wall_for_arm` sizes the wall for every push the motors can hold
+(``|tau_i| <= tau_max,i``): ``k = max_i tau_max,i / margin``; its damping
+``c = 2 zeta sqrt(k / w)`` uses the reference's largest joint-space mobility
+``w = max_i (J^+ M_d^-1 J^{+T})_ii`` (rad/s^2 per N m) at the start pose (with ``zeta``
+0.5 by default: the wall damping acts on the previous step's ``dq_ref``, and
+``c w dt`` of order 1 makes it unstable, so no heavier damping).
 """
 
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from .controller import PlasticDeformationController
 from .deformation import DeformationModel
@@ -151,10 +164,62 @@ def _check_walls(robot: RobotModel, wall, workspace) -> None:
         raise ParameterError("wall", wall, "give a ReferenceWall, a WorkspaceWall or both")
 
 
+def wall_for_arm(
+    robot: RobotModel,
+    deformation: DeformationModel,
+    q,
+    margin: float = DEFAULT_MARGIN,
+    damping_ratio: float = 0.5,
+) -> ReferenceWall:
+    """A :class:`ReferenceWall` at the robot's URDF joint limits sized for its motors.
+
+    ``k = max_i tau_max,i / margin`` (N m/rad, ``tau_max`` the effort limits): the
+    reference stays within the joint limit under any push whose joint torque the motors
+    can hold. ``c = 2 damping_ratio sqrt(k / w)`` (N m s/rad) with
+    ``w = max_i (J^+ M_d^-1 J^{+T})_ii`` at q (the reference model's largest
+    joint-space mobility, 1/(kg m^2)). See the module for the reasoning.
+
+    Args:
+        robot: The robot (its limits and effort limits are used).
+        deformation: The deformation model (its M_d, kg on position rows, kg m^2 on
+            rotation rows).
+        q: Pose at which the mobility is evaluated, rad (nq,): the start pose.
+        margin: Distance before each limit where the wall starts, rad (> 0).
+        damping_ratio: zeta (> 0).
+
+    Raises:
+        ParameterError: a bad argument, a model of another dimension, or an effort limit
+            that is not finite and positive.
+    """
+    q = as_finite_vector("q", q, robot.nq)
+    margin = as_positive_scalar("margin", margin)
+    zeta = as_positive_scalar("damping_ratio", damping_ratio)
+    if deformation.dim != robot.task_dim:
+        raise ParameterError(
+            "deformation", deformation, f"must have dimension {robot.task_dim} (the task's)"
+        )
+    effort = robot.effort_limit
+    if not np.all(np.isfinite(effort) & (effort > 0.0)):
+        raise ParameterError("robot", effort.tolist(), "effort limits must be finite and > 0")
+    k = float(effort.max()) / margin
+    J6 = pin.computeFrameJacobian(
+        robot.model, robot.model.createData(), q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED
+    )
+    J_pinv = np.linalg.pinv(J6[robot.task_rows])
+    mobility = float(np.max(np.diag(J_pinv @ deformation.M_d_inv @ J_pinv.T)))
+    c = 2.0 * zeta * float(np.sqrt(k / mobility))
+    model = robot.model
+    return ReferenceWall(
+        model.lowerPositionLimit, model.upperPositionLimit, margin, stiffness=k, damping=c
+    )
+
+
 class LimitedPlasticController(_WallMixin, JointReferenceMixin, PlasticDeformationController):
     """Task-space IPL (eq. 12) with the reference kept inside the joint limits.
 
-    Args: as :class:`PlasticDeformationController`, plus ``wall`` (a ReferenceWall, or
+    Args: as :class:`PlasticDeformationController` (every one of its arguments, including
+    the null-space posture's ``nullspace_frequency``, rad/s, and ``nullspace_damping_ratio``
+    of a redundant arm, and ``stability_margin``), plus ``wall`` (a ReferenceWall, or
     None) and ``workspace`` (a WorkspaceWall, or None); at least one of them.
     """
 
@@ -170,8 +235,23 @@ class LimitedPlasticController(_WallMixin, JointReferenceMixin, PlasticDeformati
         singular_threshold: float = 0.01,
         damping_max: float = 0.005,
         workspace: WorkspaceWall | None = None,
+        nullspace_frequency=10.0,
+        nullspace_damping_ratio=1.0,
+        stability_margin: float = 1e-6,
     ) -> None:
-        super().__init__(robot, deformation, dt, ipl, G_p, G_v, singular_threshold, damping_max)
+        super().__init__(
+            robot,
+            deformation,
+            dt,
+            ipl,
+            G_p,
+            G_v,
+            singular_threshold,
+            damping_max,
+            nullspace_frequency=nullspace_frequency,
+            nullspace_damping_ratio=nullspace_damping_ratio,
+            stability_margin=stability_margin,
+        )
         _check_walls(robot, wall, workspace)
         self.wall = wall
         self.workspace = workspace
@@ -180,7 +260,12 @@ class LimitedPlasticController(_WallMixin, JointReferenceMixin, PlasticDeformati
 
 
 class LimitedJointSpaceController(_WallMixin, JointSpacePlasticController):
-    """Joint-space IPL with the reference kept inside the joint limits."""
+    """Joint-space IPL with the reference kept inside the joint limits.
+
+    Args: as :class:`~maxwell_control.joint_space.JointSpacePlasticController` (including
+    ``ik_iterations``), plus ``wall`` and ``workspace`` as
+    :class:`LimitedPlasticController`.
+    """
 
     def __init__(
         self,
@@ -193,9 +278,17 @@ class LimitedJointSpaceController(_WallMixin, JointSpacePlasticController):
         singular_threshold: float = 0.01,
         damping_max: float = 0.005,
         workspace: WorkspaceWall | None = None,
+        ik_iterations: int = 2,
     ) -> None:
         super().__init__(
-            robot, deformation, dt, G_p_joint, G_v_joint, singular_threshold, damping_max
+            robot,
+            deformation,
+            dt,
+            G_p_joint,
+            G_v_joint,
+            singular_threshold,
+            damping_max,
+            ik_iterations=ik_iterations,
         )
         _check_walls(robot, wall, workspace)
         self.wall = wall

@@ -1,0 +1,283 @@
+"""Guard defaults on arms: the tare fault, force and torque row groups, walls sized for arms."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from maxwell_control import (
+    MaxwellModel,
+    ParameterError,
+    PlasticDeformationController,
+    load_robot,
+    robot_spec,
+)
+from maxwell_control.reference_limits import (
+    DEFAULT_MARGIN,
+    LimitedJointSpaceController,
+    LimitedPlasticController,
+    ReferenceWall,
+    wall_for_arm,
+)
+from maxwell_control.safety import GuardSettings, SafetyFault, SafetyGuard
+from sim.physics.finger import Q_INITIAL, finger_model
+
+DT = 1e-3
+#: the newcomer's sensor: std 0.05 N on force rows, 0.002 N m on torque rows
+NOISE_FORCE, NOISE_TORQUE = 0.05, 0.002
+
+
+@pytest.fixture(scope="module")
+def xarm7():
+    robot = load_robot("xarm7")
+    assert list(robot.task_rows) == [0, 1, 2, 3, 4, 5]  # a pose task
+    return robot, np.array(robot_spec("xarm7").q0)
+
+
+def pose_model(m: int = 6) -> MaxwellModel:
+    return MaxwellModel(np.full(m, 2.0), np.full(m, 100.0), np.full(m, 20.0))
+
+
+def arm_guard(robot, q0, **changes) -> SafetyGuard:
+    ctrl = PlasticDeformationController(robot, pose_model(robot.task_dim), dt=DT)
+    guard = SafetyGuard(ctrl, replace(GuardSettings(), **changes))
+    guard.reset(q0)
+    return guard
+
+
+def noise(robot, n: int, seed: int = 0) -> np.ndarray:
+    sigma = np.where(robot.task_rows < 3, NOISE_FORCE, NOISE_TORQUE)
+    return np.random.default_rng(seed).normal(0.0, 1.0, (n, robot.task_dim)) * sigma
+
+
+# -- 1. the tare does not go on for ever --------------------------------------------------
+def test_a_noisy_sensor_latches_a_tare_fault_after_tare_fault_time_naming_the_spread(xarm7):
+    robot, q0 = xarm7
+    guard = arm_guard(robot, q0)
+    samples = noise(robot, 1100)
+    dq = np.zeros(robot.nv)
+    limit = int(round(GuardSettings().tare_fault_time / DT))  # 1000 periods
+    for k in range(limit):  # 1 s of taring, from the first sample on
+        tau = guard.step(q0, dq, samples[k], force_seq=k)
+        assert guard.mode == "taring", k
+    assert np.array_equal(tau, guard.safe_torque(q0, dq))  # (rate-limited up to it)
+    assert guard.status.tare_restarts > 0
+    guard.step(q0, dq, samples[limit], force_seq=limit)  # the first period past 1 s
+    status = guard.status
+    assert status.mode == "fault"
+    assert status.fault.startswith("tare failed")
+    # the spread of the last 0.2 s of samples, per row group, computed here
+    window = samples[limit + 1 - 200 : limit + 1]
+    spread = window.max(axis=0) - window.min(axis=0)
+    force_spread = spread[:3].max()
+    torque_spread = spread[3:].max()
+    assert force_spread > 0.05 and torque_spread > 0.0025
+    assert f"{force_spread:.3g} N on the force rows" in status.fault
+    assert f"{torque_spread:.3g} N m on the torque rows" in status.fault
+    assert "tare_max_spread = 0.05 N" in status.fault
+    assert "tare_max_spread_torque = 0.0025 N m" in status.fault
+    assert "peak-to-peak noise" in status.fault
+    assert np.array_equal(guard.step(q0, dq, samples[0], force_seq=-1), guard.safe_torque())
+
+
+def test_the_suggested_spread_limits_let_the_same_sensor_finish_its_tare(xarm7):
+    robot, q0 = xarm7
+    guard = arm_guard(robot, q0)
+    samples = noise(robot, 1300, seed=1)
+    dq = np.zeros(robot.nv)
+    for k in range(1100):
+        guard.step(q0, dq, samples[k], force_seq=k)
+    assert guard.mode == "fault"
+    # "e.g. X": 1.5 times the window's spread, per group
+    suggested = [float(s.split(")")[0]) for s in guard.status.fault.split("e.g. ")[1:]]
+    assert len(suggested) == 2
+    fresh = arm_guard(robot, q0, tare_max_spread=suggested[0], tare_max_spread_torque=suggested[1])
+    later = samples[1100:1300]  # the same sensor, 0.2 s later
+    for k in range(200):
+        fresh.step(q0, dq, later[k], force_seq=k)
+    assert fresh.mode == "active"
+    assert fresh.status.tare_restarts == 0
+    assert np.allclose(fresh.status.bias_world, later.mean(axis=0), rtol=0, atol=1e-15)
+
+
+def test_a_short_touch_restarts_the_tare_without_a_fault_and_the_check_can_be_off():
+    ctrl = PlasticDeformationController(finger_model(), MaxwellModel(0.5, 100.0, 2.0), dt=DT)
+    guard = SafetyGuard(ctrl, GuardSettings())
+    for k in range(1200):  # touched from 0.1 s to 0.7 s, then 0.2 s of quiet samples
+        touch = 0.5 * np.sin(0.02 * k) if 100 <= k < 700 else 0.0
+        guard.step(Q_INITIAL, np.zeros(2), np.array([touch, 0.0]), force_seq=k)
+        if guard.mode == "active":
+            break
+    assert guard.mode == "active" and guard.status.tare_restarts > 1
+    assert 899 <= k <= 905  # 0.2 s after the touch ended
+    never = SafetyGuard(ctrl, replace(GuardSettings(), tare_fault_time=None))
+    for k in range(3000):
+        never.step(Q_INITIAL, np.zeros(2), np.array([0.1 * (k % 2), 0.0]), force_seq=k)
+    assert never.mode == "taring"
+    touched = SafetyGuard(ctrl, replace(GuardSettings(), tare_fault_time=0.5))
+    for k in range(502):
+        touched.step(Q_INITIAL, np.zeros(2), np.array([0.1 * (k % 2), 0.0]), force_seq=k)
+    assert touched.mode == "fault"
+    assert "0.1 N on the force rows, more than tare_max_spread = 0.05 N" in touched.status.fault
+    assert "torque rows" not in touched.status.fault  # the finger has none
+
+
+def test_the_tare_fault_raises_and_clear_fault_tares_again(xarm7):
+    robot, q0 = xarm7
+    guard = arm_guard(robot, q0, raise_on_fault=True, tare_fault_time=0.3)
+    samples = noise(robot, 400, seed=2)
+    dq = np.zeros(robot.nv)
+    with pytest.raises(SafetyFault, match="tare failed"):
+        for k in range(400):
+            guard.step(q0, dq, samples[k], force_seq=k)
+    assert k == 300  # the 301st period: past 0.3 s
+    guard.clear_fault()
+    quiet = np.full(robot.task_dim, 0.01)
+    for k in range(200):
+        guard.step(q0, dq, quiet, force_seq=1000 + k)
+    assert guard.mode == "active"
+    assert np.allclose(guard.status.bias_world, quiet, rtol=0, atol=1e-15)
+
+
+def test_a_sensor_that_stops_while_taring_latches_a_stale_fault():
+    ctrl = PlasticDeformationController(finger_model(), MaxwellModel(0.5, 100.0, 2.0), dt=DT)
+    guard = SafetyGuard(ctrl, replace(GuardSettings(), tare_fault_time=None))
+    for k in range(50):
+        guard.step(Q_INITIAL, np.zeros(2), np.zeros(2), force_seq=k)
+    for _ in range(100):  # stale_fault_timeout = 100 periods
+        guard.step(Q_INITIAL, np.zeros(2), None)
+        assert guard.mode == "taring"
+    guard.step(Q_INITIAL, np.zeros(2), None)
+    assert guard.mode == "fault" and guard.status.fault.startswith("stale force sensor")
+
+
+@pytest.mark.parametrize(
+    ("changes", "name"),
+    [
+        ({"tare_fault_time": 0.2}, "tare_fault_time"),
+        ({"tare_fault_time": -1.0}, "tare_fault_time"),
+        ({"tare_max_spread_torque": 0.0}, "tare_max_spread_torque"),
+        ({"deadband_torque": float("nan")}, "deadband_torque"),
+    ],
+)
+def test_bad_new_settings_name_themselves(changes, name):
+    with pytest.raises(ParameterError) as info:
+        replace(GuardSettings(), **changes)
+    assert info.value.name == name
+    replace(GuardSettings(), tare_time=None, tare_fault_time=0.1)  # no tare: no conflict
+
+
+# -- 2. force rows in N, torque rows in N m -----------------------------------------------
+def active_arm_guard(robot, q0, **changes) -> SafetyGuard:
+    guard = arm_guard(robot, q0, tare_time=None, bias_tracking_time=None, **changes)
+    return guard
+
+
+def impulse_after(guard, q0, f, n: int) -> np.ndarray:
+    dq = np.zeros(guard.robot.nv)
+    start = guard.controller.reference.impulse.copy()
+    for k in range(n):
+        guard.step(q0, dq, f, force_seq=k)
+    return guard.controller.reference.impulse - start
+
+
+def test_force_and_torque_rows_each_get_their_own_deadband_in_their_unit(xarm7):
+    robot, q0 = xarm7
+    guard = active_arm_guard(robot, q0, deadband=0.02, deadband_torque=0.004)
+    dq = np.zeros(robot.nv)
+    guard.step(q0, dq, np.zeros(6), force_seq=-1)  # activation
+    f = np.array([0.3, -0.4, 0.0, 0.03, 0.0, -0.04])  # |force| = 0.5 N, |torque| = 0.05 N m
+    got = impulse_after(guard, q0, f, 50)
+    expect = np.r_[f[:3] * (1 - 0.02 / 0.5), f[3:] * (1 - 0.004 / 0.05)] * 50 * DT
+    assert np.allclose(got, expect, rtol=1e-12, atol=0)
+    # a torque inside its deadband is dropped, whatever the force
+    g2 = active_arm_guard(robot, q0, deadband=0.02, deadband_torque=0.004)
+    g2.step(q0, dq, np.zeros(6), force_seq=-1)
+    f2 = np.array([0.3, -0.4, 0.0, 0.003, 0.0, 0.0])
+    got2 = impulse_after(g2, q0, f2, 50)
+    assert np.allclose(got2, np.r_[f2[:3] * (1 - 0.02 / 0.5), 0, 0, 0] * 50 * DT, rtol=1e-12)
+    assert np.all(got2[3:] == 0.0)
+
+
+def test_a_torque_only_drift_on_a_pose_task_latches_the_drift_fault_in_n_m(xarm7):
+    robot, q0 = xarm7
+    guard = arm_guard(robot, q0, tare_time=None, deadband_torque=0.004)
+    dq = np.zeros(robot.nv)
+    f = np.zeros(6)
+    f[4] = 0.006  # between deadband_torque and 3 deadband_torque; force rows quiet
+    for k in range(600):
+        guard.step(q0, dq, f, force_seq=k)
+        if guard.mode == "fault":
+            break
+    assert guard.mode == "fault"
+    assert "[0.02, 0.06] N and [0.004, 0.012] N m" in guard.status.fault
+    assert 490 <= k <= 510  # drift_fault_time = 0.5 s
+    # a push beyond three deadbands on the force rows is not a drift
+    push = arm_guard(robot, q0, tare_time=None, deadband_torque=0.004)
+    f[:3] = [0.1, 0.0, 0.0]
+    for k in range(600):
+        push.step(q0, dq, f, force_seq=k)
+    assert push.mode == "active"
+
+
+# -- 3. the wall and the controllers' arguments -------------------------------------------
+def test_limited_controllers_pass_every_argument_through(xarm7):
+    robot, q0 = xarm7
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    wall = ReferenceWall(lo, hi)
+    ctrl = LimitedPlasticController(
+        robot,
+        pose_model(),
+        wall,
+        nullspace_frequency=3.0,
+        nullspace_damping_ratio=0.5,
+        stability_margin=1e-3,
+    )
+    assert np.allclose(ctrl.nullspace_stiffness, 9.0)  # omega^2, 1/s^2
+    assert np.allclose(ctrl.nullspace_damping, 3.0)  # 2 zeta omega, 1/s
+    assert ctrl.stability_margin == 1e-3
+    with pytest.raises(ParameterError) as info:
+        LimitedPlasticController(robot, pose_model(), wall, nullspace_frequency=-1.0)
+    assert info.value.name == "nullspace_frequency"
+    joint = LimitedJointSpaceController(robot, pose_model(), wall, ik_iterations=4)
+    assert joint.joint_reference.iterations == 4
+
+
+def push_overshoot(robot, wall, q0, F, seconds: float = 1.5) -> float:
+    """Largest distance q_ref goes past a URDF limit (rad; < 0: inside) under a push F,
+    the robot following its reference exactly (q = q_ref, dq = dq_ref)."""
+    ctrl = LimitedPlasticController(robot, pose_model(), wall)
+    ctrl.reset(q0)
+    q, dq = q0.copy(), np.zeros(robot.nv)
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    worst = -np.inf
+    for _ in range(int(seconds / DT)):
+        ctrl.step(q, dq, F)
+        jr = ctrl.joint_reference
+        q, dq = jr.q_ref.copy(), jr.dq_ref.copy()
+        worst = max(worst, float(np.max(np.maximum(q - hi, lo - q))))
+    return worst
+
+
+@pytest.mark.parametrize("axis", range(6))
+def test_a_wall_sized_for_the_arm_keeps_a_20_n_push_inside_the_joint_limits(axis):
+    robot = load_robot("z1")
+    q0 = np.array(robot_spec("z1").q0)
+    F = np.zeros(6)
+    F[axis % 3] = 20.0 if axis < 3 else -20.0  # N, along +-x, +-y, +-z
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    default = push_overshoot(robot, ReferenceWall(lo, hi), q0, F)
+    assert default > 0.1  # the finger's wall: a tenth of a radian and more past the limit
+    sized = wall_for_arm(robot, pose_model(), q0)
+    assert sized.stiffness == pytest.approx(robot.effort_limit.max() / DEFAULT_MARGIN)
+    assert push_overshoot(robot, sized, q0, F) <= 0.0
+
+
+def test_wall_for_arm_checks_its_arguments(xarm7):
+    robot, q0 = xarm7
+    with pytest.raises(ParameterError, match="margin"):
+        wall_for_arm(robot, pose_model(), q0, margin=0.0)
+    with pytest.raises(ParameterError, match="deformation"):
+        wall_for_arm(robot, pose_model(3), q0)
+    with pytest.raises(ParameterError, match="damping_ratio"):
+        wall_for_arm(robot, pose_model(), q0, damping_ratio=-1.0)
