@@ -151,6 +151,21 @@ def test_a_sensor_that_stops_while_taring_latches_a_stale_fault():
     assert guard.mode == "fault" and guard.status.fault.startswith("stale force sensor")
 
 
+def test_the_tare_spread_limit_is_in_n_on_force_rows_and_n_m_on_torque_rows(xarm7):
+    robot, q0 = xarm7
+    dq = np.zeros(robot.nv)
+    wobble = 0.004  # spread on one row: 0.004 N m on a torque row, 0.004 N on a force row
+    results = {}
+    for name, row in (("torque", 3), ("force", 0)):
+        guard = arm_guard(robot, q0)
+        for k in range(1100):
+            f = np.zeros(6)
+            f[row] = wobble * (k % 2)
+            guard.step(q0, dq, f, force_seq=k)
+        results[name] = guard.mode
+    assert results == {"torque": "fault", "force": "active"}  # 0.004 > 0.0025 N m; < 0.05 N
+
+
 @pytest.mark.parametrize(
     ("changes", "name"),
     [
