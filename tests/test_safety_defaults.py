@@ -131,6 +131,14 @@ def test_the_tare_fault_raises_and_clear_fault_tares_again(xarm7):
         for k in range(400):
             guard.step(q0, dq, samples[k], force_seq=k)
     assert k == 300  # the 301st period: past 0.3 s
+    first = guard.status.tare_restarts
+    guard.clear_fault()
+    with pytest.raises(SafetyFault, match="tare failed") as info:
+        for k in range(400):
+            guard.step(q0, dq, samples[k], force_seq=500 + k)
+    discarded = guard.status.tare_restarts - first  # this tare's windows only
+    assert 0 < discarded < first + 10
+    assert f" {discarded} tare windows discarded" in str(info.value)
     guard.clear_fault()
     quiet = np.full(robot.task_dim, 0.01)
     for k in range(200):
@@ -162,8 +170,11 @@ def test_the_tare_spread_limit_is_in_n_on_force_rows_and_n_m_on_torque_rows(xarm
             f = np.zeros(6)
             f[row] = wobble * (k % 2)
             guard.step(q0, dq, f, force_seq=k)
-        results[name] = guard.mode
-    assert results == {"torque": "fault", "force": "active"}  # 0.004 > 0.0025 N m; < 0.05 N
+            if guard.mode != "taring":
+                break
+        results[name] = (guard.mode, k)
+    assert results["torque"] == ("fault", 1000)  # 0.004 > 0.0025 N m: past tare_fault_time
+    assert results["force"] == ("active", 199)  # 0.004 < 0.05 N: the first window
 
 
 @pytest.mark.parametrize(
