@@ -128,14 +128,15 @@ class GuardSettings:
         tare_max_spread: Largest max-min spread per force row (x, y, z) accepted in the
             window, N. It must exceed the sensor's peak-to-peak noise over ``tare_time``;
             the default is sized for the paper's finger sensor (noise std below ~8 mN).
-        tare_max_spread_torque: The same on torque rows (rx, ry, rz), N m; the default is
-            ``tare_max_spread`` times 0.05 m.
+        tare_max_spread_torque: The same on torque rows (rx, ry, rz), N m; the default
+            (0.0025 N m) is the default ``tare_max_spread`` at a 0.05 m lever.
         tare_fault_time: Longest time the guard may stay in ``"taring"`` before it
             latches a ``"tare failed"`` fault, s (> ``tare_time``; None: off).
         deadband: Soft deadband on the norm of the bias-corrected force rows, N (None: off).
         deadband_torque: Soft deadband on the norm of the bias-corrected torque rows, N m
-            (None: off); the default is ``deadband`` times 0.05 m. Force and torque rows
-            are two groups, each with its own norm and deadband.
+            (None: off); the default (0.001 N m) is the default ``deadband`` at a 0.05 m
+            lever. Force and torque rows are two groups, each with its own norm and
+            deadband.
         bias_tracking_time: Time constant of the drift tracker, s (None: off; needs a
             deadband, which gates it; torque rows track only with ``deadband_torque``).
         leak_time: Leak time constant of the Maxwell integral, s (None: off).
