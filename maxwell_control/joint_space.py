@@ -126,6 +126,9 @@ class JointSpacePlasticController(JointReferenceMixin, PlasticDeformationControl
         G_p_joint: Joint position gain, 1/s^2: scalar, per joint (nv,) or (nv, nv) PSD.
         G_v_joint: Joint velocity gain, 1/s: same forms.
         ik_iterations: Newton iterations per step for q_ref.
+        nullspace_frequency, nullspace_damping_ratio, stability_margin: as
+            :class:`PlasticDeformationController` (the null-space posture loop of a
+            redundant robot, the sampled-loop check at reset).
     """
 
     def __init__(
@@ -138,10 +141,16 @@ class JointSpacePlasticController(JointReferenceMixin, PlasticDeformationControl
         singular_threshold: float = 0.01,
         damping_max: float = 0.005,
         ik_iterations: int = 2,
+        nullspace_frequency=10.0,
+        nullspace_damping_ratio=1.0,
+        stability_margin: float = 1e-6,
     ) -> None:
         super().__init__(
             robot, deformation, dt, ipl=True, G_p=0.0, G_v=0.0,
             singular_threshold=singular_threshold, damping_max=damping_max,
+            nullspace_frequency=nullspace_frequency,
+            nullspace_damping_ratio=nullspace_damping_ratio,
+            stability_margin=stability_margin,
         )  # fmt: skip
         self.G_p_joint = as_matrix("G_p_joint", G_p_joint, robot.nv, spd=False)
         self.G_v_joint = as_matrix("G_v_joint", G_v_joint, robot.nv, spd=False)

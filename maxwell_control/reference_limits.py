@@ -263,8 +263,8 @@ class LimitedJointSpaceController(_WallMixin, JointSpacePlasticController):
     """Joint-space IPL with the reference kept inside the joint limits.
 
     Args: as :class:`~maxwell_control.joint_space.JointSpacePlasticController` (including
-    ``ik_iterations``), plus ``wall`` and ``workspace`` as
-    :class:`LimitedPlasticController`.
+    ``ik_iterations`` and the null-space and stability arguments), plus ``wall`` and
+    ``workspace`` as :class:`LimitedPlasticController`.
     """
 
     def __init__(
@@ -279,6 +279,9 @@ class LimitedJointSpaceController(_WallMixin, JointSpacePlasticController):
         damping_max: float = 0.005,
         workspace: WorkspaceWall | None = None,
         ik_iterations: int = 2,
+        nullspace_frequency=10.0,
+        nullspace_damping_ratio=1.0,
+        stability_margin: float = 1e-6,
     ) -> None:
         super().__init__(
             robot,
@@ -289,6 +292,9 @@ class LimitedJointSpaceController(_WallMixin, JointSpacePlasticController):
             singular_threshold,
             damping_max,
             ik_iterations=ik_iterations,
+            nullspace_frequency=nullspace_frequency,
+            nullspace_damping_ratio=nullspace_damping_ratio,
+            stability_margin=stability_margin,
         )
         _check_walls(robot, wall, workspace)
         self.wall = wall

@@ -436,7 +436,7 @@ def test_hand_is_three_single_fingers_side_by_side(rng):
     finger model), and every finger's 2x2 block of M_q is the single finger's M_q."""
     model, tips = load_hand()
     assert (model.nq, model.nv) == (6, 6)
-    RobotModel.from_urdf(HAND_URDF_PATH, tips[0])  # passes the robot-file checks
+    RobotModel.from_urdf(HAND_URDF_PATH, tips[0], ("x", "y"))  # passes the robot-file checks
     finger = finger_model()
     data = model.createData()
     for _ in range(5):
@@ -488,7 +488,7 @@ def test_the_hand_loop_is_the_single_frame_loop_for_one_pushed_tip():
     q0 = hand_q0()
     multi = MultiFingertipController(model, [FingertipTask(tips[1], d)])
     ours = simulate_hand(multi, hand_plant(), {tips[1]: push}, 1.0, q0)
-    robot = RobotModel.from_urdf(HAND_URDF_PATH, tips[1])
+    robot = RobotModel.from_urdf(HAND_URDF_PATH, tips[1], ("x", "y"))
     single = PlasticDeformationController(RobotModel(model, tips[1]), d)
     plant = Plant(robot, dt_sub=1e-3, integrator="trapezoidal")
     ref = simulate(single, plant, push, 1.0, q0)

@@ -265,8 +265,19 @@ def test_limited_controllers_pass_every_argument_through(xarm7):
     with pytest.raises(ParameterError) as info:
         LimitedPlasticController(robot, pose_model(), wall, nullspace_frequency=-1.0)
     assert info.value.name == "nullspace_frequency"
-    joint = LimitedJointSpaceController(robot, pose_model(), wall, ik_iterations=4)
+    joint = LimitedJointSpaceController(
+        robot,
+        pose_model(),
+        wall,
+        ik_iterations=4,
+        nullspace_frequency=2.0,
+        nullspace_damping_ratio=0.25,
+        stability_margin=1e-2,
+    )
     assert joint.joint_reference.iterations == 4
+    assert np.allclose(joint.nullspace_stiffness, 4.0)  # omega^2, 1/s^2
+    assert np.allclose(joint.nullspace_damping, 1.0)  # 2 zeta omega, 1/s
+    assert joint.stability_margin == 1e-2
 
 
 def push_overshoot(robot, wall, q0, F, seconds: float = 1.5) -> float:

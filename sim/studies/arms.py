@@ -157,7 +157,7 @@ class ArmScenario:
         if not custom or spec.origin in ("curated", "project"):
             return np.array(spec.q0, dtype=float)
         model = self._pin_model()
-        robot = RobotModel(model, self.ee_frame or spec.ee_frame, self.rows())
+        robot = RobotModel(model, self.ee_frame or spec.ee_frame, self.rows(), source=spec.name)
         return default_q0(model, robot.frame_id, robot.task_rows)
 
     def friction(self) -> np.ndarray:
