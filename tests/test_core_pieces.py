@@ -12,7 +12,7 @@ import pytest
 
 from maxwell_control import MaxwellModel, ParameterError, PlasticDeformationController, load_robot
 from maxwell_control.inverse import DampedInverse
-from maxwell_control.robots import robot_names
+from maxwell_control.robots import robot_names, robot_spec
 from maxwell_control.validation import as_finite_vector, as_force_map
 from sim.physics.hands import HAND_NAMES, load_hand_by_name
 
@@ -119,7 +119,7 @@ def test_every_array_of_a_step_record_is_read_only(rng):
     c = PlasticDeformationController(
         robot, MaxwellModel([0.5] * 6, [100.0] * 6, [2.0] * 6), ipl=True
     )
-    q = robot.neutral() + 0.1
+    q = np.array(robot_spec("panda").q0) + 0.1  # inside the joint limits
     c.reset(q)
     c.step(q, rng.normal(size=7), rng.normal(size=6))
     hand = load_hand_by_name("paper")

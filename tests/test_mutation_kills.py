@@ -524,7 +524,7 @@ def test_a_non_robot_is_named():
     with pytest.raises(ParameterError) as info:
         PlasticDeformationController("finger", MaxwellModel(**PAPER))
     assert info.value.name == "robot"
-    assert info.value.value == "finger"
+    assert info.value.value == "str"  # the type: a model's text would fill the message
     assert "must be a RobotModel" in info.value.reason
 
 

@@ -151,5 +151,9 @@ def test_a_sensor_that_keeps_jumping_latches_an_implausible_force_fault():
 
 
 def test_numeric_settings_are_stored_as_numbers():
-    s = GuardSettings(force_range="5", max_force_step=2, drift_fault_time="0.25")
+    s = GuardSettings(force_range=5, max_force_step=2, drift_fault_time=np.float32(0.25))
     assert (s.force_range, s.max_force_step, s.drift_fault_time) == (5.0, 2.0, 0.25)
+    assert all(type(v) is float for v in (s.force_range, s.max_force_step, s.drift_fault_time))
+    with pytest.raises(ParameterError, match="not text") as info:  # numpy would parse it
+        GuardSettings(force_range="5")
+    assert info.value.name == "force_range"
