@@ -135,15 +135,21 @@ def test_one_fingertip_is_the_single_frame_controller(case, ipl, rng):
         F = rng.normal(scale=0.5, size=d.dim)
         tau_h = hand.step(q, dq, {frame: F})
         tau_s = single.step(q, dq, F)
-        scale = max(1.0, np.abs(tau_s).max())
-        assert np.allclose(tau_h, tau_s, rtol=0, atol=1e-12 * scale)
-        total, ts = hand.terms.total, single.terms
-        for k in ("nc", "ve", "in_", "pl", "ns"):
-            assert np.allclose(getattr(total, k), getattr(ts, k), rtol=0, atol=1e-12 * scale), k
-        assert np.allclose(hand.reference(frame).x, single.reference.x, rtol=0, atol=1e-15)
-        assert np.allclose(hand.predicted_rest_world(frame), single.predicted_rest_world())
+        _assert_same_law(hand, single, frame, tau_h, tau_s)
     if single.redundant:
         assert np.abs(single.terms.ns).max() > 1e-6  # the null-space term was compared
+
+
+def _assert_same_law(hand, single, frame, tau_h, tau_s) -> None:
+    """The hand's step and the single controller's agree: torque, every term, the
+    reference and the predicted rest (to round-off, scaled to the torque)."""
+    scale = max(1.0, np.abs(tau_s).max())
+    assert np.allclose(tau_h, tau_s, rtol=0, atol=1e-12 * scale)
+    total, ts = hand.terms.total, single.terms
+    for k in ("nc", "ve", "in_", "pl", "ns"):
+        assert np.allclose(getattr(total, k), getattr(ts, k), rtol=0, atol=1e-12 * scale), k
+    assert np.allclose(hand.reference(frame).x, single.reference.x, rtol=0, atol=1e-15)
+    assert np.allclose(hand.predicted_rest_world(frame), single.predicted_rest_world())
 
 
 # -- (a') the same inside the damping zone of the generalised inverse ---------------
@@ -245,13 +251,7 @@ def test_one_fingertip_is_the_single_frame_controller_in_the_damping_zone(case, 
         assert out_s.sigma_min == pytest.approx(sigma_fd, abs=1e-7)
         assert out_h.lambda2 >= 0.1 * lam_max**2 and out_s.lambda2 >= 0.1 * lam_max**2
         # the same law: torque, every term, the references
-        scale = max(1.0, np.abs(tau_s).max())
-        assert np.allclose(tau_h, tau_s, rtol=0, atol=1e-12 * scale)
-        total, ts = hand.terms.total, single.terms
-        for k in ("nc", "ve", "in_", "pl", "ns"):
-            assert np.allclose(getattr(total, k), getattr(ts, k), rtol=0, atol=1e-12 * scale), k
-        assert np.allclose(hand.reference(frame).x, single.reference.x, rtol=0, atol=1e-15)
-        assert np.allclose(hand.predicted_rest_world(frame), single.predicted_rest_world())
+        _assert_same_law(hand, single, frame, tau_h, tau_s)
     if single.redundant:
         assert np.abs(single.terms.ns).max() > 1e-6  # the null-space term was compared
 
