@@ -131,7 +131,10 @@ class GuardSettings:
         tare_max_spread_torque: The same on torque rows (rx, ry, rz), N m; the default
             (0.0025 N m) is the default ``tare_max_spread`` at a 0.05 m lever.
         tare_fault_time: Longest time the guard may stay in ``"taring"`` before it
-            latches a ``"tare failed"`` fault, s (> ``tare_time``; None: off).
+            latches a ``"tare failed"`` fault, s (> ``tare_time``; None: off; ``"auto"``:
+            5 ``tare_time``, 1 s at the default). Counted, as the tare window is, in force
+            samples at the control period: with a sensor slower than the loop both are
+            longer in wall time by the same factor.
         deadband: Soft deadband on the norm of the bias-corrected force rows, N (None: off).
         deadband_torque: Soft deadband on the norm of the bias-corrected torque rows, N m
             (None: off); the default (0.001 N m) is the default ``deadband`` at a 0.05 m
@@ -165,7 +168,7 @@ class GuardSettings:
     tare_time: float | None = 0.2
     tare_max_spread: float = 0.05
     tare_max_spread_torque: float = 0.0025
-    tare_fault_time: float | None = 1.0
+    tare_fault_time: float | str | None = "auto"
     deadband: float | None = 0.02
     deadband_torque: float | None = 0.001
     bias_tracking_time: float | None = 2.0
@@ -199,7 +202,6 @@ class GuardSettings:
             raise ParameterError("safe_damping", self.safe_damping, "must be finite and >= 0")
         for name in (
             "tare_time",
-            "tare_fault_time",
             "deadband",
             "deadband_torque",
             "bias_tracking_time",
@@ -219,15 +221,19 @@ class GuardSettings:
         if self.drift_fault_time is not None:
             value = as_positive_scalar("drift_fault_time", self.drift_fault_time)
             object.__setattr__(self, "drift_fault_time", value)
+        fault_time = self.tare_fault_time
+        if fault_time is not None and not (isinstance(fault_time, str) and fault_time == "auto"):
+            fault_time = as_positive_scalar("tare_fault_time", fault_time)
+            object.__setattr__(self, "tare_fault_time", fault_time)
         if (
             self.tare_time is not None
-            and self.tare_fault_time is not None
-            and not self.tare_fault_time > self.tare_time
+            and isinstance(fault_time, float)
+            and not fault_time > self.tare_time
         ):
             raise ParameterError(
                 "tare_fault_time",
                 self.tare_fault_time,
-                f"must be > tare_time={self.tare_time} (or None: no tare fault)",
+                f"must be > tare_time={self.tare_time} (or None: no tare fault, or 'auto')",
             )
         if self.bias_tracking_time is not None and self.deadband is None:
             raise ParameterError(
@@ -398,10 +404,13 @@ class SafetyGuard:
         self._limit = robot.effort_limit
         s = self.settings
         self._tare_steps = 0 if s.tare_time is None else max(1, int(round(s.tare_time / self.dt)))
+        fault_time = s.tare_fault_time
+        if fault_time == "auto":
+            fault_time = None if s.tare_time is None else 5.0 * s.tare_time
+        #: the tare fault's time, s (None: off), with "auto" resolved
+        self.tare_fault_time = fault_time
         self._tare_fault_steps = (
-            None
-            if s.tare_fault_time is None or not self._tare_steps
-            else int(round(s.tare_fault_time / self.dt))
+            None if fault_time is None or not self._tare_steps else int(round(fault_time / self.dt))
         )
         rows = robot.task_rows
         #: per-row tare spread limit: N on force rows, N m on torque rows
@@ -666,7 +675,7 @@ class SafetyGuard:
             if new and self._tare(f_arr):
                 self._activate(q_arr, dq_arr)
             else:
-                self._tare_periods += 1
+                self._tare_periods += int(new)  # in samples, as the window (a slow sensor waits)
                 if self._age_steps > self._fault_steps:
                     return self._latch(
                         "stale force sensor",
@@ -826,9 +835,9 @@ class SafetyGuard:
                 else:
                     parts.append(f"{where} (within {name} = {limit:g} {unit})")
         return (
-            f"still taring after {self._tare_periods * self.dt:g} s "
-            f"(tare_fault_time = {s.tare_fault_time:g} s): {discarded} tare "
-            f"windows discarded, the last {n} samples spread {'; '.join(parts)}. If nothing "
+            f"still taring after {self._tare_periods} force samples (tare_fault_time = "
+            f"{self.tare_fault_time:g} s at dt = {self.dt:g} s): {discarded} tare windows "
+            f"discarded, the last {n} samples spread {'; '.join(parts)}. If nothing "
             "touched the robot, the sensor is noisier than the defaults assume (they are "
             "sized for the paper's finger sensor): the spread limits must exceed the "
             f"sensor's peak-to-peak noise over tare_time = {s.tare_time:g} s"

@@ -56,7 +56,8 @@ def test_a_noisy_sensor_latches_a_tare_fault_after_tare_fault_time_naming_the_sp
     guard = arm_guard(robot, q0)
     samples = noise(robot, 1100)
     dq = np.zeros(robot.nv)
-    limit = int(round(GuardSettings().tare_fault_time / DT))  # 1000 periods
+    assert GuardSettings().tare_fault_time == "auto" and guard.tare_fault_time == 1.0
+    limit = int(round(5 * GuardSettings().tare_time / DT))  # "auto": 5 tare_time, 1000 periods
     for k in range(limit):  # 1 s of taring, from the first sample on
         tau = guard.step(q0, dq, samples[k], force_seq=k)
         assert guard.mode == "taring", k
@@ -318,3 +319,35 @@ def test_wall_for_arm_checks_its_arguments(xarm7):
         wall_for_arm(robot, pose_model(3), q0)
     with pytest.raises(ParameterError, match="damping_ratio"):
         wall_for_arm(robot, pose_model(), q0, damping_ratio=-1.0)
+
+
+@pytest.mark.parametrize("every", [1, 5, 6, 8, 10])
+def test_a_sensor_slower_than_the_loop_tares_without_a_false_fault(every):
+    """The window and the fault time are both counted in samples: a quiet sensor with a
+    sample every ``every`` periods (inside stale_timeout = 10 ms) tares after 200 samples,
+    about ``200 every`` periods, and never latches "tare failed"."""
+    ctrl = PlasticDeformationController(finger_model(), pose_model(2), dt=DT)
+    guard = SafetyGuard(ctrl, GuardSettings())
+    guard.reset(Q_INITIAL)
+    dq, zero = np.zeros(2), np.zeros(2)
+    seq = 0
+    for k in range(200 * every + every):
+        if k % every == 0:
+            seq += 1
+        guard.step(Q_INITIAL, dq, zero, force_seq=seq)
+        if guard.mode != "taring":
+            break
+    assert guard.mode == "active", guard.status.fault
+    assert 199 * every <= k <= 200 * every
+
+
+def test_auto_tare_fault_time_follows_a_long_tare():
+    """``"auto"`` is 5 tare_time, so a tare longer than 1 s keeps a valid fault time."""
+    s = GuardSettings(tare_time=1.5)
+    assert s.tare_fault_time == "auto"
+    ctrl = PlasticDeformationController(finger_model(), pose_model(2), dt=DT)
+    assert SafetyGuard(ctrl, s).tare_fault_time == pytest.approx(7.5)
+    assert SafetyGuard(ctrl, GuardSettings(tare_time=None)).tare_fault_time is None
+    with pytest.raises(ParameterError) as info:
+        GuardSettings(tare_time=1.5, tare_fault_time=1.0)
+    assert info.value.name == "tare_fault_time"
