@@ -25,6 +25,7 @@ import time
 import numpy as np
 import pinocchio as pin
 
+from maxwell_control import ParameterError
 from maxwell_control.robots import robot_spec
 from sim.physics.plant import Plant
 
@@ -101,9 +102,13 @@ def measure(name: str, repeats: int = 3, h_ref: float = 1e-5) -> dict:
     out = {}
     for label, plant in plants(robot, q0).items():
         best = np.inf
-        for _ in range(repeats):
-            q, speed = run_plant(plant, q0, taus)
-            best = min(best, speed)
+        try:
+            for _ in range(repeats):
+                q, speed = run_plant(plant, q0, taus)
+                best = min(best, speed)
+        except ParameterError as exc:  # the 'euler' plant refuses stiff friction at reset
+            out[label] = {"refused": str(exc), "scheme": plant.integrator}
+            continue
         err = float(np.abs(np.array([pin.difference(robot.model, a, b)
                                      for a, b in zip(ref, q, strict=True)])).max())  # fmt: skip
         out[label] = {"max_error_rad": err, "s_per_sim_s": best, "scheme": plant.scheme}
@@ -119,6 +124,9 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.robots:
         robot_spec(name)
         for label, r in measure(name, args.repeats).items():
+            if "refused" in r:
+                print(f"{name:8s} {label:14s} refused at reset: {r['refused']}")
+                continue
             print(
                 f"{name:8s} {label:14s} ({r['scheme']:9s}) max|q - q_ref| = "
                 f"{r['max_error_rad']:.3g} rad   {r['s_per_sim_s']:.4f} s per simulated s"

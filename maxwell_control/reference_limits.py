@@ -188,9 +188,19 @@ def wall_for_arm(
         damping_ratio: zeta (> 0).
 
     Raises:
-        ParameterError: a bad argument, a model of another dimension, or an effort limit
-            that is not finite and positive.
+        ParameterError: a bad argument, a model of another dimension, an effort limit
+            that is not finite and positive, or a continuous joint (no position limit).
     """
+    model = robot.model
+    unbounded = [n for j, n in zip(model.joints[1:], model.names[1:], strict=True) if j.nq != j.nv]
+    if unbounded:
+        raise ParameterError(
+            "robot",
+            robot.source,
+            f"continuous joints {unbounded} have no position limits: a ReferenceWall needs "
+            "one limit per joint (lock them, or keep the reference off them with a "
+            "WorkspaceWall)",
+        )
     q = as_finite_vector("q", q, robot.nq)
     margin = as_positive_scalar("margin", margin)
     zeta = as_positive_scalar("damping_ratio", damping_ratio)
@@ -208,7 +218,6 @@ def wall_for_arm(
     J_pinv = np.linalg.pinv(J6[robot.task_rows])
     mobility = float(np.max(np.diag(J_pinv @ deformation.M_d_inv @ J_pinv.T)))
     c = 2.0 * zeta * float(np.sqrt(k / mobility))
-    model = robot.model
     return ReferenceWall(
         model.lowerPositionLimit, model.upperPositionLimit, margin, stiffness=k, damping=c
     )

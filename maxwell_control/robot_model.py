@@ -396,8 +396,10 @@ class RobotModel:
             J6 = pin.getFrameJacobian(model, data, fid, _LWA)  # a new array, owned
             acc = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector.copy()
             oMf = data.oMf[fid]
-            position, rotation = oMf.translation.copy(), oMf.rotation.copy()
-            states.append(RobotState(*shared, J6, acc, position, rotation))
+            own = (J6, acc, oMf.translation.copy(), oMf.rotation.copy())
+            for a in own:  # read-only, as the shared ones: the task rows are views of them
+                a.setflags(write=False)
+            states.append(RobotState(*shared, *own))
         return states
 
     @property
@@ -687,7 +689,8 @@ def parse_urdf_xml(xml_text: str, source: str = "<urdf string>") -> ET.Element:
         root = ET.fromstring(xml_text)
     except ET.ParseError as exc:
         raise ModelError(source, f"malformed XML: {exc}") from exc
-    if root.tag != "robot":
+    tag = root.tag.rsplit("}", 1)[-1]  # the local name (a default namespace prefixes it)
+    if tag != "robot":
         raise ModelError(
             source, f"not a URDF: the root element is `{root.tag}`, not `robot`", value=root.tag
         )

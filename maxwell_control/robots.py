@@ -197,7 +197,7 @@ _REGISTRY: dict[str, RobotSpec] = {}
 def register_robot(spec: RobotSpec, replace: bool = False) -> None:
     """Add a robot under ``spec.name`` (``replace=True`` to overwrite one)."""
     if not isinstance(spec, RobotSpec):
-        raise ParameterError("spec", type(spec), "must be a RobotSpec")  # not a model dump
+        raise ParameterError("spec", type(spec).__name__, "must be a RobotSpec")
     if spec.name in _REGISTRY and not replace:
         raise ParameterError("spec", spec.name, "a robot of that name exists; replace=True")
     _REGISTRY[spec.name] = spec

@@ -95,7 +95,7 @@ from .deformation import DeformationModel, MaxwellModel
 from .exceptions import MaxwellControlError, NumericalError, ParameterError
 from .model_checks import check_contact_stability, check_rk4_stability, check_velocity_loop
 from .robot_model import RobotModel
-from .validation import as_finite_vector, as_matrix, as_positive_scalar
+from .validation import as_finite_vector, as_matrix, as_positive_scalar, as_real_array
 
 MODES = ("waiting", "taring", "active", "fault")
 #: Largest magnitude of any sample element accepted (rad, rad/s, N): beyond it a sample is
@@ -724,10 +724,7 @@ class SafetyGuard:
 
     @staticmethod
     def _shaped(name: str, value, size: int) -> np.ndarray:
-        try:
-            arr = np.array(value, dtype=float).reshape(-1)
-        except (TypeError, ValueError) as exc:
-            raise ParameterError(name, value, "must be a vector of numbers") from exc
+        arr = as_real_array(name, value).reshape(-1)  # may hold NaN: a fault sample
         if arr.shape != (size,):
             raise ParameterError(name, value, f"must have shape ({size},), got {arr.shape}")
         return arr

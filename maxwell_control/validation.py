@@ -10,24 +10,37 @@ import numpy as np
 
 from .exceptions import ParameterError
 
+_TEXT = (str, bytes, bytearray, memoryview, np.str_, np.bytes_)
 
-def _real_array(name: str, value: Any) -> np.ndarray:
-    """``value`` as a float array; complex input and numbers too large for a float fail."""
+
+def as_real_array(name: str, value: Any) -> np.ndarray:
+    """``value`` as a new float array (any shape; not checked for finiteness).
+
+    Raises:
+        ParameterError: named ``name``, for None, complex input, text (numpy would parse
+            ``"1e4"``), ragged nesting, numbers too large for a float, or anything else
+            that is not numeric.
+    """
     if value is None:
         raise ParameterError(name, value, "must be numeric")
-    if np.iscomplexobj(value) or (
-        isinstance(value, list | tuple) and any(isinstance(v, complex) for v in np.ravel(value))
-    ):
-        raise ParameterError(name, value, "must be real (complex input is not accepted)")
-    if isinstance(value, np.ndarray):
-        text = value.dtype.kind in "SU" or (
-            value.dtype.kind == "O" and any(isinstance(v, str | bytes) for v in value.flat)
-        )
-    elif isinstance(value, list | tuple):
-        text = any(isinstance(v, str | bytes | np.str_ | np.bytes_) for v in np.ravel(value))
+    if isinstance(value, list | tuple):
+        try:
+            entries = np.ravel(np.array(value, dtype=object))
+        except ValueError:
+            entries = None
+        if entries is None or any(isinstance(v, list | tuple) for v in entries):
+            raise ParameterError(name, value, "must be numeric, not a ragged nesting")
+        complex_input = any(isinstance(v, complex) for v in entries)
     else:
-        text = isinstance(value, str | bytes)
-    if text:
+        entries = value.ravel() if isinstance(value, np.ndarray) and value.dtype.kind == "O" else ()
+        complex_input = np.iscomplexobj(value) or any(isinstance(v, complex) for v in entries)
+    if complex_input:
+        raise ParameterError(name, value, "must be real (complex input is not accepted)")
+    if (
+        isinstance(value, _TEXT)
+        or (isinstance(value, np.ndarray) and value.dtype.kind in "SU")
+        or any(isinstance(v, _TEXT) for v in entries)
+    ):
         raise ParameterError(name, value, "must be numeric, not text")
     try:
         return np.array(value, dtype=float)
@@ -65,7 +78,7 @@ def as_finite_vector(name: str, value: Any, size: int | None = None) -> np.ndarr
         ndim = np.ndim(value)
     except (TypeError, ValueError) as exc:  # ragged nesting
         raise ParameterError(name, value, "must be a vector of numbers") from exc
-    arr = _real_array(name, value).reshape(-1) if ndim <= 1 else None
+    arr = as_real_array(name, value).reshape(-1) if ndim <= 1 else None
     if arr is None:
         raise ParameterError(
             name, value, f"must be a vector, not an array of shape {np.shape(value)}"
@@ -79,7 +92,7 @@ def as_finite_vector(name: str, value: Any, size: int | None = None) -> np.ndarr
 
 def as_positive_scalar(name: str, value: Any) -> float:
     """Return ``value`` as a finite float > 0."""
-    arr = _real_array(name, value)
+    arr = as_real_array(name, value)
     if arr.ndim != 0:
         raise ParameterError(name, value, "must be a number")
     x = float(arr)
@@ -90,7 +103,7 @@ def as_positive_scalar(name: str, value: Any) -> float:
 
 def as_nonnegative_scalar(name: str, value: Any, unit: str = "") -> float:
     """Return ``value`` as a finite float >= 0 (``unit`` only words the error)."""
-    arr = _real_array(name, value)
+    arr = as_real_array(name, value)
     if arr.ndim != 0:
         raise ParameterError(name, value, "must be a number")
     x = float(arr)
@@ -110,7 +123,7 @@ def as_matrix(name: str, value: Any, n: int, *, spd: bool, allow_zero: bool = Fa
             semi-definite (gains), with ``allow_zero`` deciding whether all-zero is accepted.
         allow_zero: With ``spd=False``, accept the zero matrix.
     """
-    arr = _real_array(name, value)
+    arr = as_real_array(name, value)
     if arr.ndim == 0:
         mat = float(arr) * np.eye(n)
     elif arr.ndim == 1:

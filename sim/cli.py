@@ -33,25 +33,11 @@ class CliError(Exception):
     """A usage error found after parsing (a flag that does not apply, a bad folder)."""
 
 
-class _HelpFormatter(argparse.HelpFormatter):
-    """argparse's formatter, reading ``%%`` as ``%`` in descriptions and epilogs too.
-
-    argparse %-formats option help (where a percent sign is written ``%%``), but a
-    description only when it contains ``%(prog)``: elsewhere ``%%`` would be printed as is.
-    """
-
-    def _format_text(self, text: str) -> str:
-        if "%(prog)" not in text:
-            text = text.replace("%%", "%")
-        return super()._format_text(text)
-
-
 class _Parser(argparse.ArgumentParser):
-    """argparse whose errors are one line: ``maxwell-sim: error: ... (see --help)``, and
-    whose help reads ``%%`` as ``%`` everywhere (:class:`_HelpFormatter`)."""
+    """argparse whose errors are one line: ``maxwell-sim: error: ... (see --help)``.
 
-    def __init__(self, *args, formatter_class=_HelpFormatter, **kwargs) -> None:
-        super().__init__(*args, formatter_class=formatter_class, **kwargs)
+    (argparse %-formats an option's help, where a percent sign is written ``%%``, but a
+    description only when it holds ``%(prog)``: descriptions write ``%``.)"""
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")

@@ -170,11 +170,11 @@ def test_the_euler_plant_refuses_friction_it_cannot_integrate():
         Plant(robot).reset(q0)
     assert info.value.name == "integrator"
     h = float(re.search(r"dt_sub < ([\d.e+-]+) s", info.value.reason).group(1))
-    assert h == pytest.approx(2.0 / rate, rel=1e-2)
-    slow = Plant(robot, dt_sub=0.9 * h)
-    slow.reset(q0)  # below the limit: accepted, and it runs
+    assert h == pytest.approx(1.0 / rate, rel=1e-2)  # half the limit: a margin of 2
+    slow = Plant(robot, dt_sub=h)
+    slow.reset(q0)  # the suggested sub-step: accepted, and it runs
     slow.dq[:] = 0.1
-    for _ in range(20):
+    for _ in range(200):
         slow.step(np.zeros(robot.nv), np.zeros(3), slow.dt_sub)
     assert np.all(np.isfinite(slow.dq))
     Plant(robot, integrator="rk4").reset(q0)

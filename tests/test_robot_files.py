@@ -171,3 +171,21 @@ def test_skipped_files_are_listed_without_this_machines_folders():
     listed = text.split("## Files of example-robot-data that are not in the table")[1]
     files = {ln.split("|")[1].strip() for ln in listed.splitlines() if ln.startswith("| ")}
     assert files - {"file", "---"} == set(SKIPPED)
+
+
+def test_a_urdf_with_a_default_namespace_is_read_as_pinocchio_reads_it():
+    """``<robot xmlns="...">`` (Drake writes such files): the root's local name is
+    ``robot``; the pre-check takes it as Pinocchio does."""
+    import pinocchio as pin
+
+    from maxwell_control.robot_model import build_model_from_xml
+
+    xml = """<robot xmlns="http://drake.mit.edu" name="r">
+      <link name="base"/>
+      <link name="arm"><inertial><mass value="1"/><origin xyz="0 0 0.1"/>
+        <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+      <joint name="j" type="revolute"><parent link="base"/><child link="arm"/>
+        <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+    </robot>"""
+    assert pin.buildModelFromXML(xml).nq == 1
+    assert build_model_from_xml(xml).nq == 1

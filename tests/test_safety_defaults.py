@@ -351,3 +351,12 @@ def test_auto_tare_fault_time_follows_a_long_tare():
     with pytest.raises(ParameterError) as info:
         GuardSettings(tare_time=1.5, tare_fault_time=1.0)
     assert info.value.name == "tare_fault_time"
+
+
+def test_a_wall_for_an_arm_with_continuous_joints_names_them():
+    robot = load_robot("kinova")
+    assert robot.nq != robot.nv  # continuous joints
+    q0 = np.array(robot_spec("kinova").q0)
+    with pytest.raises(ParameterError, match="continuous joints") as info:
+        wall_for_arm(robot, pose_model(robot.task_dim), q0)
+    assert info.value.name == "robot"

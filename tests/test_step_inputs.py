@@ -210,3 +210,46 @@ def test_a_pinocchio_model_for_a_robot_model_is_named_by_its_type():
         PlasticDeformationController(robot.model, MaxwellModel(*LIN, dim=3))
     assert info.value.name == "robot" and info.value.value == "Model"
     assert len(str(info.value)) < 100
+
+
+@pytest.mark.parametrize(
+    "value",
+    [bytearray(b"12"), memoryview(b"12"), [[1.0, 2.0], [3.0]], [1.0, bytearray(b"1")]],
+)
+def test_bytes_like_and_ragged_input_are_named(value):
+    from maxwell_control.validation import as_matrix, as_real_array
+
+    with pytest.raises(ParameterError) as info:
+        as_matrix("K_d", value, 2, spd=True)
+    assert info.value.name == "K_d"
+    with pytest.raises(ParameterError) as info:
+        as_real_array("force_world", value)
+    assert info.value.name == "force_world"
+
+
+def test_the_guard_refuses_text_as_the_controller_does():
+    from maxwell_control.safety import GuardSettings, SafetyGuard
+
+    c = finger_controller()
+    q0 = np.array(robot_spec("finger").q0)
+    guard = SafetyGuard(c, GuardSettings(tare_time=None))
+    guard.reset(q0)
+    with pytest.raises(ParameterError, match="not text") as info:
+        guard.step(q0, np.zeros(2), ["0.5", "0"])
+    assert info.value.name == "force_world"
+
+
+def test_a_robot_state_is_read_only_and_so_are_its_task_rows():
+    """The task rows of a position task are views of the state's frame quantities; both
+    are read-only, so no caller can change the state through them."""
+    c = ur5_controller()
+    robot = c.robot
+    q0 = np.array(robot_spec("ur5").q0)
+    state = robot.update(q0, np.full(6, 0.1))
+    task = robot.task_coordinates(state, robot.frame_placement_world(q0))
+    for a in (state.J6_world, state.dJdq6_world, state.position_world, state.rotation_world):
+        assert not a.flags.writeable
+    for a in (task.J, task.dJdq, task.J_wrench):
+        assert not a.flags.writeable
+        with pytest.raises(ValueError):
+            a[0] = 1.0

@@ -221,7 +221,8 @@ class Plant:
                     f"this robot at q: dt_sub lambda = {self.dt_sub * rate:.3g} >= "
                     f"{EULER_FRICTION_LIMIT:g} (lambda = lambda_max(M_q^-1 B) = {rate:.4g} "
                     "1/s: friction without armature); use integrator='rk4' (implicit "
-                    f"friction where stiff) or dt_sub < {EULER_FRICTION_LIMIT / rate:.3g} s",
+                    f"friction where stiff) or dt_sub < {1.0 / rate:.3g} s (dt_sub lambda < 1: "
+                    "a margin of 2 for M_q changing over the run)",
                 )
         if self._rk4:
             self._has_damping = bool(np.any(self.damping))

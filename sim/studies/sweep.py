@@ -381,7 +381,7 @@ def add_parser(sub) -> None:
         description="Run scenario x error kind x error size x controller x seed in parallel; "
         "write sweep.csv (one row per run) and robustness.png. Defaults: the robustness "
         "figure (Fig. 10 as curves), 90 runs. Error sizes are relative for every kind, "
-        "friction included (-0.2 = -20%% of the true 0.05 N m s/rad, the paper's -0.01).",
+        "friction included (-0.2 = -20% of the true 0.05 N m s/rad, the paper's -0.01).",
     )
     p.add_argument(
         "--scenario", nargs="+", default=[ROBUSTNESS_SCENARIO], metavar="KEY",
