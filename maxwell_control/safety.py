@@ -335,6 +335,11 @@ def _deadband_groups(rows: np.ndarray, deadband, deadband_torque) -> list[tuple]
     return groups
 
 
+def _largest_change(a: np.ndarray, b: np.ndarray) -> float:
+    """``max |a - b|`` of two small vectors (N, N m)."""
+    return max(abs(x - y) for x, y in zip(a.tolist(), b.tolist(), strict=True))
+
+
 def _is_number(x: Any) -> bool:
     return isinstance(x, int | float | np.integer | np.floating) and not isinstance(x, bool)
 
@@ -620,13 +625,11 @@ class SafetyGuard:
             if force_world is None
             else self._shaped("force_world", force_world, robot.task_dim)
         )
-        # element-wise (isfinite raises no FP exception on a signalling NaN; a sum would);
-        # |x| <= MAX_ABS_SAMPLE also rejects NaN (comparisons with NaN are False)
-        finite = bool(
-            (np.abs(q_arr) <= MAX_ABS_SAMPLE).all()
-            and (np.abs(dq_arr) <= MAX_ABS_SAMPLE).all()
-            and (f_arr is None or (np.abs(f_arr) <= MAX_ABS_SAMPLE).all())
-        )
+        # element by element, on Python floats (no FP exception on a signalling NaN, as a
+        # numpy sum would raise); |x| <= MAX_ABS_SAMPLE also rejects NaN (comparisons with
+        # NaN are False)
+        values = q_arr.tolist() + dq_arr.tolist() + ([] if f_arr is None else f_arr.tolist())
+        finite = all(abs(v) <= MAX_ABS_SAMPLE for v in values)
         if not finite:
             return self._bad_sample(q_arr, dq_arr)
         if f_arr is not None:
@@ -753,12 +756,12 @@ class SafetyGuard:
         if self._force_range is None and self.settings.force_range is not None:
             self._set_force_limits(q)  # the first pose seen
         previous, self._f_previous = self._f_previous, f
-        if self._force_range is not None and np.abs(f).max() > self._force_range:
+        if self._force_range is not None and max(map(abs, f.tolist())) > self._force_range:
             return "range"
         step = self._force_step
         if step is not None and self._f_accepted is not None:
-            jump = np.abs(f - self._f_accepted).max() > step
-            if jump and (previous is None or np.abs(f - previous).max() > step):
+            jump = _largest_change(f, self._f_accepted) > step
+            if jump and (previous is None or _largest_change(f, previous) > step):
                 return "jump"
         self._f_accepted = f
         return "ok"

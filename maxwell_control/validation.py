@@ -21,6 +21,8 @@ def as_real_array(name: str, value: Any) -> np.ndarray:
             ``"1e4"``), ragged nesting, numbers too large for a float, or anything else
             that is not numeric.
     """
+    if type(value) is np.ndarray and value.dtype == np.float64:  # the common case, quickly
+        return value.copy()
     if value is None:
         raise ParameterError(name, value, "must be numeric")
     if isinstance(value, list | tuple):
