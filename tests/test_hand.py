@@ -118,16 +118,23 @@ def _single_cases():
     ]
 
 
-@pytest.mark.parametrize("case", _single_cases(), ids=lambda c: c[0])
-@pytest.mark.parametrize("ipl", [False, True])
-def test_one_fingertip_is_the_single_frame_controller(case, ipl, rng):
-    _, model, frame, rows, q0 = case
-    q0 = np.asarray(q0, dtype=float)
+def _hand_and_single(model, frame, rows, q0, ipl):
+    """A one-fingertip hand and the single controller on the same frame, both reset at q0,
+    with their deformation model."""
     d = maxwell_for(rows)
     hand = MultiFingertipController(model, [FingertipTask(frame, d, rows)], ipl=ipl)
     single = PlasticDeformationController(RobotModel(model, frame, rows), d, ipl=ipl)
     hand.reset(q0)
     single.reset(q0)
+    return hand, single, d
+
+
+@pytest.mark.parametrize("case", _single_cases(), ids=lambda c: c[0])
+@pytest.mark.parametrize("ipl", [False, True])
+def test_one_fingertip_is_the_single_frame_controller(case, ipl, rng):
+    _, model, frame, rows, q0 = case
+    q0 = np.asarray(q0, dtype=float)
+    hand, single, d = _hand_and_single(model, frame, rows, q0, ipl)
     assert hand.loop_spectral_radius == pytest.approx(spectral_radius(single, q0), abs=1e-9)
     for _ in range(8):
         q = pin.integrate(model, q0, rng.normal(scale=0.2, size=model.nv))
@@ -226,11 +233,7 @@ def test_one_fingertip_is_the_single_frame_controller_in_the_damping_zone(case, 
     both controllers report damping of at least 10% of damping_max^2."""
     _, model, frame, rows, q0, sample = case
     q0 = np.asarray(q0, dtype=float)
-    d = maxwell_for(rows)
-    hand = MultiFingertipController(model, [FingertipTask(frame, d, rows)], ipl=ipl)
-    single = PlasticDeformationController(RobotModel(model, frame, rows), d, ipl=ipl)
-    hand.reset(q0)
-    single.reset(q0)
+    hand, single, d = _hand_and_single(model, frame, rows, q0, ipl)
     threshold, lam_max = single.singular_threshold, single.damping_max
     assert hand.inverse == single.inverse and threshold == 0.01
     fid = model.getFrameId(frame)
