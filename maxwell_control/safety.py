@@ -30,7 +30,8 @@ controller and the motors. Per control period (``dt`` of the controller) it
    the safe torque holds the robot, give the bias ``b`` (their mean). A window whose
    samples spread (max - min) more than ``tare_max_spread`` (0.05 N) on a force row, or
    ``tare_max_spread_torque`` (0.0025 N m) on a torque row, is discarded and started
-   again (the robot was touched). Still taring after ``tare_fault_time`` (1 s): a
+   again (the robot was touched). Still taring after ``tare_fault_time`` (``"auto"``:
+   5 ``tare_time``, 1 s; counted in force samples, as the window is): a
    ``"tare failed"`` fault whose reason gives the spread of the last ``tare_time`` of
    samples per row group and the setting to raise (a sensor noisier than the defaults,
    which are sized for the paper's finger sensor, would otherwise never finish); no
@@ -412,8 +413,7 @@ class SafetyGuard:
         fault_time = s.tare_fault_time
         if fault_time == "auto":
             fault_time = None if s.tare_time is None else 5.0 * s.tare_time
-        #: the tare fault's time, s (None: off), with "auto" resolved
-        self.tare_fault_time = fault_time
+        self._tare_fault_time = fault_time
         self._tare_fault_steps = (
             None if fault_time is None or not self._tare_steps else int(round(fault_time / self.dt))
         )
@@ -514,6 +514,12 @@ class SafetyGuard:
     def limited(self) -> bool:
         """True when the last emitted torque was changed by saturation or the rate limit."""
         return self._limited
+
+    @property
+    def tare_fault_time(self) -> float | None:
+        """The tare fault's time, s (None: off), with ``"auto"`` resolved (read-only: set
+        it in :class:`GuardSettings`)."""
+        return self._tare_fault_time
 
     def reset(self, q=None) -> None:
         """Start over: no force sample seen, no fault, tare again; q (rad) is the pose now."""
@@ -836,7 +842,7 @@ class SafetyGuard:
                     parts.append(f"{where} (within {name} = {limit:g} {unit})")
         return (
             f"still taring after {self._tare_periods} force samples (tare_fault_time = "
-            f"{self.tare_fault_time:g} s at dt = {self.dt:g} s): {discarded} tare windows "
+            f"{self._tare_fault_time:g} s at dt = {self.dt:g} s): {discarded} tare windows "
             f"discarded, the last {n} samples spread {'; '.join(parts)}. If nothing "
             "touched the robot, the sensor is noisier than the defaults assume (they are "
             "sized for the paper's finger sensor): the spread limits must exceed the "

@@ -10,7 +10,20 @@ import numpy as np
 
 from .exceptions import ParameterError
 
-_TEXT = (str, bytes, bytearray, memoryview, np.str_, np.bytes_)
+
+def _is_text(v: Any) -> bool:
+    """Text, or a byte buffer (which numpy would parse as digits)."""
+    if isinstance(v, memoryview):
+        return v.format in ("B", "b", "c")
+    return isinstance(v, str | bytes | bytearray) or (
+        isinstance(v, np.ndarray) and v.dtype.kind in ("S", "U")
+    )
+
+
+def _is_complex(v: Any) -> bool:
+    return isinstance(v, complex | np.complexfloating) or (
+        isinstance(v, np.ndarray) and v.dtype.kind == "c"
+    )
 
 
 def as_real_array(name: str, value: Any) -> np.ndarray:
@@ -25,24 +38,24 @@ def as_real_array(name: str, value: Any) -> np.ndarray:
         return value.copy()
     if value is None:
         raise ParameterError(name, value, "must be numeric")
+    inferred = None  # the array numpy makes of a list or tuple (its dtype tells the kind)
     if isinstance(value, list | tuple):
         try:
-            entries = np.ravel(np.array(value, dtype=object))
-        except ValueError:
-            entries = None
-        if entries is None or any(isinstance(v, list | tuple) for v in entries):
-            raise ParameterError(name, value, "must be numeric, not a ragged nesting")
-        complex_input = any(isinstance(v, complex) for v in entries)
-    else:
-        entries = value.ravel() if isinstance(value, np.ndarray) and value.dtype.kind == "O" else ()
-        complex_input = np.iscomplexobj(value) or any(isinstance(v, complex) for v in entries)
-    if complex_input:
-        raise ParameterError(name, value, "must be real (complex input is not accepted)")
+            inferred = np.asarray(value)
+        except ValueError as exc:  # ragged nesting
+            raise ParameterError(name, value, "must be numeric, not a ragged nesting") from exc
+        except (TypeError, OverflowError) as exc:
+            raise ParameterError(name, value, "must be numeric") from exc
+    elif isinstance(value, np.ndarray):
+        inferred = value
+    entries = inferred.ravel() if inferred is not None and inferred.dtype.kind == "O" else ()
     if (
-        isinstance(value, _TEXT)
-        or (isinstance(value, np.ndarray) and value.dtype.kind in "SU")
-        or any(isinstance(v, _TEXT) for v in entries)
+        _is_complex(inferred if inferred is not None else value)
+        or np.iscomplexobj(value)
+        or any(_is_complex(v) for v in entries)
     ):
+        raise ParameterError(name, value, "must be real (complex input is not accepted)")
+    if _is_text(inferred if inferred is not None else value) or any(_is_text(v) for v in entries):
         raise ParameterError(name, value, "must be numeric, not text")
     try:
         return np.array(value, dtype=float)

@@ -360,3 +360,11 @@ def test_a_wall_for_an_arm_with_continuous_joints_names_them():
     with pytest.raises(ParameterError, match="continuous joints") as info:
         wall_for_arm(robot, pose_model(robot.task_dim), q0)
     assert info.value.name == "robot"
+
+
+def test_the_guards_tare_fault_time_is_read_only():
+    """Set in GuardSettings; writing the guard's resolved value would change nothing."""
+    ctrl = PlasticDeformationController(finger_model(), pose_model(2), dt=DT)
+    guard = SafetyGuard(ctrl, GuardSettings())
+    with pytest.raises(AttributeError):
+        guard.tare_fault_time = 5.0

@@ -214,7 +214,14 @@ def test_a_pinocchio_model_for_a_robot_model_is_named_by_its_type():
 
 @pytest.mark.parametrize(
     "value",
-    [bytearray(b"12"), memoryview(b"12"), [[1.0, 2.0], [3.0]], [1.0, bytearray(b"1")]],
+    [
+        bytearray(b"12"),
+        memoryview(b"12"),
+        [[1.0, 2.0], [3.0]],
+        [1.0, bytearray(b"1")],
+        [np.complex64(1 + 2j), 1.0],  # numpy's complex scalars are not Python complex
+        [np.array("1e4"), 1.0],  # a 0-d text array in a list
+    ],
 )
 def test_bytes_like_and_ragged_input_are_named(value):
     from maxwell_control.validation import as_matrix, as_real_array
@@ -253,3 +260,16 @@ def test_a_robot_state_is_read_only_and_so_are_its_task_rows():
         assert not a.flags.writeable
         with pytest.raises(ValueError):
             a[0] = 1.0
+
+
+def test_numeric_buffers_and_scalars_are_still_numbers():
+    from maxwell_control.validation import as_real_array
+
+    for value, expected in [
+        (memoryview(np.array([1.0, 2.0])), [1.0, 2.0]),  # a float buffer is not text
+        ([np.float32(1.5), np.int64(2)], [1.5, 2.0]),
+        ((np.zeros(2), np.ones(2)), [[0.0, 0.0], [1.0, 1.0]]),
+        (np.array([1, 2], dtype=np.float32), [1.0, 2.0]),
+    ]:
+        out = as_real_array("x", value)
+        assert out.dtype == np.float64 and np.array_equal(out, expected)
