@@ -31,6 +31,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from sim.view import plots
+from sim.view.markdown import markdown_table
 
 Group = Callable[[], tuple[list[dict[str, Any]], dict[str, Figure]]]
 
@@ -216,10 +217,7 @@ def records_table(records: Sequence[dict[str, Any]]) -> str:
         rows = [r for r in records if r["scenario"] == scenario]
         keys = list(dict.fromkeys(k for r in rows for k in r if k != "scenario"))
         out.append(f"### {scenario}\n")
-        out.append("| " + " | ".join(keys) + " |")
-        out.append("|" + "---|" * len(keys))
-        out += ["| " + " | ".join(_cell(r.get(k)) for k in keys) + " |" for r in rows]
-        out.append("")
+        out.append(markdown_table(keys, ([_cell(r.get(k)) for k in keys] for r in rows)))
     return "\n".join(out)
 
 

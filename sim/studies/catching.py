@@ -89,6 +89,7 @@ from sim.physics.hand import (
 from sim.physics.plant import Plant
 from sim.studies.grasp import OBJECT_MODEL
 from sim.studies.hand import G_P_HAND, G_V_HAND
+from sim.view.markdown import markdown_table
 from sim.world.ball import Ball, BallHandWorld, SphereContact
 
 #: Ball radius, m (a 40 mm ball; 20-50 g is a foam or rubber ball of that size).
@@ -393,10 +394,7 @@ _CLOSURE_COLUMNS = (
 
 
 def _table(rows: Sequence[dict], columns) -> str:
-    lines = ["| " + " | ".join(c[0] for c in columns) + " |", "|" + "---|" * len(columns)]
-    for r in rows:
-        lines.append("| " + " | ".join(f(r) for _, f in columns) + " |")
-    return "\n".join(lines) + "\n"
+    return markdown_table([c[0] for c in columns], ([f(r) for _, f in columns] for r in rows))
 
 
 def study_table(rows: Sequence[dict]) -> str:

@@ -49,6 +49,7 @@ from sim.physics.finger import Q_INITIAL, FingerParameters
 from sim.physics.hand import FingerPlacement, HandParameters, load_hand, with_finger_errors
 from sim.physics.plant import joint_of_velocity
 from sim.studies.hand import G_V_HAND, PAPER_MODEL
+from sim.view.markdown import markdown_table
 from sim.world.forces import ConstantForce, ForceProfile
 from sim.world.grasp_contact import ContactParameters, GraspContacts
 
@@ -543,14 +544,10 @@ _COLUMNS = (
 
 def study_table(records: Sequence[dict]) -> str:
     """The records as a Markdown table (the one in docs/hand.md)."""
-    lines = [
-        "| " + " | ".join(c[0] for c in _COLUMNS) + " |",
-        "|" + "---|" * len(_COLUMNS),
-    ]
-    for rec in records:
-        cells = ["-" if rec[k] is None else fmt.format(rec[k]) for _, k, fmt in _COLUMNS]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+    rows = (
+        ["-" if rec[k] is None else fmt.format(rec[k]) for _, k, fmt in _COLUMNS] for rec in records
+    )
+    return markdown_table([c[0] for c in _COLUMNS], rows)
 
 
 def main() -> None:

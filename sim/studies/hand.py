@@ -55,6 +55,7 @@ from sim.physics.hand import (
     with_finger_errors,
 )
 from sim.physics.plant import Plant
+from sim.view.markdown import markdown_table
 from sim.world.forces import ConstantForce, ForceProfile
 
 _LWA = pin.LOCAL_WORLD_ALIGNED
@@ -366,17 +367,14 @@ def study_rows(duration: float = 3.0) -> list[dict]:
 def study_table(rows: Sequence[dict]) -> str:
     """The study's rows as a Markdown table (the one in docs/hand.md)."""
     tips = HandParameters().tip_frames()
-    lines = [
-        "| " + " | ".join(c[0] for c in _COLUMNS) + " |",
-        "|" + "---|" * len(_COLUMNS),
-    ]
-    for row in rows:
-        cells = []
-        for _, key, tip, fmt in _COLUMNS:
-            value = row[key] if tip is None else row[tips[tip]][key]
-            cells.append(fmt.format(value))
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+    cells = (
+        [
+            fmt.format(row[key] if tip is None else row[tips[tip]][key])
+            for _, key, tip, fmt in _COLUMNS
+        ]
+        for row in rows
+    )
+    return markdown_table([c[0] for c in _COLUMNS], cells)
 
 
 def main() -> None:

@@ -28,6 +28,7 @@ from maxwell_control import ParameterError
 from sim.physics.errors import InjectedError, apply_model_errors
 from sim.physics.hands import HAND_NAMES, NamedHand, load_hand_by_name
 from sim.studies.hand import HandRunResult, simulate_hand
+from sim.view.markdown import markdown_table
 from sim.world.forces import ConstantForce
 
 PUSH_N = 0.1
@@ -118,12 +119,12 @@ _COLUMNS = (
 
 def study_table(rows: Sequence[dict]) -> str:
     """The rows as the Markdown table of docs/hand.md (``nan``: no other fingertip)."""
-    lines = ["| " + " | ".join(c[0] for c in _COLUMNS) + " |", "|" + "---|" * len(_COLUMNS)]
-    for row in rows:
-        cells = ["-" if isinstance(row[k], float) and np.isnan(row[k]) else f.format(row[k])
-                 for _, k, f in _COLUMNS]  # fmt: skip
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+    cells = (
+        ["-" if isinstance(row[k], float) and np.isnan(row[k]) else f.format(row[k])
+         for _, k, f in _COLUMNS]
+        for row in rows
+    )  # fmt: skip
+    return markdown_table([c[0] for c in _COLUMNS], cells)
 
 
 def main() -> None:
