@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.run import Report, load_average, machine_info, stats_us, time_calls
+from benchmarks.run import Report, load_average, stats_us, time_calls
 
 STEP_TARGET_MEDIAN_US = 100.0
 STEP_TARGET_P99_US = 300.0
@@ -211,13 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.calls < 1 or not args.duration > 0.0:
         raise SystemExit("--calls must be >= 1 and --duration > 0")
     rep = Report()
-    info = machine_info()
-    rep.data["machine"] = info
-    rep.line(
-        f"machine: {info['cpu']}, {info['cores']} cores ({info['usable_cores']} usable); "
-        f"Python {info['python']}, numpy {info['numpy']}, pinocchio {info['pinocchio']}"
-    )
-    rep.data["load_average_start"] = load_average()
+    rep.machine()
     rep.line(f"load average at start (1, 5, 15 min): {rep.data['load_average_start']}")
     bench_step(rep, args.calls)
     bench_closed_loop(rep, args.duration)

@@ -160,6 +160,17 @@ class Report:
             f"   (n={st['n']})"
         )
 
+    def machine(self) -> None:
+        """Record and print the machine (:func:`machine_info`) and the load at the start."""
+        info = machine_info()
+        self.data["machine"] = info
+        self.line(
+            f"machine: {info['cpu']}, {info['cores']} cores ({info['usable_cores']} usable), "
+            f"{info['platform']}; Python {info['python']}, numpy {info['numpy']}, "
+            f"pinocchio {info['pinocchio']}"
+        )
+        self.data["load_average_start"] = load_average()
+
     def unavailable(self, key: str, label: str, reason: str) -> None:
         self.data[key] = {"available": False, "reason": reason}
         self.line(f"{label:<44s} not available yet: {reason}")
@@ -541,14 +552,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     rep = Report()
-    info = machine_info()
-    rep.data["machine"] = info
-    rep.line(
-        f"machine: {info['cpu']}, {info['cores']} cores ({info['usable_cores']} usable), "
-        f"{info['platform']}; Python {info['python']}, numpy {info['numpy']}, "
-        f"pinocchio {info['pinocchio']}"
-    )
-    rep.data["load_average_start"] = load_average()
+    rep.machine()
     idle = cpu_idle_fraction()
     rep.data["cpu_idle_before_start"] = idle
     overhead = timer_overhead_ns()
