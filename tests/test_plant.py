@@ -165,7 +165,11 @@ def test_the_euler_plant_refuses_friction_it_cannot_integrate():
 
     robot = load_robot("xarm7", task_rows="position")
     q0 = np.array(robot_spec("xarm7").q0)
-    rate = friction_rate(robot.model, q0, robot.model.damping)
+    M = pin.crba(robot.model, robot.model.createData(), q0)
+    M = np.triu(M) + np.triu(M, 1).T
+    # the fastest friction decay, lambda_max(M^-1 B), from a dense eigenvalue computation
+    rate = float(np.max(np.linalg.eigvals(np.linalg.solve(M, np.diag(robot.model.damping))).real))
+    assert rate == pytest.approx(friction_rate(robot.model, q0, robot.model.damping), rel=1e-9)
     with pytest.raises(ParameterError, match="integrator='rk4'") as info:
         Plant(robot).reset(q0)
     assert info.value.name == "integrator"

@@ -273,3 +273,17 @@ def test_numeric_buffers_and_scalars_are_still_numbers():
     ]:
         out = as_real_array("x", value)
         assert out.dtype == np.float64 and np.array_equal(out, expected)
+
+
+def test_every_robots_start_pose_is_inside_its_position_limits():
+    """No robot the package ships warns at its own start pose (``robot_spec(name).q0``)."""
+    import warnings
+
+    from maxwell_control.controller import warn_outside_position_limits
+    from maxwell_control.robots import robot_names
+
+    for name in robot_names():
+        robot = load_robot(name)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            warn_outside_position_limits(robot.model, np.array(robot_spec(name).q0), name)

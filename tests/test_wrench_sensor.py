@@ -6,6 +6,7 @@ import pinocchio as pin
 import pytest
 
 from maxwell_control import ParameterError, WrenchSensor, load_robot
+from maxwell_control.robots import robot_names
 
 
 @pytest.fixture(scope="module")
@@ -61,3 +62,39 @@ def test_a_sensor_on_another_link_is_refused_by_name(ur5):
     with pytest.raises(ParameterError) as info:
         WrenchSensor(ur5).wrench_world(q, np.zeros(3))
     assert info.value.name == "wrench_sensor"
+
+
+def _offset_frame(robot):
+    """A frame on the end-effector frame's joint, away from it (None: the robot has none)."""
+    m, ee = robot.model, robot.model.frames[robot.frame_id]
+    for f in m.frames:
+        moved = np.linalg.norm(f.placement.translation - ee.placement.translation) > 1e-3
+        if f.parentJoint == ee.parentJoint and f.name != ee.name and moved:
+            return f.name
+    return None
+
+
+@pytest.mark.parametrize("name", robot_names())
+def test_every_robot_the_package_ships_moves_the_wrench_as_pinocchio_does(name, rng):
+    """Over every robot: Pinocchio's ``Force`` action as the reference, and the same joint
+    torques from both frames' Jacobians (``J_ee^T w = J_s^T w_s``, the virtual power for
+    every joint velocity), at seeded random configurations."""
+    robot = load_robot(name)
+    frame = _offset_frame(robot)
+    sensor = WrenchSensor(robot, frame)
+    model, data = robot.model, robot.model.createData()
+    sid = robot.frame_id if frame is None else model.getFrameId(frame)
+    lo = np.maximum(model.lowerPositionLimit, -np.pi)
+    hi = np.minimum(model.upperPositionLimit, np.pi)
+    for _ in range(5):
+        q = pin.normalize(model, rng.uniform(lo, hi))  # continuous joints: a unit (cos, sin)
+        w_s = rng.normal(size=6) * np.array([10, 10, 10, 1, 1, 1])
+        pin.framesForwardKinematics(model, data, q)
+        world = data.oMf[sid].act(pin.Force(w_s[:3], w_s[3:]))
+        at_tool = pin.SE3(np.eye(3), data.oMf[robot.frame_id].translation).actInv(world)
+        w = sensor.wrench_world(q, w_s)
+        scale = np.abs(w_s).max()
+        assert np.allclose(w, np.concatenate((at_tool.linear, at_tool.angular)), atol=1e-12 * scale)
+        J_s = pin.computeFrameJacobian(model, data, q, sid, pin.LOCAL)
+        J_ee = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        assert np.allclose(J_ee.T @ w, J_s.T @ w_s, rtol=0, atol=1e-10 * scale)
