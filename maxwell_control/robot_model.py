@@ -185,6 +185,22 @@ class TaskCoordinates:
     phi: np.ndarray
 
 
+def _default_task_rows(nv: int, source: str, stacklevel: int) -> tuple[str, ...]:
+    """The planar finger's task rows, for a caller that gave none; a :class:`ModelWarning`
+    when the model has more joint velocities (nv) than those two rows."""
+    rows = TASK_PRESETS["planar"]
+    if nv > len(rows):
+        warnings.warn(
+            ModelWarning(
+                f"{source}: task_rows not given: the planar finger's default ('x', 'y') is "
+                f"used on a model with nv={nv} joint velocities; pass task_rows= (e.g. "
+                "'position', 'pose', or rows such as ('x', 'y', 'z')) to choose the task"
+            ),
+            stacklevel=stacklevel + 1,
+        )
+    return tuple(rows)
+
+
 class RobotModel:
     """A Pinocchio model with an end-effector frame and controlled task rows.
 
@@ -193,7 +209,9 @@ class RobotModel:
         ee_frame: Name of the end-effector frame (e.g. the fingertip force-sensor frame).
         task_rows: Which rows of the 6-D frame twist are controlled: names
             (``"x", "y", "z", "rx", "ry", "rz"``), indices 0..5, or a preset
-            (``"planar"``, ``"position"``, ``"pose"``); ``("x", "y")`` for the planar finger.
+            (``"planar"``, ``"position"``, ``"pose"``). Not given: the planar finger's
+            ``("x", "y")``, with a :class:`ModelWarning` when the model has more than 2
+            joint velocities (pass it: ``"position"``, ``"pose"``...).
         source: Where the model came from, for error messages.
 
     Raises:
@@ -209,11 +227,13 @@ class RobotModel:
         self,
         model: pin.Model,
         ee_frame: str,
-        task_rows: str | Sequence[str | int] = ("x", "y"),
+        task_rows: str | Sequence[str | int] | None = None,
         source: str = "pinocchio model",
     ) -> None:
         if not isinstance(model, pin.Model):
             raise ParameterError("model", type(model).__name__, "must be a pinocchio.Model")
+        if task_rows is None:
+            task_rows = _default_task_rows(model.nv, source, stacklevel=3)
         self.model = pin.Model(model)
         self.data = self.model.createData()
         self._fk_data = self.model.createData()
@@ -313,17 +333,7 @@ class RobotModel:
                     stacklevel=2,
                 )
         if task_rows is None:
-            task_rows = TASK_PRESETS["planar"]
-            if model.nv > len(task_rows):
-                warnings.warn(
-                    ModelWarning(
-                        f"{source}: task_rows not given: the planar finger's default "
-                        f"('x', 'y') is used on a model with nv={model.nv} joint velocities; "
-                        "pass task_rows= (e.g. 'position', 'pose', or rows such as "
-                        "('x', 'y', 'z')) to choose the task"
-                    ),
-                    stacklevel=2,
-                )
+            task_rows = _default_task_rows(model.nv, source, stacklevel=3)
         return cls(model, ee_frame, task_rows, source=source)
 
     # -- quantities -------------------------------------------------------------------

@@ -10,10 +10,12 @@ controller and the motors. Per control period (``dt`` of the controller) it
    leaves the controller's state (``r_c``, ``dr_c``, ``∫F``) untouched and emits the
    *safe torque* (below). After ``max_bad_samples`` consecutive bad samples (default 10,
    i.e. 10 ms at 1 kHz) it latches a fault;
-   **Implausible forces**: an element beyond ``force_range`` (N; by default twice the
-   largest task force the effort limits can hold at the start pose,
-   :func:`default_force_range`) is a bad sample too. A jump of more than
-   ``max_force_step`` (N; a quarter of the range by default) from both the last
+   **Implausible forces**: an element beyond ``force_range`` (N, on force rows; by
+   default twice the largest task force the effort limits can hold at the start pose,
+   :func:`default_force_range`) or ``force_range_torque`` (N m, on torque rows; twice
+   the largest torque they hold) is a bad sample too. A jump of more than
+   ``max_force_step`` (N; a quarter of the range by default), or ``max_force_step_torque``
+   (N m) on a torque row, from both the last
    accepted and the previous reading is not believed yet: the controller gets the last
    accepted force for that sample. So a single-sample spike is dropped, and a real step
    arrives one sample late. ``max_bad_samples`` implausible readings in a row latch an
@@ -152,10 +154,14 @@ class GuardSettings:
         raise_on_fault: Raise :class:`SafetyFault` when a fault latches.
         contact_stiffness: Stiffest contact the robot is expected to meet, N/m; the
             model must be damped enough for it (:func:`check_contact_stability`; None: off).
-        force_range: Largest plausible magnitude of a force element, N (N m on rotation
-            rows); ``"auto"``: :func:`default_force_range` at the start pose; None: off.
-        max_force_step: Largest plausible change of a force element between samples, N
-            (N m on rotation rows); ``"auto"``: a quarter of the force range; None: off.
+        force_range: Largest plausible magnitude of an element of the force rows (x, y,
+            z), N; ``"auto"``: :func:`default_force_range` at the start pose; None: off.
+        force_range_torque: The same on torque rows (rx, ry, rz), N m; ``"auto"``:
+            ``default_force_range(robot, q, "torque")``; None: off.
+        max_force_step: Largest plausible change of a force-row element between
+            samples, N; ``"auto"``: a quarter of ``force_range``; None: off.
+        max_force_step_torque: The same on torque rows, N m; ``"auto"``: a quarter of
+            ``force_range_torque``; None: off.
         drift_fault_time: Longest time the bias-corrected force may dwell between the
             deadband and three times it before a drift fault, s (None: off; off, too,
             without a deadband). With force and torque rows: a period dwells when one
@@ -182,6 +188,8 @@ class GuardSettings:
     contact_stiffness: float | None = 1e4
     force_range: float | str | None = "auto"
     max_force_step: float | str | None = "auto"
+    force_range_torque: float | str | None = "auto"
+    max_force_step_torque: float | str | None = "auto"
     drift_fault_time: float | None = 0.5
 
     def __post_init__(self) -> None:
@@ -215,7 +223,12 @@ class GuardSettings:
             value = getattr(self, name)
             if value is not None:
                 as_positive_scalar(name, value)
-        for name in ("force_range", "max_force_step"):
+        for name in (
+            "force_range",
+            "max_force_step",
+            "force_range_torque",
+            "max_force_step_torque",
+        ):
             value = getattr(self, name)
             if value is not None and not (isinstance(value, str) and value == "auto"):
                 object.__setattr__(self, name, as_positive_scalar(name, value))
@@ -258,6 +271,8 @@ class GuardSettings:
             drift_fault_time=None,
             force_range=None,
             max_force_step=None,
+            force_range_torque=None,
+            max_force_step_torque=None,
             leak_time=None,
             max_torque_rate=None,
             saturate=False,
@@ -297,20 +312,32 @@ class GuardSettings:
         return cls.from_dict(data)
 
 
-def default_force_range(robot: RobotModel, q) -> float:
-    """Twice the largest task force the effort limits can hold at q, N (N m on rotations).
+def default_force_range(robot: RobotModel, q, group: str = "force") -> float:
+    """Twice the largest force (``group="force"``: over the task's x, y, z rows, N) or
+    torque (``"torque"``: over its rx, ry, rz rows, N m) the effort limits hold at q.
 
     Along task axis i the joints hold a force F_i while ``|J_ji| |F_i| <= tau_max,j`` for
     every joint j: ``F_i,max = min_j tau_max,j / |J_ji|``. The range is
-    ``2 max_i F_i,max``: a reading above it could not have been resisted by the robot at
-    all, so it is taken as a sensor fault. (Finger at its start pose: 27.7 N; UR5:
-    680 N; Panda: 273 N; tested.)
+    ``2 max_i F_i,max`` over the group's rows: a reading above it could not have been
+    resisted by the robot at all, so it is taken as a sensor fault. (Finger at its start
+    pose: 27.7 N; UR5: 680 N; Panda: 273 N; tested.)
+
+    Raises:
+        ParameterError: ``group`` is not ``"force"`` or ``"torque"``, or the task has no
+            rows of it (named ``group``); no joint can push along the group's axes
+            (named ``force_range``).
     """
     q = as_finite_vector("q", q, robot.nq)
+    if group not in ("force", "torque"):
+        raise ParameterError("group", group, "must be 'force' or 'torque'")
+    rows = robot.task_rows
+    rows = rows[rows < 3] if group == "force" else rows[rows >= 3]
+    if rows.size == 0:
+        raise ParameterError("group", group, f"the task rows {robot.task_rows.tolist()} have none")
     J6 = pin.computeFrameJacobian(
         robot.model, robot.model.createData(), q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED
     )
-    J = np.abs(J6[robot.task_rows])
+    J = np.abs(J6[rows])
     limit = robot.effort_limit
     with np.errstate(divide="ignore"):
         cap = np.where(J > 0.0, limit[None, :] / np.where(J > 0.0, J, 1.0), np.inf).min(axis=1)
@@ -336,9 +363,9 @@ def _deadband_groups(rows: np.ndarray, deadband, deadband_torque) -> list[tuple]
     return groups
 
 
-def _largest_change(a: np.ndarray, b: np.ndarray) -> float:
-    """``max |a - b|`` of two small vectors (N, N m)."""
-    return max(abs(x - y) for x, y in zip(a.tolist(), b.tolist(), strict=True))
+def _jumps(values: list[float], before: np.ndarray, steps: list[float]) -> bool:
+    """True when an element moved by more than its row's step (N, N m) from ``before``."""
+    return any(abs(x - y) > st for x, y, st in zip(values, before.tolist(), steps, strict=True))
 
 
 def _is_number(x: Any) -> bool:
@@ -362,7 +389,9 @@ class GuardStatus:
         limited: The last output was changed by saturation or the rate limit.
         steps: Control periods since construction.
         implausible_forces: Force readings rejected as out of range or jumping.
-        force_range: The force range in use, N (None: off, or not yet known).
+        force_range: The force rows' range in use, N (None: off, not yet known, or no
+            force rows).
+        force_range_torque: The torque rows' range in use, N m (None likewise).
     """
 
     mode: str
@@ -377,6 +406,7 @@ class GuardStatus:
     steps: int
     implausible_forces: int = 0
     force_range: float | None = None
+    force_range_torque: float | None = None
 
 
 class SafetyGuard:
@@ -455,8 +485,10 @@ class SafetyGuard:
         self._ramp_left = 0
         self._pending_ramp = False
         self._stale = False
-        self._force_range: float | None = None
-        self._force_step: float | None = None
+        #: per row group ("force", "torque"): its range and step in use (None: off)
+        self._limits: dict[str, tuple[float | None, float | None]] = {}
+        self._range_rows: list[float] = []  # per task row: N or N m (inf: off)
+        self._step_rows: list[float] = []
         self._f_accepted: np.ndarray | None = None
         self._f_previous: np.ndarray | None = None
         self._drift_steps = 0
@@ -485,7 +517,8 @@ class SafetyGuard:
             limited=self._limited,
             steps=self._steps,
             implausible_forces=self._implausible_total,
-            force_range=self._force_range,
+            force_range=self._limits.get("force", (None, None))[0],
+            force_range_torque=self._limits.get("torque", (None, None))[0],
         )
 
     @property
@@ -649,8 +682,7 @@ class SafetyGuard:
                 if run_long and self._mode != "fault":
                     detail = (
                         f"{self._implausible_run} consecutive force readings beyond "
-                        f"force_range = {self._force_range} N or jumping more than "
-                        f"max_force_step = {self._force_step} N"
+                        f"their range or jumping more than their step ({self._limits_text()})"
                     )
                     self._bad_total += 1
                     return self._latch("implausible force", detail)
@@ -748,26 +780,47 @@ class SafetyGuard:
         return np.where(np.abs(arr) <= MAX_ABS_SAMPLE, arr, good)
 
     def _set_force_limits(self, q: np.ndarray) -> None:
-        s = self.settings
-        rng = s.force_range
-        self._force_range = default_force_range(self.robot, q) if rng == "auto" else rng
-        step = s.max_force_step
-        if step == "auto":
-            step = None if self._force_range is None else 0.25 * self._force_range
-        self._force_step = step
+        """The range and step of each row group present in the task, "auto" resolved at
+        q (rad): force rows in N, torque rows in N m."""
+        s, rows = self.settings, self.robot.task_rows
+        groups = (
+            ("force", rows < 3, s.force_range, s.max_force_step),
+            ("torque", rows >= 3, s.force_range_torque, s.max_force_step_torque),
+        )
+        self._limits = {}
+        range_rows, step_rows = np.full(len(rows), np.inf), np.full(len(rows), np.inf)
+        for group, sel, rng, step in groups:
+            if not sel.any():
+                continue
+            if rng == "auto":
+                rng = default_force_range(self.robot, q, group)
+            if step == "auto":
+                step = None if rng is None else 0.25 * rng
+            self._limits[group] = (rng, step)
+            range_rows[sel] = np.inf if rng is None else rng
+            step_rows[sel] = np.inf if step is None else step
+        self._range_rows, self._step_rows = range_rows.tolist(), step_rows.tolist()
+
+    def _limits_text(self) -> str:
+        units = {"force": ("", "N"), "torque": ("_torque", "N m")}
+        return ", ".join(
+            f"force_range{units[g][0]} = {r} {units[g][1]}, max_force_step{units[g][0]} = "
+            f"{st} {units[g][1]}"
+            for g, (r, st) in self._limits.items()
+        )
 
     def _plausibility(self, f: np.ndarray, q: np.ndarray) -> str:
-        """``"range"`` beyond the range; ``"jump"`` for a jump from both the last accepted
-        and the previous reading; else ``"ok"`` (and f is the last accepted)."""
-        if self._force_range is None and self.settings.force_range is not None:
+        """``"range"`` beyond a row's range; ``"jump"`` for a jump beyond a row's step from
+        both the last accepted and the previous reading; else ``"ok"`` (and f is the last
+        accepted)."""
+        if not self._limits:
             self._set_force_limits(q)  # the first pose seen
         previous, self._f_previous = self._f_previous, f
-        if self._force_range is not None and max(map(abs, f.tolist())) > self._force_range:
+        values = f.tolist()
+        if any(abs(x) > r for x, r in zip(values, self._range_rows, strict=True)):
             return "range"
-        step = self._force_step
-        if step is not None and self._f_accepted is not None:
-            jump = _largest_change(f, self._f_accepted) > step
-            if jump and (previous is None or _largest_change(f, previous) > step):
+        if self._f_accepted is not None and _jumps(values, self._f_accepted, self._step_rows):
+            if previous is None or _jumps(values, previous, self._step_rows):
                 return "jump"
         self._f_accepted = f
         return "ok"

@@ -26,18 +26,32 @@ def _is_complex(v: Any) -> bool:
     )
 
 
+def _is_bool(v: Any) -> bool:
+    return isinstance(v, bool | np.bool_) or (isinstance(v, np.ndarray) and v.dtype.kind == "b")
+
+
+def _has_bool(value: Any) -> bool:
+    """A bool anywhere in a (nested) list or tuple (numpy would read it as 0 or 1)."""
+    if isinstance(value, list | tuple):
+        return any(_has_bool(v) for v in value)
+    return _is_bool(value)
+
+
 def as_real_array(name: str, value: Any) -> np.ndarray:
     """``value`` as a new float array (any shape; not checked for finiteness).
 
     Raises:
-        ParameterError: named ``name``, for None, complex input, text (numpy would parse
-            ``"1e4"``), ragged nesting, numbers too large for a float, or anything else
-            that is not numeric.
+        ParameterError: named ``name``, for None (also as an entry: numpy would make it
+            NaN), a bool (numpy would make it 0 or 1), complex input, text (numpy would
+            parse ``"1e4"``), ragged nesting, numbers too large for a float, or anything
+            else that is not numeric.
     """
     if type(value) is np.ndarray and value.dtype == np.float64:  # the common case, quickly
         return value.copy()
     if value is None:
         raise ParameterError(name, value, "must be numeric")
+    if _has_bool(value):
+        raise ParameterError(name, value, "must be numeric, not True or False")
     inferred = None  # the array numpy makes of a list or tuple (its dtype tells the kind)
     if isinstance(value, list | tuple):
         try:
@@ -57,6 +71,8 @@ def as_real_array(name: str, value: Any) -> np.ndarray:
         raise ParameterError(name, value, "must be real (complex input is not accepted)")
     if _is_text(inferred if inferred is not None else value) or any(_is_text(v) for v in entries):
         raise ParameterError(name, value, "must be numeric, not text")
+    if any(v is None for v in entries):
+        raise ParameterError(name, value, "must be numeric (an entry is None)")
     try:
         return np.array(value, dtype=float)
     except OverflowError as exc:

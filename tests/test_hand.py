@@ -492,7 +492,7 @@ def test_the_hand_loop_is_the_single_frame_loop_for_one_pushed_tip():
     multi = MultiFingertipController(model, [FingertipTask(tips[1], d)])
     ours = simulate_hand(multi, hand_plant(), {tips[1]: push}, 1.0, q0)
     robot = RobotModel.from_urdf(HAND_URDF_PATH, tips[1], ("x", "y"))
-    single = PlasticDeformationController(RobotModel(model, tips[1]), d)
+    single = PlasticDeformationController(RobotModel(model, tips[1], ("x", "y")), d)
     plant = Plant(robot, dt_sub=1e-3, integrator="trapezoidal")
     ref = simulate(single, plant, push, 1.0, q0)
     assert np.abs(ref.r_tip_true_world[-1] - ref.r_tip_true_world[0]).max() > 0.01  # it moved
@@ -506,7 +506,9 @@ def test_the_hand_loop_rejects_a_saturating_plant_and_unknown_pushes():
     c = MultiFingertipController(model, [FingertipTask(tips[0], maxwell_for(("x", "y")))])
     push = ConstantForce([0.2, 0.0], 0.0, 0.5)
     with pytest.raises(ParameterError, match="saturate"):
-        simulate_hand(c, Plant(RobotModel(model, tips[0])), {tips[0]: push}, 0.01, hand_q0())
+        simulate_hand(
+            c, Plant(RobotModel(model, tips[0], ("x", "y"))), {tips[0]: push}, 0.01, hand_q0()
+        )
     with pytest.raises(ParameterError) as e:
         simulate_hand(c, hand_plant(), {tips[2]: push}, 0.01, hand_q0())
     assert e.value.name == "pushes" and tips[2] in str(e.value)

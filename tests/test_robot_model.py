@@ -132,6 +132,26 @@ def test_default_task_rows_warn_on_an_arm_and_not_on_the_finger():
     assert finger.task_rows.tolist() == [0, 1]  # the finger's usage is unchanged
 
 
+def test_the_constructor_warns_as_from_urdf_does_and_points_at_the_caller():
+    """``RobotModel(model, frame)`` without task rows on an arm (nv = 7) warns as
+    ``from_urdf`` does; the warning's location is this file (the caller), not the library;
+    on the finger (nv = 2) it stays silent."""
+    from maxwell_control import ModelWarning
+
+    arm = RobotModel.from_urdf(_erd_file("xarm7"), "link_eef", "pose")
+    for build in (
+        lambda: RobotModel(arm.model, "link_eef"),
+        lambda: RobotModel.from_urdf(_erd_file("xarm7"), "link_eef"),
+    ):
+        with pytest.warns(ModelWarning, match=r"task_rows not given.*nv=7") as rec:
+            robot = build()
+        assert robot.task_rows.tolist() == [0, 1]
+        assert [w.filename for w in rec] == [__file__]
+    finger = RobotModel.from_urdf(finger_urdf(), TIP_FRAME)
+    silent = _no_model_warning(lambda: RobotModel(finger.model, TIP_FRAME))
+    assert silent.task_rows.tolist() == [0, 1]
+
+
 def test_gripper_joints_left_moving_warn_naming_them_and_how_to_lock():
     from maxwell_control import ModelWarning, load_robot
 

@@ -105,28 +105,77 @@ def test_a_slow_drift_the_tracker_follows_raises_no_fault():
 
 @pytest.mark.parametrize("name", robot_names())
 def test_the_default_force_range_is_twice_what_the_effort_limits_hold(name):
-    """At F = F_max along the axis that holds most, one joint is exactly at its limit;
-    a robot with no finite effort limit has no default (a ParameterError)."""
+    """Per row group (force rows x, y, z in N; torque rows rx, ry, rz in N m, on the
+    robot's pose task): at F = F_max along the group's axis that holds most, one joint is
+    exactly at its limit (found by bisection); a robot with no finite effort limit has no
+    default (a ParameterError)."""
     robot = load_robot(name)
+    if robot.nv >= 6:
+        robot = load_robot(name, task_rows="pose")
     q = np.array(robot_spec(name).q0)
     if not np.isfinite(robot.effort_limit).any():
         with pytest.raises(ParameterError) as e:
             default_force_range(robot, q)
         assert e.value.name == "force_range"
         return
-    rng = default_force_range(robot, q)
-    J = pin.computeFrameJacobian(
+    J6 = pin.computeFrameJacobian(
         robot.model, robot.model.createData(), q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED
-    )[robot.task_rows]
-    caps = []
-    for i in range(robot.task_dim):  # bisection on the force along axis i
-        lo, hi = 0.0, 1e6
-        for _ in range(200):
-            mid = 0.5 * (lo + hi)
-            ok = np.all(np.abs(J[i] * mid) <= robot.effort_limit)
-            lo, hi = (mid, hi) if ok else (lo, mid)
-        caps.append(lo)
-    assert rng == pytest.approx(2.0 * max(caps), rel=1e-9)
+    )
+    groups = [("force", [int(r) for r in robot.task_rows if r < 3])]
+    if robot.nv >= 6:
+        groups.append(("torque", [3, 4, 5]))
+    for group, rows in groups:
+        rng = default_force_range(robot, q, group)
+        caps = []
+        for i in rows:  # bisection on the force (torque) along axis i
+            lo, hi = 0.0, 1e6
+            for _ in range(200):
+                mid = 0.5 * (lo + hi)
+                ok = np.all(np.abs(J6[i] * mid) <= robot.effort_limit)
+                lo, hi = (mid, hi) if ok else (lo, mid)
+            caps.append(lo)
+        assert rng == pytest.approx(2.0 * max(caps), rel=1e-9), group
+    if robot.nv < 6:  # a task without torque rows has no torque range
+        with pytest.raises(ParameterError) as e:
+            default_force_range(robot, q, "torque")
+        assert e.value.name == "group"
+    with pytest.raises(ParameterError) as e:
+        default_force_range(robot, q, "wrench")
+    assert e.value.name == "group"
+
+
+def test_torque_rows_have_their_own_range_and_step():
+    """On a 6-D task a torque reading is checked against the torque rows' range (N m),
+    not the force rows' (N): a 100 N m reading on a Panda, whose joints hold about 70 N m
+    about any axis at its start pose, is out of range although it is below the 273 N
+    force range; a torque jump beyond ``max_force_step_torque`` is held back one sample."""
+    from maxwell_control import MaxwellModel, PlasticDeformationController
+
+    robot = load_robot("panda", task_rows="pose")
+    q0 = np.array(robot_spec("panda").q0)
+    c = PlasticDeformationController(robot, MaxwellModel([0.5] * 6, [100.0] * 6, [2.0] * 6))
+    guard = SafetyGuard(c, replace(GuardSettings(), tare_time=None))
+    guard.reset(q0)
+    status = guard.status
+    f_rng, t_rng = status.force_range, status.force_range_torque
+    assert f_rng == pytest.approx(default_force_range(robot, q0, "force"), rel=1e-12)
+    assert t_rng == pytest.approx(default_force_range(robot, q0, "torque"), rel=1e-12)
+    assert t_rng < 100.0 < f_rng  # the example's premise
+    dq = np.zeros(7)
+    guard.step(q0, dq, np.zeros(6), force_seq=0)
+    guard.step(q0, dq, [0.0, 0.0, 0.0, 100.0, 0.0, 0.0], force_seq=1)
+    assert guard.status.implausible_forces == 1 and guard.status.bad_samples == 1
+    guard.step(q0, dq, [100.0, 0.0, 0.0, 0.0, 0.0, 0.0], force_seq=2)  # N: a jump, held
+    assert guard.status.implausible_forces == 2 and guard.status.bad_samples == 0
+    tight = replace(GuardSettings(), tare_time=None, max_force_step_torque=0.5)
+    g2 = SafetyGuard(c, tight)
+    g2.reset(q0)
+    g2.step(q0, dq, np.zeros(6), force_seq=0)
+    g2.step(q0, dq, [0.0, 0.0, 0.0, 0.0, 0.4, 0.0], force_seq=1)  # within the step
+    g2.step(q0, dq, [0.0, 0.0, 0.0, 0.0, 1.4, 0.0], force_seq=2)  # 1 N m: a jump
+    assert g2.status.implausible_forces == 1
+    g2.step(q0, dq, [0.0, 0.0, 0.0, 0.0, 1.4, 0.0], force_seq=3)  # it stays: believed
+    assert g2.status.implausible_forces == 1
 
 
 class _Alternating(FaultySensor):

@@ -234,6 +234,42 @@ def test_bytes_like_and_ragged_input_are_named(value):
     assert info.value.name == "force_world"
 
 
+@pytest.mark.parametrize(
+    "value",
+    [True, np.bool_(False), [1.0, True], [[1.0, 0.0], [np.True_, 1.0]], np.array([True, False])],
+    ids=["bool", "numpy-bool", "in-a-list", "nested", "bool-array"],
+)
+def test_a_bool_is_not_taken_as_0_or_1(value):
+    """numpy reads True as 1.0: a bool where a number goes is refused, naming the
+    parameter, in a scalar, a vector and a matrix argument."""
+    from maxwell_control.validation import as_matrix, as_positive_scalar, as_real_array
+
+    for check in (
+        lambda: as_real_array("force_world", value),
+        lambda: as_matrix("K_d", value, 2, spd=True),
+        lambda: as_positive_scalar("dt", value),
+    ):
+        with pytest.raises(ParameterError, match="not True or False") as info:
+            check()
+        assert info.value.name in ("force_world", "K_d", "dt")
+    c = finger_controller()
+    c.reset(np.array(robot_spec("finger").q0))
+    with pytest.raises(ParameterError, match="not True or False") as info:
+        c.step(np.array(robot_spec("finger").q0), [0.0, True], [0.0, 0.0])
+    assert info.value.name == "dq"
+
+
+def test_none_as_an_entry_is_named_not_read_as_nan():
+    """``np.array([None, 1.0], dtype=float)`` is ``[nan, 1.0]``: the error says None, not
+    'not finite'."""
+    from maxwell_control.validation import as_finite_vector
+
+    for value in ([None, 1.0], (1.0, None), np.array([None, 1.0], dtype=object)):
+        with pytest.raises(ParameterError, match="is None") as info:
+            as_finite_vector("force_world", value, 2)
+        assert info.value.name == "force_world"
+
+
 def test_the_guard_refuses_text_as_the_controller_does():
     from maxwell_control.safety import GuardSettings, SafetyGuard
 
