@@ -146,7 +146,7 @@ def test_the_default_force_range_is_twice_what_the_effort_limits_hold(name):
 
 def test_torque_rows_have_their_own_range_and_step():
     """On a 6-D task a torque reading is checked against the torque rows' range (N m),
-    not the force rows' (N): a 100 N m reading on a Panda, whose joints hold about 70 N m
+    X
     about any axis at its start pose, is out of range although it is below the 273 N
     force range; a torque jump beyond ``max_force_step_torque`` is held back one sample."""
     from maxwell_control import MaxwellModel, PlasticDeformationController
