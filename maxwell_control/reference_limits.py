@@ -33,6 +33,16 @@ past the limit. :func:`wall_for_arm` sizes the wall for every push the motors ca
 ``w = max_i (J^+ M_d^-1 J^{+T})_ii`` (rad/s^2 per N m) at the start pose (with ``zeta``
 0.5 by default: the wall damping acts on the previous step's ``dq_ref``, and
 ``c w dt`` of order 1 makes it unstable, so no heavier damping).
+
+Sampled stability. The wall force is held over the control period like the measured
+force, so a wall too stiff for a light reference model is unstable at 1 kHz: the wall
+zone of joint i linearised, ``F_w = -J^{+T} e_i (k e_i^T J^+ x + c e_i^T J^+ dx)``, and
+the reference's RK4 map ``s+ = Phi s + Gamma (F + F_w)`` give
+``s+ = (Phi - Gamma K_w) s``, whose spectral radius (neutral modes aside) must stay below
+1. :func:`wall_loop_radius` computes it at a pose, for each joint's wall alone and for
+all at once; :func:`wall_for_arm` refuses a wall that fails at the start pose and names
+the margin that passes. Near a stretched singularity ``J^+`` grows and so does the wall's
+task-space stiffness: keep the reference off the stretch with a :class:`WorkspaceWall`.
 """
 
 from __future__ import annotations
@@ -43,7 +53,9 @@ import pinocchio as pin
 from .controller import PlasticDeformationController
 from .deformation import DeformationModel
 from .exceptions import ParameterError
+from .inverse import DampedInverse
 from .joint_space import JointReference, JointReferenceMixin, JointSpacePlasticController
+from .loop_stability import radius_of
 from .robot_model import RobotModel
 from .validation import as_finite_vector, as_positive_scalar
 
@@ -164,12 +176,55 @@ def _check_walls(robot: RobotModel, wall, workspace) -> None:
         raise ParameterError("wall", wall, "give a ReferenceWall, a WorkspaceWall or both")
 
 
+def wall_loop_radius(
+    robot: RobotModel,
+    deformation: DeformationModel,
+    wall: ReferenceWall,
+    q,
+    dt: float = 1e-3,
+    inverse: DampedInverse | None = None,
+) -> float:
+    """Spectral radius of the reference model with ``wall`` engaged, linearised at q (rad)
+    over one period dt (s): the worst over each joint's wall alone and all of them at
+    once, neutral modes (the Maxwell model's free drift, within 1e-5 of 1) aside. Below 1:
+    stable (see the module). ``inverse``: the controller's damped inverse (the default
+    :class:`DampedInverse`), which maps the wall torque to a task force.
+
+    Raises:
+        ParameterError: a wall or model that does not fit the robot, bad q or dt.
+    """
+    q = as_finite_vector("q", q, robot.nq)
+    dt = as_positive_scalar("dt", dt)
+    if not isinstance(wall, ReferenceWall) or wall.lower.shape != (robot.nv,):
+        raise ParameterError("wall", wall, f"must be a ReferenceWall of {robot.nv} joints")
+    if not isinstance(deformation, DeformationModel) or deformation.dim != robot.task_dim:
+        raise ParameterError(
+            "deformation", deformation, f"must have dimension {robot.task_dim} (the task's)"
+        )
+    inverse = DampedInverse() if inverse is None else inverse
+    J6 = pin.computeFrameJacobian(
+        robot.model, robot.model.createData(), q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED
+    )
+    J_pinv = inverse.solve(J6[robot.task_rows]).J_pinv  # (nv, m): dq_ref = J^+ dr_c
+    phi, gamma = deformation.transition(dt)
+    m = robot.task_dim
+    worst = 0.0
+    for engaged in [[i] for i in range(robot.nv)] + [list(range(robot.nv))]:
+        A = J_pinv[engaged]  # the engaged joints' rows of J^+
+        K_w = np.zeros((m, 3 * m))
+        K_w[:, :m] = wall.stiffness * A.T @ A
+        K_w[:, m : 2 * m] = wall.damping * A.T @ A
+        worst = max(worst, radius_of(phi - gamma @ K_w))
+    return worst
+
+
 def wall_for_arm(
     robot: RobotModel,
     deformation: DeformationModel,
     q,
     margin: float = DEFAULT_MARGIN,
     damping_ratio: float = 0.5,
+    dt: float = 1e-3,
 ) -> ReferenceWall:
     """A :class:`ReferenceWall` at the robot's URDF joint limits sized for its motors.
 
@@ -186,10 +241,14 @@ def wall_for_arm(
         q: Pose at which the mobility is evaluated, rad (nq,): the start pose.
         margin: Distance before each limit where the wall starts, rad (> 0).
         damping_ratio: zeta (> 0).
+        dt: Control period, s: the wall must be stable with the reference model at it
+            (:func:`wall_loop_radius` below 1 at q).
 
     Raises:
         ParameterError: a bad argument, a model of another dimension, an effort limit
-            that is not finite and positive, or a continuous joint (no position limit).
+            that is not finite and positive, a continuous joint (no position limit), or
+            a wall that the sampled reference cannot hold at q (named ``margin``, with
+            the smallest margin, i.e. the stiffest wall, that is stable there).
     """
     model = robot.model
     unbounded = [n for j, n in zip(model.joints[1:], model.names[1:], strict=True) if j.nq != j.nv]
@@ -211,15 +270,41 @@ def wall_for_arm(
     effort = robot.effort_limit
     if not np.all(np.isfinite(effort) & (effort > 0.0)):
         raise ParameterError("robot", effort.tolist(), "effort limits must be finite and > 0")
-    k = float(effort.max()) / margin
+    dt = as_positive_scalar("dt", dt)
     J6 = pin.computeFrameJacobian(
         robot.model, robot.model.createData(), q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED
     )
     J_pinv = np.linalg.pinv(J6[robot.task_rows])
     mobility = float(np.max(np.diag(J_pinv @ deformation.M_d_inv @ J_pinv.T)))
-    c = 2.0 * zeta * float(np.sqrt(k / mobility))
-    return ReferenceWall(
-        model.lowerPositionLimit, model.upperPositionLimit, margin, stiffness=k, damping=c
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+
+    def sized(margin_: float) -> ReferenceWall:
+        k = float(effort.max()) / margin_
+        c = 2.0 * zeta * float(np.sqrt(k / mobility))
+        return ReferenceWall(lo, hi, margin_, stiffness=k, damping=c)
+
+    wall = sized(margin)
+    rho = wall_loop_radius(robot, deformation, wall, q, dt)
+    if rho < 1.0:
+        return wall
+    stable = margin  # the smallest stable margin (stiffest wall), by doubling and bisection
+    while stable < 1e3 and wall_loop_radius(robot, deformation, sized(stable), q, dt) >= 1.0:
+        stable *= 2.0
+    lo_m = stable / 2.0
+    for _ in range(30):
+        mid = 0.5 * (lo_m + stable)
+        if wall_loop_radius(robot, deformation, sized(mid), q, dt) < 1.0:
+            stable = mid
+        else:
+            lo_m = mid
+    raise ParameterError(
+        "margin",
+        margin,
+        f"the wall sized for the motors (k = {wall.stiffness:.4g} N m/rad, c = "
+        f"{wall.damping:.4g} N m s/rad) is unstable with {deformation!r} at dt = {dt} s "
+        f"(spectral radius {rho:.4g} at q); margin >= {stable:.4g} rad (k <= "
+        f"{effort.max() / stable:.4g} N m/rad) is stable there, or use a heavier M_d or "
+        "a shorter dt",
     )
 
 

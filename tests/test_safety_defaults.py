@@ -18,6 +18,7 @@ from maxwell_control.reference_limits import (
     LimitedPlasticController,
     ReferenceWall,
     wall_for_arm,
+    wall_loop_radius,
 )
 from maxwell_control.safety import GuardSettings, SafetyFault, SafetyGuard
 from sim.physics.finger import Q_INITIAL, finger_model
@@ -368,3 +369,88 @@ def test_the_guards_tare_fault_time_is_read_only():
     guard = SafetyGuard(ctrl, GuardSettings())
     with pytest.raises(AttributeError):
         guard.tare_fault_time = 5.0
+
+
+def _settle(robot, wall, model, q0, F, push_steps=2000, steps=3000) -> float:
+    """Largest |dq_ref| (rad/s) over the last 0.5 s of a push F held for push_steps
+    periods, the robot following its reference exactly (as push_overshoot)."""
+    ctrl = LimitedPlasticController(robot, model, wall)
+    ctrl.reset(q0)
+    q, dq = q0.copy(), np.zeros(robot.nv)
+    late = 0.0
+    for k in range(steps):
+        ctrl.step(q, dq, F if k < push_steps else np.zeros(robot.task_dim))
+        q, dq = ctrl.joint_reference.q_ref.copy(), ctrl.joint_reference.dq_ref.copy()
+        if k >= steps - 500:
+            late = max(late, float(np.abs(dq).max()))
+    return late
+
+
+def test_the_walls_sampled_radius_predicts_the_closed_loop():
+    """The linearised radius (wall_loop_radius) against the controller itself: on the z1
+    pushed 20 N along z into a joint wall for 2 s, the motor-sized wall (radius < 1)
+    settles after the release; the same wall 300 times stiffer (radius > 1) makes the
+    reference oscillate, growing (|dq_ref| above 100 rad/s)."""
+    robot = load_robot("z1")
+    q0 = np.array(robot_spec("z1").q0)
+    model = pose_model()
+    F = np.array([0.0, 0.0, 20.0, 0.0, 0.0, 0.0])
+    sized = wall_for_arm(robot, model, q0)
+    stiff = ReferenceWall(
+        sized.lower, sized.upper, sized.margin, 300.0 * sized.stiffness,
+        np.sqrt(300.0) * sized.damping,
+    )  # fmt: skip
+    assert wall_loop_radius(robot, model, sized, q0) < 1.0
+    assert _settle(robot, sized, model, q0, F) < 1.0
+    assert wall_loop_radius(robot, model, stiff, q0) > 1.5
+    assert _settle(robot, stiff, model, q0, F) > 100.0
+
+
+def test_a_wall_the_sampled_reference_cannot_hold_is_refused_naming_a_margin_that_can():
+    """A light reference model (M_d = 0.01 kg, C_d = 2 N s/m) and a 0.01 rad margin on the
+    z1: the motor-sized wall is unstable at 1 kHz, so wall_for_arm raises, named
+    ``margin``, and the margin it names gives a stable wall (and a slightly smaller one
+    does not)."""
+    import re
+
+    robot = load_robot("z1")
+    q0 = np.array(robot_spec("z1").q0)
+    light = MaxwellModel([0.01] * 6, [100.0] * 6, [2.0] * 6)
+    with pytest.raises(ParameterError, match="unstable") as info:
+        wall_for_arm(robot, light, q0, margin=0.01)
+    assert info.value.name == "margin"
+    suggested = float(re.search(r"margin >= ([0-9.e+-]+) rad", str(info.value)).group(1))
+    assert suggested > 0.01
+    ok = wall_for_arm(robot, light, q0, margin=1.001 * suggested)
+    assert wall_loop_radius(robot, light, ok, q0) < 1.0
+    with pytest.raises(ParameterError):
+        wall_for_arm(robot, light, q0, margin=0.99 * suggested)
+    with pytest.raises(ParameterError) as info:  # a shorter period holds the stiffer wall
+        wall_for_arm(robot, light, q0, margin=0.01, dt=0.0)
+    assert info.value.name == "dt"
+    assert (
+        wall_loop_radius(robot, light, wall_for_arm(robot, light, q0, 0.01, dt=1e-4), q0, 1e-4)
+        < 1.0
+    )
+
+
+def test_the_motor_sized_wall_is_stable_on_every_robot_with_position_limits():
+    """The default wall_for_arm (3 degree margin) with the pose model at each robot's
+    start pose, over every robot the package ships that has finite effort and position
+    limits: it returns (the sampled reference holds it), radius below 1."""
+    from maxwell_control.robots import robot_names
+
+    checked = 0
+    for name in robot_names():
+        robot = load_robot(name)
+        if robot.nv >= 6:
+            robot = load_robot(name, task_rows="pose")
+        model = robot.model
+        continuous = any(j.nq != j.nv for j in model.joints[1:])
+        if continuous or not np.all(np.isfinite(robot.effort_limit) & (robot.effort_limit > 0)):
+            continue
+        q0 = np.array(robot_spec(name).q0)
+        wall = wall_for_arm(robot, pose_model(robot.task_dim), q0)
+        assert wall_loop_radius(robot, pose_model(robot.task_dim), wall, q0) < 1.0, name
+        checked += 1
+    assert checked >= 15
