@@ -55,7 +55,7 @@ import pinocchio as pin
 
 from .deformation import DeformationModel, ReferenceState
 from .exceptions import ModelWarning, NumericalError, ParameterError
-from .inverse import DampedInverse
+from .inverse import DampedInverse, smallest_singular_value
 from .loop_stability import check_sampled_loop
 from .model_checks import check_rk4_stability, check_velocity_loop
 from .robot_model import TASK_AXES, RobotModel
@@ -181,6 +181,36 @@ def warn_outside_position_limits(model: pin.Model, q: np.ndarray, what: str) -> 
             ModelWarning(f"{what} is outside the position limits: " + "; ".join(outside)),
             stacklevel=3,
         )
+
+
+def warn_singular_reset(J: np.ndarray, task_rows: np.ndarray, threshold: float) -> None:
+    """A :class:`ModelWarning` for a reset pose inside the singularity damping zone:
+    ``sigma_min`` of the task Jacobian J (m/rad) below ``threshold``. There the law damps
+    the task along the weak direction and the sampled loop is not checked; with
+    ``sigma_min = 0`` (to round-off) some task row cannot move at all, e.g. the default
+    rows x, y on a planar arm that moves in another plane."""
+    sigma = smallest_singular_value(J)
+    scale = max(1.0, float(np.abs(J).max()))
+    hint = ""
+    if sigma <= 1e-9 * scale:
+        names = ["x", "y", "z", "rx", "ry", "rz"]
+        still = [names[int(r)] for r, row in zip(task_rows, J, strict=True)
+                 if np.abs(row).max() <= 1e-9 * scale]  # fmt: skip
+        hint = (
+            f"; the task rows {still} cannot move at all there: choose task_rows the "
+            "robot can move along"
+            if still
+            else "; the task rows are dependent there: choose task_rows the robot can move "
+            "along, or reset away from the singularity"
+        )
+    warnings.warn(
+        ModelWarning(
+            f"q at reset is inside the singularity damping zone: sigma_min of the task "
+            f"Jacobian {sigma:.3g} m/rad < singular_threshold {threshold:g}; the task is "
+            f"damped there and the sampled loop is not checked{hint}"
+        ),
+        stacklevel=3,
+    )
 
 
 class PlasticDeformationController:
@@ -331,7 +361,8 @@ class PlasticDeformationController:
         not hold (:mod:`maxwell_control.loop_stability`).
 
         Warns:
-            ModelWarning: q is outside the robot's position limits (each joint named).
+            ModelWarning: q is outside the robot's position limits (each joint named), or
+                inside the singularity damping zone (:func:`warn_singular_reset`).
 
         Raises:
             ParameterError: q is not a finite (nq,) vector, or the sampled loop is not
@@ -348,10 +379,13 @@ class PlasticDeformationController:
         self._last = None
         self.tau = np.zeros(self.robot.nv)
         try:
-            check_sampled_loop(self, q)
+            rho = check_sampled_loop(self, q)
         except ParameterError:
             self.placement_0 = None  # not reset: step refuses to run until a reset passes
             raise
+        if math.isnan(rho):
+            J = self.robot.kinematic_task_coordinates(q, self.placement_0)[1]
+            warn_singular_reset(J, self.robot.task_rows, self.singular_threshold)
 
     @property
     def r_0_world(self) -> np.ndarray:

@@ -67,6 +67,7 @@ from .controller import (
     nullspace_torque,
     posture_gains,
     warn_outside_position_limits,
+    warn_singular_reset,
 )
 from .deformation import DeformationModel, ReferenceState
 from .exceptions import NumericalError, ParameterError
@@ -339,7 +340,8 @@ class MultiFingertipController:
                 :func:`maxwell_control.loop_stability.check_sampled_loop`.
 
         Warns:
-            ModelWarning: q is outside the hand's position limits (each joint named).
+            ModelWarning: q is outside the hand's position limits (each joint named), or
+                inside the singularity damping zone (as the single controller's reset).
         """
         q = as_finite_vector("q", q, self.nq)
         warn_outside_position_limits(self.model, q, "q at reset")
@@ -352,6 +354,8 @@ class MultiFingertipController:
         J = np.vstack([r.kinematic_task_coordinates(q, p)[1] for r, p in pairs])
         if smallest_singular_value(J) < self.inverse.singular_threshold:
             self.loop_spectral_radius = math.nan  # inside the damping zone: not checked,
+            rows = np.concatenate([t.rows for t in self.tasks])
+            warn_singular_reset(J, rows, self.inverse.singular_threshold)
             return  # as the single controller (maxwell_control.loop_stability)
         rho = self.sampled_loop_radius(q)
         bound = 1.0 - self.stability_margin

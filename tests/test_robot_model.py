@@ -210,3 +210,27 @@ def test_bad_armature_is_a_parameter_error_naming_it(armature, words):
     assert all(w in str(info.value) for w in words), str(info.value)
     good = RobotModel.from_urdf(_erd_file("xarm7"), "link_eef", "pose", armature=[1e-3] * 7)
     assert np.allclose(good.model.armature, 1e-3)
+
+
+def test_a_reset_inside_the_damping_zone_warns_and_names_a_row_that_cannot_move():
+    """A planar two-joint arm that moves in the x-z plane (both axes along y), with the
+    default task rows x, y: its y row cannot move, sigma_min = 0, and reset says so (the
+    loop check is skipped there, so this was silent). On the finger at its start pose
+    reset stays silent."""
+    from small_urdfs import chain_urdf
+
+    from maxwell_control import MaxwellModel, ModelWarning, PlasticDeformationController
+
+    urdf = chain_urdf("xz_arm", ("revolute", "revolute"), axes=("0 1 0", "0 1 0"))
+    robot = RobotModel.from_urdf(urdf, "link2", check_physics=False)
+    assert robot.nv == 2 and robot.task_rows.tolist() == [0, 1]
+    c = PlasticDeformationController(robot, MaxwellModel([0.5] * 2, [100.0] * 2, [2.0] * 2))
+    q = np.array([0.3, 0.6])
+    with pytest.warns(ModelWarning, match=r"damping zone.*task rows \['y'\] cannot move") as rec:
+        c.reset(q)
+    assert [w.filename for w in rec] == [__file__]
+    J = robot.kinematic_task_coordinates(q, robot.frame_placement_world(q))[1]
+    assert np.abs(J[1]).max() < 1e-12 < np.abs(J[0]).max()  # the premise, from kinematics
+    finger = RobotModel.from_urdf(finger_urdf(), TIP_FRAME)
+    ok = PlasticDeformationController(finger, MaxwellModel([0.5] * 2, [100.0] * 2, [2.0] * 2))
+    _no_model_warning(lambda: ok.reset(np.array([0.5, 1.0])))
