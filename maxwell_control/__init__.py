@@ -2,8 +2,9 @@
 
 This package is what runs on a robot: deformation models, the robot-model wrapper and
 the controllers, and robots by name (``load_robot``). It depends on pinocchio (with its
-Eigen bindings, eigenpy) and numpy; ``inspect_urdf`` also uses yourdfpy. The simulator
-lives in ``sim``.
+Eigen bindings, eigenpy), numpy and example-robot-data (robots by name);
+``inspect_urdf`` also uses yourdfpy, which comes with the simulator (``sim``) in the
+``sim`` extra: ``pip install "maxwell-control[sim]"``.
 """
 
 from .controller import PlasticDeformationController, TorqueTerms
@@ -18,6 +19,7 @@ from .deformation import (
 from .exceptions import (
     FrameNotFoundError,
     MaxwellControlError,
+    MissingDependencyError,
     ModelError,
     ModelWarning,
     NumericalError,
@@ -48,6 +50,7 @@ __all__ = [
     "FrameNotFoundError",
     "MaxwellControlError",
     "MaxwellModel",
+    "MissingDependencyError",
     "ModelError",
     "ModelWarning",
     "SimulationDivergedError",

@@ -8,6 +8,7 @@ Each error carries the data that caused it as attributes.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 
@@ -84,6 +85,32 @@ class FrameNotFoundError(ModelError, KeyError):
 
     def __str__(self) -> str:  # KeyError would otherwise quote the message
         return f"{self.source}: {self.problem}"
+
+
+class MissingDependencyError(MaxwellControlError, ImportError):
+    """A feature needs a package that is not installed; the message says how to install it.
+
+    ``pip install maxwell-control`` installs what a robot needs (pinocchio, eigenpy, numpy,
+    example-robot-data); the simulator's packages come with the ``sim`` extra. Also an
+    :class:`ImportError`, whose ``name`` is the first missing distribution.
+
+    Attributes:
+        feature: What needs the packages (``"maxwell_control.inspect_urdf"``, ``"maxwell-sim"``).
+        packages: The missing distributions, as pip names them.
+        extra: The extra of ``maxwell-control`` that installs them.
+        command: The command that installs them.
+    """
+
+    def __init__(self, feature: str, packages: Sequence[str], extra: str = "sim") -> None:
+        self.feature = feature
+        self.packages = tuple(packages)
+        self.extra = extra
+        self.command = f'pip install "maxwell-control[{extra}]"'
+        super().__init__(
+            f"{feature} needs the {extra!r} extra; not installed: {', '.join(self.packages)}; "
+            f"install it with: {self.command}",
+            name=self.packages[0] if self.packages else None,
+        )
 
 
 class ModelWarning(UserWarning):

@@ -28,8 +28,9 @@ example-robot-data 6.x ships its robot files under ``cmeel.prefix/share/example-
 :func:`example_robot_data_dir` finds that folder from the distribution's file list
 (``importlib.metadata``), never from a hard-coded site-packages path, and
 :func:`resolve_package_uri` turns its ``package://example-robot-data/...`` mesh URIs into
-files. :func:`inspect_urdf` uses yourdfpy to list a URDF's links, joints and frames,
-check that every mesh it names exists, and validate it.
+files. :func:`inspect_urdf` uses yourdfpy (the ``sim`` extra; without it
+:class:`MissingDependencyError`) to list a URDF's links, joints and frames, check that
+every mesh it names exists, and validate it.
 
 Assumptions for ``double_pendulum`` (its URDF gives joint limits 0..0 and effort 0, which
 would lock it): position limits +-pi rad and an effort limit of 5 N m per joint (about
@@ -50,7 +51,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import MaxwellControlError, ModelError, ParameterError
+from .exceptions import MaxwellControlError, MissingDependencyError, ModelError, ParameterError
 from .model_checks import check_urdf_physics
 from .robot_model import (
     RobotModel,
@@ -710,8 +711,14 @@ def inspect_urdf(urdf: str | os.PathLike, search: Sequence[Path] | None = None) 
     Raises:
         ModelError: the file is missing, malformed, or neither yourdfpy nor Pinocchio can
             read it.
+        MissingDependencyError: yourdfpy is not installed (it comes with the ``sim``
+            extra: ``pip install "maxwell-control[sim]"``).
     """
-    import yourdfpy  # only needed here; not on the control path
+    try:
+        import yourdfpy  # only needed here; not on the control path
+    except ModuleNotFoundError as exc:  # yourdfpy, or a package of its own that is missing
+        missing = (exc.name or "yourdfpy").partition(".")[0]
+        raise MissingDependencyError("maxwell_control.inspect_urdf", [missing]) from None
 
     path = Path(urdf)
     xml_text, source = _read_urdf(path)

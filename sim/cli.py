@@ -2,6 +2,8 @@
 
 Every error is one line on stderr (``maxwell-sim: error: ...``) and exit status 2; a
 sweep in which some run failed exits 1. Units are SI: s, N, m; error sizes as below.
+Every command needs the ``sim`` extra (``pip install "maxwell-control[sim]"``): without it
+the one line names the missing packages and the install command (``--help`` works).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from typing import NoReturn
 
 from maxwell_control import MaxwellControlError
 from maxwell_control import __version__ as VERSION
+from sim.extra import require_sim_extra
 from sim.paper.section4 import CONTROLLERS, get_scenario, section4_scenarios
 from sim.studies.sweep import add_parser as add_sweep_parser
 
@@ -349,11 +352,12 @@ def _dispatch(args: argparse.Namespace, argv: list[str]) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Run ``maxwell-sim``; returns the exit status (0 ok, 1 failed sweep runs, 2 an error)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = _parser().parse_args(argv)
-    import matplotlib
-
-    matplotlib.use("Agg")  # files only: never a window, also without a display
+    args = _parser().parse_args(argv)  # --help and usage errors need no sim extra
     try:
+        require_sim_extra("maxwell-sim")
+        import matplotlib
+
+        matplotlib.use("Agg")  # files only: never a window, also without a display
         return _dispatch(args, argv)
     except (MaxwellControlError, CliError) as exc:
         message = str(exc)

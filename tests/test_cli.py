@@ -13,6 +13,7 @@ import pytest
 
 import maxwell_control
 from sim.cli import _parser, main
+from sim.extra import SIM_EXTRA
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -77,6 +78,36 @@ def test_the_real_command_prints_no_traceback(tmp_path):
         env={**os.environ, "PYTHONPATH": str(ROOT)},
     )  # fmt: skip
     assert_one_line_error(proc.returncode, proc.stderr, "--out")
+
+
+def _cli_without(modules: tuple[str, ...], argv: list[str], cwd: Path):
+    """``maxwell-sim argv`` in a fresh interpreter where ``modules`` cannot be imported."""
+    code = (
+        f"import sys\nfor m in {modules!r}: sys.modules[m] = None\n"
+        f"from sim.cli import main\nsys.exit(main({argv!r}))"
+    )
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=cwd,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "missing",
+    [("matplotlib", "meshcat", "yourdfpy"), ("meshcat",), ("umsgpack",)],
+    ids=["base-install", "meshcat", "umsgpack"],
+)
+def test_without_the_sim_extra_every_command_is_one_line_naming_it(tmp_path, missing):
+    expected = [d for d, m in SIM_EXTRA.items() if m in missing]
+    for argv in (["list", "--robots"], ["run", "--scenario", "fig5", "--out", "o"]):
+        proc = _cli_without(missing, argv, tmp_path)
+        assert_one_line_error(proc.returncode, proc.stderr, *expected, "'sim' extra")
+        assert proc.stderr.strip().endswith('pip install "maxwell-control[sim]"'), proc.stderr
+        named = proc.stderr.split("not installed: ")[1].split(";")[0].split(", ")
+        assert named == expected and proc.stdout == ""
+    assert list(tmp_path.iterdir()) == []  # nothing written
+    help_ = _cli_without(missing, ["run", "--help"], tmp_path)  # help needs no extra
+    assert help_.returncode == 0 and "--scenario" in help_.stdout, help_.stderr
 
 
 def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys):
