@@ -1,6 +1,8 @@
 """A normal install works: the finger URDF is package data, and a wheel built from this
 tree, installed into a fresh virtual environment (no system site-packages, no editable
-install; its dependencies from the package index), runs from a temporary folder.
+install; its dependencies from the package index), runs from a temporary folder: first
+alone (the control library, without the simulator's packages; ``maxwell-sim`` says which
+extra to install), then with the ``sim`` extra (the simulator and ``maxwell-sim``).
 
 The wheel test needs the package index (pip) and takes about a minute; it is marked
 ``install`` so that it can be selected (``-m install``) or left out (``-m "not install"``),
@@ -78,6 +80,30 @@ def test_pyproject_ships_the_urdf_as_package_data():
     assert "[tool.setuptools.package-data]" in text and '"data/*.urdf"' in text
 
 
+#: Run in the base install: which sim-extra modules exist, a control step's torque, the
+#: inspect_urdf error (yourdfpy is in the sim extra).
+BASE_INSTALL_CHECK = """
+import importlib.util
+
+import numpy as np
+
+from maxwell_control import *
+
+print([m for m in ("matplotlib", "meshcat", "yourdfpy") if importlib.util.find_spec(m)])
+robot = load_robot("finger")
+model = MaxwellModel(M_d=[0.5, 0.5], K_d=[100, 100], C_d=[2, 2])
+ctrl = PlasticDeformationController(robot, model, dt=1e-3, ipl=True)
+q = np.array(robot_spec("finger").q0)
+ctrl.reset(q)
+tau = ctrl.step(q, np.zeros(2), force_world=np.array([0.2, 0.2]))
+print(bool(np.isfinite(tau).all() and np.abs(tau).max() > 0))
+try:
+    inspect_urdf(robot.source)
+except MissingDependencyError as exc:
+    print(exc)
+"""
+
+
 def _ignore(folder, names):
     skip = {".git", ".venv", "out", "build", "dist", "__pycache__", ".pytest_cache"}
     return [n for n in names if n in skip or n.endswith(".egg-info")]
@@ -106,20 +132,35 @@ def test_wheel_installs_into_a_fresh_venv_and_runs(tmp_path):
 
     run(py, "-m", "pip", "wheel", "-q", "--no-deps", "-w", tmp_path / "wheels", src)
     wheel = next((tmp_path / "wheels").glob("maxwell_control-*.whl"))
-    run(py, "-m", "pip", "install", "-q", wheel)
     work = tmp_path / "work"
     work.mkdir()
+
+    # the base install, as on a robot computer: the control library, no simulator packages
+    run(py, "-m", "pip", "install", "-q", wheel)
+    out = run(py, "-c", BASE_INSTALL_CHECK, cwd=work)
+    installed, torque, inspect = out.splitlines()
+    assert installed == "[]"  # none of the simulator's packages came with the base install
+    assert torque == "True"  # a control step gives a finite, nonzero torque
+    assert "yourdfpy" in inspect and inspect.endswith('pip install "maxwell-control[sim]"')
+    no_sim = call(bin_dir / "maxwell-sim", "list", "--robots", cwd=work, status=2)
+    assert no_sim.stdout == "" and "Traceback" not in no_sim.stderr
+    assert len(no_sim.stderr.strip().splitlines()) == 1, no_sim.stderr
+    assert "matplotlib" in no_sim.stderr and "meshcat" in no_sim.stderr
+    assert no_sim.stderr.strip().endswith('pip install "maxwell-control[sim]"'), no_sim.stderr
+
+    # the sim extra on top: the simulator and maxwell-sim
+    run(py, "-m", "pip", "install", "-q", f"{wheel}[sim]")
     out = run(
         py, "-c",
-        "import maxwell_control, sim; from maxwell_control import load_robot; "
+        "import maxwell_control, sim; from maxwell_control import inspect_urdf, load_robot; "
         "r = load_robot('finger'); print(maxwell_control.__file__); print(sim.__file__); "
-        "print(r.source); print(r.nv, r.ee_frame)",
+        "print(r.source); print(r.nv, r.ee_frame, inspect_urdf(r.source).valid)",
         cwd=work,
     )  # fmt: skip
     lines = out.splitlines()
     for line in lines[:3]:  # the installed copy, not this checkout
         assert line.startswith(str(env_dir)), lines
-    assert lines[3] == "2 fingertip"
+    assert lines[3] == "2 fingertip True"  # inspect_urdf has yourdfpy now
     out = run(
         py, "-c",
         "from sim.physics.finger import FINGER_URDF_PATH as f; "
