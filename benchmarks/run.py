@@ -16,7 +16,9 @@ Groups (all by default):
   ``J M_q^-1 J^T``; the finger's 2x2 law has none); and the function calls one step
   makes as cProfile counts them (Python functions and numpy's built-in functions and
   methods; operators such as ``@`` and Pinocchio's calls are not counted). The rest of the
-  step is the own overhead of those calls and of the operators.
+  step is the own overhead of those calls and of the operators. For the Panda and the
+  Allegro also the law alone (:mod:`benchmarks.lean`: the same torque, tested, with no
+  input check, no record and no reference step): how fast eq. 12 can be in numpy here.
 - ``rk4``: one reference step: the textbook :func:`maxwell_control.deformation.rk4_step`
   and the cached linear map ``Phi s + Gamma F`` the controller uses (µs).
 - ``plant``: one plant sub-step (:meth:`sim.physics.plant.Plant.step` over one sub-step, with
@@ -288,18 +290,24 @@ def _calls_per_step(step: Callable, args: tuple, steps: int = 500) -> float:
 
 def bench_floor(rep: Report, n: int, warmup: int) -> None:
     from benchmarks.hand import allegro_case
+    from benchmarks.lean import lean_hand_law, lean_single_law
 
     ctrl, q, dq, F = finger_ipl_case()
     ctrl.reset(q)
-    cases = [("finger", "finger IPL (2x2 law)", ctrl, (q, dq, F), [ctrl.robot.frame_id], False)]
+    cases = [("finger", "finger IPL (2x2 law)", ctrl, (q, dq, F), [ctrl.robot.frame_id], None)]
     ctrl, q, dq, F = panda_case()
     ctrl.reset(q)
-    cases.append(("panda", "Panda IPL (6-D)", ctrl, (q, dq, F), [ctrl.robot.frame_id], True))
-    _, ctrl, q, dq, forces = allegro_case()
+    z6 = np.zeros(6)  # the reference at rest, as after the reset
+    lean = (lean_single_law(ctrl, q), (q, dq, F, z6, z6, z6, np.zeros(3)))
+    cases.append(("panda", "Panda IPL (6-D)", ctrl, (q, dq, F), [ctrl.robot.frame_id], lean))
+    hand, ctrl, q, dq, forces = allegro_case()
+    z12, F = np.zeros(12), np.concatenate([forces[f] for f in ctrl.frames])
+    lean = (lean_hand_law(ctrl, hand.q0), (q, dq, F, z12, z12, z12))
     cases.append(
-        ("allegro", "Allegro 4 x 3", ctrl, (q, dq, forces), [r.frame_id for r in ctrl.robots], True)
+        ("allegro", "Allegro 4 x 3", ctrl, (q, dq, forces), [r.frame_id for r in ctrl.robots], lean)
     )
-    for key, label, ctrl, args, fids, general in cases:
+    for key, label, ctrl, args, fids, lean in cases:
+        general = lean is not None
         robot = ctrl.robot if hasattr(ctrl, "robot") else ctrl.robots[0]
         pin_calls = _pinocchio_calls(robot, fids, args[0], args[1], general)
         step = stats_us(time_calls(ctrl.step, args, n, warmup))
@@ -322,6 +330,8 @@ def bench_floor(rep: Report, n: int, warmup: int) -> None:
             lapack = stats_us(time_calls(_with_lapack, (pin_calls, J, A), n, warmup))
             entry["pinocchio_and_lapack"] = lapack
             text += f", + SVD and inverse {lapack['median_us']:6.2f} µs"
+            entry["lean_law"] = stats_us(time_calls(lean[0], lean[1], n, warmup))
+            text += f"; the law alone (benchmarks.lean) {entry['lean_law']['median_us']:6.2f} µs"
         rep.data[f"floor_{key}"] = entry
         rep.line(
             f"{'floor, ' + label:<44s} step {step['median_us']:7.2f} µs; {text}; "
