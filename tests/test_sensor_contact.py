@@ -82,7 +82,13 @@ def test_virtual_force_overwrites_the_reading_and_nothing_pushes_the_plant():
 
 
 def test_human_finger_is_one_sided_smooth_and_returns():
-    assert minimum_jerk(0.5) == (0.5, 1.875) and minimum_jerk(-1.0) == (0.0, 0.0)
+    assert minimum_jerk(0.5) == (0.5, 1.875, 0.0) and minimum_jerk(-1.0) == (0.0, 0.0, 0.0)
+    assert minimum_jerk(1.5) == (1.0, 0.0, 0.0)
+    for tau in (0.1, 0.37, 0.8):  # the derivatives against central differences
+        h = 1e-6
+        (sm, dm, _), (s, ds, dds), (sp, dp, _) = (minimum_jerk(tau + k * h) for k in (-1, 0, 1))
+        assert ds == pytest.approx((sp - sm) / (2 * h), rel=1e-8)
+        assert dds == pytest.approx((dp - dm) / (2 * h), rel=1e-6)
     f = HumanFinger([0.0, 0.0], travel=0.03, t_start=0.1, t_push=1.0, t_hold=0.5, t_withdraw=0.5)
     assert np.allclose(f.surface(1.3)[0], [0.03, 0, 0]) and np.allclose(f.surface(2.5)[0], 0.0)
     tip = np.array([0.01, 0.0, 0.0])

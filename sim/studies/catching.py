@@ -91,6 +91,7 @@ from sim.studies.grasp import OBJECT_MODEL
 from sim.studies.hand import G_P_HAND, G_V_HAND
 from sim.view.markdown import markdown_table
 from sim.world.ball import Ball, BallHandWorld, SphereContact
+from sim.world.contact import minimum_jerk
 
 #: Ball radius, m (a 40 mm ball; 20-50 g is a foam or rubber ball of that size).
 BALL_RADIUS = 0.020
@@ -603,18 +604,6 @@ def _wrong_catching_model(bases=CLOSER_BASES) -> pin.Model:
     return load_hand(wrong)[0]
 
 
-def _min_jerk(tau: float) -> tuple[float, float, float]:
-    """s, ds/dtau, d2s/dtau2 of 10 tau^3 - 15 tau^4 + 6 tau^5 on [0, 1] (held outside)."""
-    if tau >= 1.0:
-        return 1.0, 0.0, 0.0
-    t = max(tau, 0.0)
-    return (
-        t**3 * (10 - 15 * t + 6 * t * t),
-        30 * t * t * (1 - t) ** 2,
-        60 * t * (1 - t) * (1 - 2 * t),
-    )
-
-
 class AnchoredClosure:
     """The closure law after the trigger, on tracked fingertips of one
     :class:`MultiFingertipController` (IPL, the paper's gains, the controller's hand with
@@ -691,7 +680,7 @@ class AnchoredClosure:
             x, dx, ddx = v0 * t * e, v0 * (1 - t / tau) * e, v0 * (t / tau - 2) / tau * e
             self.ctrl.set_reference(self.frames[0], r0 + x, dx, ddx)
             r_t, v_t = r0 + self._p0[0], np.zeros(2)  # the cage's anchor from now on
-        s, ds, dds = _min_jerk(self._k * DT / self.close_time)
+        s, ds, dds = minimum_jerk(self._k * DT / self.close_time)
         T = self.close_time
         for i, f in enumerate(self.frames[1:]):
             d = self.closed[i] - self._open[i]

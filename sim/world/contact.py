@@ -63,14 +63,19 @@ class ProfileEnvironment(Environment):
         return self.profile(t)
 
 
-def minimum_jerk(tau: float) -> tuple[float, float]:
-    """Minimum-jerk position s and ds/dtau on tau in [0, 1] (0 before, 1 after)."""
+def minimum_jerk(tau: float) -> tuple[float, float, float]:
+    """The minimum-jerk profile ``s = 10 tau^3 - 15 tau^4 + 6 tau^5`` on tau in [0, 1] and
+    its derivatives: ``(s, ds/dtau, d2s/dtau2)`` (held at 0 before, at 1 after)."""
     if tau <= 0.0:
-        return 0.0, 0.0
+        return 0.0, 0.0, 0.0
     if tau >= 1.0:
-        return 1.0, 0.0
+        return 1.0, 0.0, 0.0
     t2 = tau * tau
-    return t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2), 30.0 * t2 * (1.0 - tau) ** 2
+    return (
+        t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2),
+        30.0 * t2 * (1.0 - tau) ** 2,
+        60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau),
+    )
 
 
 class HumanFinger(Environment):
@@ -119,8 +124,8 @@ class HumanFinger(Environment):
 
     def surface(self, t: float) -> tuple[np.ndarray, float]:
         """Pad surface point (m, world) and its speed along the normal (m/s) at t (s)."""
-        m1, d1 = minimum_jerk((t - self.t_start) / self.t_push)
-        m2, d2 = minimum_jerk((t - self.t_release) / self.t_withdraw)
+        m1, d1, _ = minimum_jerk((t - self.t_start) / self.t_push)
+        m2, d2, _ = minimum_jerk((t - self.t_release) / self.t_withdraw)
         s = self.travel * (m1 - m2)
         v = self.travel * (d1 / self.t_push - d2 / self.t_withdraw)
         return self.surface_start + s * self.normal, v
@@ -190,7 +195,7 @@ class HumanGrip(Environment):
 
     def grip(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Grip point (m, world) and its velocity (m/s, world) at t (s)."""
-        m, d = minimum_jerk((t - self.t_start) / self.t_move)
+        m, d, _ = minimum_jerk((t - self.t_start) / self.t_move)
         u = self.direction * self.travel
         return self.grip_start + m * u, (d / self.t_move) * u
 
