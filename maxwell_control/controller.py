@@ -119,10 +119,9 @@ class StepOutcome:
 def _freeze(out: StepOutcome) -> None:
     """Make every array of a step's outcome read-only (the outcome is a record)."""
     t, r = out.terms, out.next_reference
-    for a in (out.tau, out.r_e, out.dr_e, out.phi, t.nc, t.ve, t.in_, t.pl, t.ns):
-        a.setflags(write=False)
-    for a in (r.x, r.dx, r.internal, r.impulse):
-        a.setflags(write=False)
+    arrays = (out.tau, out.r_e, out.dr_e, out.phi, t.nc, t.ve, t.in_, t.pl, t.ns)
+    for a in (*arrays, r.x, r.dx, r.internal, r.impulse):
+        a.setflags(False)  # write=False, passed by position (numpy parses keywords slowly)
 
 
 def posture_gains(frequency, damping_ratio, nv: int) -> tuple[np.ndarray, np.ndarray]:

@@ -100,7 +100,7 @@ class PlanarTwoJointController(PlasticDeformationController):
         pin.computeAllTerms(mdl, data, q, dq)
         J6 = pin.getFrameJacobian(mdl, data, fid, _LWA).tolist()
         acc = pin.getFrameClassicalAcceleration(mdl, data, fid, _LWA).vector.tolist()
-        p = data.oMf[fid].translation.tolist()
+        p = pin.updateFramePlacement(mdl, data, fid).translation.tolist()  # as data.oMf[fid]
         p0 = self.placement_0.translation.tolist()  # r_0, m
         (a, b), (c, d) = J6[i0], J6[i1]
         dj0, dj1 = acc[i0], acc[i1]
@@ -165,12 +165,14 @@ class PlanarTwoJointController(PlasticDeformationController):
         y0, y1 = af0 - dj0, af1 - dj1
         nc0, nc1 = h0 + K00 * y0 + K01 * y1, h1 + K10 * y0 + K11 * y1
         # f_ve, f_pl and M_d^-1: the model's linear maps (2x2 each), read at construction
-        (fx, fdx, fw, Mi) = self._linear_maps()
-        ve_f0 = fx[0][0] * re0 + fx[0][1] * re1 + fdx[0][0] * dre0 + fdx[0][1] * dre1
-        ve_f1 = fx[1][0] * re0 + fx[1][1] * re1 + fdx[1][0] * dre0 + fdx[1][1] * dre1
-        pl_f0 = fw[0][0] * w0 + fw[0][1] * w1
-        pl_f1 = fw[1][0] * w0 + fw[1][1] * w1
-
+        fx, fdx, fw, Mi = self._linear_maps()
+        (fx00, fx01), (fx10, fx11) = fx
+        (fdx00, fdx01), (fdx10, fdx11) = fdx
+        (fw00, fw01), (fw10, fw11) = fw
+        ve_f0 = fx00 * re0 + fx01 * re1 + fdx00 * dre0 + fdx01 * dre1
+        ve_f1 = fx10 * re0 + fx11 * re1 + fdx10 * dre0 + fdx11 * dre1
+        pl_f0 = fw00 * w0 + fw01 * w1
+        pl_f1 = fw10 * w0 + fw11 * w1
         # E = K M_d^-1
         (mi00, mi01), (mi10, mi11) = Mi
         E00, E01 = K00 * mi00 + K01 * mi10, K00 * mi01 + K01 * mi11

@@ -10,6 +10,8 @@ import numpy as np
 
 from .exceptions import ParameterError
 
+_F64 = np.dtype(np.float64)
+
 
 def _is_text(v: Any) -> bool:
     """Text, or a byte buffer (which numpy would parse as digits)."""
@@ -74,7 +76,8 @@ def all_finite(a: np.ndarray) -> bool:
     """
     if a.size > 64:
         return bool(np.isfinite(a).all())
-    return math.isfinite(sum(a.ravel().tolist())) or bool(np.isfinite(a).all())
+    entries = a.tolist() if a.ndim == 1 else a.ravel().tolist()
+    return math.isfinite(sum(entries)) or bool(np.isfinite(a).all())
 
 
 def as_finite_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
@@ -82,7 +85,7 @@ def as_finite_vector(name: str, value: Any, size: int | None = None) -> np.ndarr
 
     The result never shares memory with ``value``.
     """
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 1:
+    if type(value) is np.ndarray and value.dtype is _F64 and value.ndim == 1:
         if size is not None and value.shape[0] != size:
             raise ParameterError(name, value, f"must have shape ({size},), got {value.shape}")
         out = value.copy()
