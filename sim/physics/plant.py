@@ -324,10 +324,11 @@ class Plant:
 
     def _check_diverged(self) -> None:
         """Raise SimulationDivergedError when the state is non-finite or too fast."""
-        speeds = self.dq.tolist()
-        total = sum(speeds) + sum(self.q.tolist())
-        if math.isfinite(total) and max(map(abs, speeds), default=0.0) <= DIVERGED_SPEED:
-            return
+        limit = DIVERGED_SPEED
+        if math.isfinite(sum(self.q.tolist())) and all(
+            -limit <= v <= limit for v in self.dq.tolist()
+        ):
+            return  # (a NaN speed fails the comparison)
         bad_v = ~np.isfinite(self.dq) | (np.abs(self.dq) > DIVERGED_SPEED)
         idx = int(np.flatnonzero(bad_v)[0]) if bad_v.any() else 0
         value = float(self.dq[idx]) if bad_v.any() else float("nan")
