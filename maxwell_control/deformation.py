@@ -129,6 +129,9 @@ class DeformationModel:
 
     Raises:
         ParameterError: a matrix is not symmetric positive definite or has the wrong size.
+
+    The matrices are read-only (so are the inverses and maps derived from them): for
+    other values build a new model (and give it to the controller, whose checks then run).
     """
 
     name = "deformation"
@@ -148,6 +151,11 @@ class DeformationModel:
             raise ParameterError(
                 "M_d, K_d, C_d", repr(self), "the model's state matrix overflows a float"
             )
+        # a model is a value: every matrix read-only, since what is derived from them (the
+        # inverses, the state matrices, the cached RK4 maps) would not follow an edit
+        for a in vars(self).values():
+            if isinstance(a, np.ndarray):
+                a.setflags(write=False)
 
     # -- to be provided by each model -------------------------------------------------
     def _build(self) -> None:
@@ -209,6 +217,8 @@ class DeformationModel:
                 gamma = dt * (eye + hA / 2.0 + hA2 / 6.0 + hA3 / 24.0) @ self._B
             if not (np.all(np.isfinite(phi)) and np.all(np.isfinite(gamma))):
                 raise ParameterError("dt", dt, f"the RK4 map of {self!r} overflows a float")
+            phi.setflags(write=False)
+            gamma.setflags(write=False)
             cached = (phi, gamma)
             self._transition_cache[dt] = cached
         return cached
@@ -239,7 +249,9 @@ class DeformationModel:
         eye = np.eye(n)
         top = np.hstack((phi, np.zeros((3 * n, n)), gamma))
         bottom = np.hstack((np.zeros((n, 3 * n)), eye, dt * eye))
-        return np.vstack((top, bottom))
+        out = np.vstack((top, bottom))
+        out.setflags(write=False)
+        return out
 
     def _stack(self, rows: list[list[np.ndarray]]) -> np.ndarray:
         return np.block(rows)

@@ -215,8 +215,9 @@ class ObjectHoldController:
             ``"position"``.
         dt: Control period, s.
         G_p: IPL position gain of every fingertip, 1/s^2. G_v: velocity gain, 1/s.
-        object_weight_world: The object's weight in the task rows, N (d,); subtracted
-            from the estimate (zero when None).
+        object_weight_world: The object's weight in the task rows, N (d,): ``m_o g``
+            with g the gravity vector, so it points down (``(0, -m_o 9.81)`` with gravity
+            along -y); subtracted from the estimate (zero when None).
 
     Raises:
         ParameterError: fewer than two fingertips, normals of the wrong shape, zero or
@@ -236,9 +237,12 @@ class ObjectHoldController:
         G_v: float = 1000.0,
         object_weight_world=None,
     ) -> None:
-        frames = tuple(frames)
+        frames = (frames,) if isinstance(frames, str) else tuple(frames)
         if len(frames) < 2 or not all(isinstance(f, str) for f in frames):
             raise ParameterError("frames", frames, "must be at least two frame names")
+        repeated = sorted({f for f in frames if frames.count(f) > 1})
+        if repeated:
+            raise ParameterError("frames", frames, f"frames {repeated} appear more than once")
         rows = parse_task_rows(task_rows)
         if np.any(rows >= 3):
             raise ParameterError("task_rows", task_rows, "translations only (x, y, z)")

@@ -56,8 +56,10 @@ reference moves on with its acceleration held: ``r_c += dt dr_c + dt^2 ddr_c / 2
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import numpy as np
 import pinocchio as pin
@@ -67,10 +69,9 @@ from .controller import (
     nullspace_torque,
     posture_gains,
     warn_outside_position_limits,
-    warn_singular_reset,
 )
 from .deformation import DeformationModel, ReferenceState
-from .exceptions import NumericalError, ParameterError
+from .exceptions import ModelWarning, NumericalError, ParameterError
 from .inverse import DampedInverse, smallest_singular_value
 from .loop_stability import closed_loop_matrix, radius_of
 from .model_checks import VELOCITY_LOOP_LIMIT, check_rk4_stability, check_velocity_loop
@@ -98,7 +99,8 @@ class FingertipTask:
             sets (:meth:`MultiFingertipController.set_reference`, see the module).
         task_rows: Controlled rows of the frame twist (names, indices or a preset, as
             :class:`RobotModel`); ``("x", "y")`` for the planar fingers.
-        G_p: IPL position gain, 1/s^2: scalar, diagonal (m,) or (m, m) PSD matrix.
+        G_p: IPL position gain, 1/s^2: scalar, diagonal (m,) or (m, m) PSD matrix (used
+            with the IPL only: a nominal controller, ``ipl=False``, has no position loop).
         G_v: IPL velocity gain, 1/s: same forms.
 
     After construction ``G_p`` and ``G_v`` are (m, m) arrays and ``rows`` the task-row
@@ -178,8 +180,11 @@ class HandTerms:
             friction) and ``ns`` (the null-space posture term); ``ve, in_, pl`` zero.
     """
 
-    fingertips: dict[str, TorqueTerms]
+    fingertips: Mapping[str, TorqueTerms]
     shared: TorqueTerms
+
+    def __post_init__(self) -> None:  # a record: the mapping is read-only as its arrays
+        object.__setattr__(self, "fingertips", MappingProxyType(dict(self.fingertips)))
 
     @property
     def total(self) -> TorqueTerms:
@@ -241,7 +246,7 @@ class MultiFingertipController:
         tasks: The fingertip tasks, distinct frames; at most nv task rows in all.
         dt: Control period, s.
         ipl: True for the inner position loop (eq. 12) on every fingertip, False for
-            nominal control (eq. 9).
+            nominal control (eq. 9), which does not use the tasks' G_p and G_v.
         singular_threshold, damping_max: The damping of the generalised inverse, m/rad
             (:class:`DampedInverse`).
         nullspace_frequency: omega_ns of the posture loop, rad/s (>= 0), scalar or (nv,);
@@ -277,6 +282,8 @@ class MultiFingertipController:
             raise ParameterError(
                 "model", type(model).__name__, "must be a pinocchio.Model or a RobotModel"
             )
+        if isinstance(tasks, FingertipTask):
+            raise ParameterError("tasks", tasks, "must be a sequence of FingertipTask: [task]")
         tasks = tuple(tasks)
         if not tasks or not all(isinstance(t, FingertipTask) for t in tasks):
             raise ParameterError("tasks", tasks, "must be a non-empty sequence of FingertipTask")
@@ -287,24 +294,32 @@ class MultiFingertipController:
         self.tasks = tasks
         self.frames: tuple[str, ...] = tuple(frames)
         self._index = {f: i for i, f in enumerate(frames)}
-        #: One RobotModel per fingertip, all on copies of the same Pinocchio model.
-        self.robots = tuple(RobotModel(model, t.frame, t.rows, source=source) for t in tasks)
-        self.model = self.robots[0].model
-        self._frame_ids = tuple(r.frame_id for r in self.robots)  # the same on every copy
-        self.nq, self.nv = self.model.nq, self.model.nv
         self.task_dim = sum(t.dim for t in tasks)
-        if self.task_dim > self.nv:
+        if self.task_dim > model.nv:
             raise ParameterError(
                 "tasks",
                 frames,
-                f"{self.task_dim} task rows in all need at least as many joints; nv={self.nv}",
+                f"{self.task_dim} task rows in all need at least as many joints; nv={model.nv}",
             )
+        #: One RobotModel per fingertip, all on copies of the same Pinocchio model.
+        self.robots = tuple(RobotModel(model, t.frame, t.rows, source=source) for t in tasks)
+        by_id: dict[int, list[str]] = {}
+        for r in self.robots:
+            by_id.setdefault(r.frame_id, []).append(r.ee_frame)
+        aliases = [names for names in by_id.values() if len(names) > 1]
+        if aliases:
+            raise ParameterError(
+                "tasks", frames, f"{aliases[0]} name the same frame: one task per frame"
+            )
+        self.model = self.robots[0].model
+        self._frame_ids = tuple(r.frame_id for r in self.robots)  # the same on every copy
+        self.nq, self.nv = self.model.nq, self.model.nv
         ends = np.cumsum([0] + [t.dim for t in tasks])
         self._slices = tuple(
             slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:], strict=True)
         )
-        self.dt = as_positive_scalar("dt", dt)
-        self.ipl = as_flag("ipl", ipl)
+        self._dt = as_positive_scalar("dt", dt)
+        self._ipl = as_flag("ipl", ipl)
         for t in tasks:
             if t.tracked:
                 _check_tracked(t, self.ipl, self.dt)
@@ -318,6 +333,7 @@ class MultiFingertipController:
             nullspace_frequency, nullspace_damping_ratio, self.nv
         )
         self.stability_margin = as_stability_margin(stability_margin)
+        self._nullspace_args = (nullspace_frequency, nullspace_damping_ratio)
         #: Spectral radius of the sampled loop at the last reset (NaN before one).
         self.loop_spectral_radius = math.nan
         self._q_posture = pin.neutral(self.model)
@@ -325,6 +341,18 @@ class MultiFingertipController:
         self._references = _initial_references(tasks)
         self._phis = tuple(np.zeros(3) for _ in tasks)
         self._last: HandStepOutcome | None = None
+
+    @property
+    def dt(self) -> float:
+        """The control period, s (read-only: the tasks' models and gains were checked
+        against it; build a new controller for another)."""
+        return self._dt
+
+    @property
+    def ipl(self) -> bool:
+        """True with the inner position loop (eq. 12) on every fingertip, False nominal
+        (read-only, as ``dt``). Without it the tasks' ``G_p`` and ``G_v`` are not used."""
+        return self._ipl
 
     # -- state ------------------------------------------------------------------------
     def reset(self, q) -> None:
@@ -336,12 +364,15 @@ class MultiFingertipController:
                 radius exceeds ``1 - stability_margin`` (lower the IPL gains or the
                 null-space frequency, or shorten dt); then the controller is left not
                 reset and ``step`` refuses to run. Inside the singularity damping zone the
-                loop is not checked (``loop_spectral_radius`` is NaN), as in
-                :func:`maxwell_control.loop_stability.check_sampled_loop`.
+                loop of the whole hand is not checked (``loop_spectral_radius`` is NaN), as
+                in :func:`maxwell_control.loop_stability.check_sampled_loop`; the loop of
+                the fingertips outside it (their own task Jacobian's sigma_min above the
+                threshold) is checked without the others, and an unstable one raises.
 
         Warns:
             ModelWarning: q is outside the hand's position limits (each joint named), or
-                inside the singularity damping zone (as the single controller's reset).
+                inside the singularity damping zone (naming the fingertips there, and
+                whether the others' loop was checked).
         """
         q = as_finite_vector("q", q, self.nq)
         warn_outside_position_limits(self.model, q, "q at reset")
@@ -351,14 +382,14 @@ class MultiFingertipController:
         self._phis = tuple(np.zeros(3) for _ in self.tasks)
         self._last = None
         pairs = zip(self.robots, self._placements, strict=True)
-        J = np.vstack([r.kinematic_task_coordinates(q, p)[1] for r, p in pairs])
-        if smallest_singular_value(J) < self.inverse.singular_threshold:
-            self.loop_spectral_radius = math.nan  # inside the damping zone: not checked,
-            rows = np.concatenate([t.rows for t in self.tasks])
-            warn_singular_reset(J, rows, self.inverse.singular_threshold)
-            return  # as the single controller (maxwell_control.loop_stability)
-        rho = self.sampled_loop_radius(q)
+        Js = [r.kinematic_task_coordinates(q, p)[1] for r, p in pairs]
+        thr = self.inverse.singular_threshold
         bound = 1.0 - self.stability_margin
+        if smallest_singular_value(np.vstack(Js)) < thr:
+            self.loop_spectral_radius = math.nan  # inside the damping zone: not checked,
+            self._check_outside_the_zone(q, Js, bound)  # as the single controller
+            return
+        rho = self.sampled_loop_radius(q)
         if rho > bound:
             self._placements = None  # not reset: step refuses to run until a reset passes
             raise ParameterError(
@@ -369,6 +400,54 @@ class MultiFingertipController:
                 "frequency, or shorten dt",
             )
         self.loop_spectral_radius = rho
+
+    def _check_outside_the_zone(self, q: np.ndarray, Js: list[np.ndarray], bound: float) -> None:
+        """At a reset pose inside the damping zone: the loop of the fingertips outside it
+        (alone), a ParameterError when it is unstable; a ModelWarning naming the others."""
+        thr = self.inverse.singular_threshold
+        inside = [t.frame for t, J in zip(self.tasks, Js, strict=True)
+                  if smallest_singular_value(J) < thr]  # fmt: skip
+        outside = [t for t in self.tasks if t.frame not in inside]
+        checked = "the sampled loop is not checked"
+        if (
+            outside
+            and smallest_singular_value(
+                np.vstack([J for t, J in zip(self.tasks, Js, strict=True) if t in outside])
+            )
+            >= thr
+        ):
+            others = MultiFingertipController(
+                self.model, outside, self.dt, self.ipl, thr, self.inverse.damping_max,
+                *self._nullspace_args, stability_margin=self.stability_margin,
+            )  # fmt: skip
+            rho = others.sampled_loop_radius(q)
+            names = [t.frame for t in outside]
+            if rho > bound:
+                self._placements = None  # not reset, as for an unstable loop
+                raise ParameterError(
+                    "tasks",
+                    names,
+                    f"the sampled loop of the fingertips outside the damping zone at dt = "
+                    f"{self.dt} s is unstable (spectral radius {rho:.4g} > {bound:.6g}; "
+                    f"{inside} left out, inside the zone); lower their IPL gains G_p, G_v "
+                    "or the null-space frequency, or shorten dt",
+                )
+            checked = f"the sampled loop was checked on {names} alone (spectral radius {rho:.4g})"
+        weak = [J for t, J in zip(self.tasks, Js, strict=True) if t.frame in inside]
+        if weak:
+            where = f"fingertips {inside}"
+            sigma = min(smallest_singular_value(J) for J in weak)
+        else:  # each alone is outside the zone, not together (shared joints)
+            where = "the fingertips' tasks together"
+            sigma = smallest_singular_value(np.vstack(Js))
+        warnings.warn(
+            ModelWarning(
+                f"q at reset is inside the singularity damping zone: {where} (sigma_min "
+                f"{sigma:.3g} m/rad < singular_threshold {thr:g}); the task is damped there "
+                f"and {checked}"
+            ),
+            stacklevel=3,
+        )
 
     def sampled_loop_radius(self, q0) -> float:
         """Spectral radius of this law on its own model over one period, linearised at

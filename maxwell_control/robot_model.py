@@ -185,6 +185,29 @@ class TaskCoordinates:
     phi: np.ndarray
 
 
+def _rows_no_joint_moves(model: pin.Model, frame_id: int, rows: np.ndarray) -> list[str]:
+    """The task rows (names) along which no joint moves the frame: its Jacobian row is
+    zero (below 1e-12 of the Jacobian's largest entry) at the neutral pose and at 3 poses
+    drawn (seed 0) inside the position limits (+-pi where a limit is infinite)."""
+    rng = np.random.default_rng(0)
+    lo = np.where(np.isfinite(model.lowerPositionLimit), model.lowerPositionLimit, -np.pi)
+    hi = np.where(np.isfinite(model.upperPositionLimit), model.upperPositionLimit, np.pi)
+    q0 = pin.neutral(model)
+    if model.nq == model.nv:  # inside the limits
+        poses = [q0] + [rng.uniform(lo, hi) for _ in range(3)]
+    else:  # continuous joints (cos, sin): move every joint by up to 1 rad
+        poses = [q0] + [
+            pin.integrate(model, q0, rng.uniform(-1.0, 1.0, model.nv)) for _ in range(3)
+        ]
+    data = model.createData()
+    moving = np.zeros(len(rows), dtype=bool)
+    for q in poses:
+        J = pin.computeFrameJacobian(model, data, q, frame_id, _LWA)[rows]
+        moving |= np.abs(J).max(axis=1) > 1e-12 * max(1.0, float(np.abs(J).max()))
+    names = ["x", "y", "z", "rx", "ry", "rz"]
+    return [names[int(r)] for r, m in zip(rows, moving, strict=True) if not m]
+
+
 def _default_task_rows(nv: int, source: str, stacklevel: int) -> tuple[str, ...]:
     """The planar finger's task rows, for a caller that gave none; a :class:`ModelWarning`
     when the model has more joint velocities (nv) than those two rows."""
@@ -249,6 +272,15 @@ class RobotModel:
                 task_rows,
                 f"{self.task_dim} task rows need at least as many joints; the model has "
                 f"nv={self.nv}",
+            )
+        dead = _rows_no_joint_moves(self.model, self.frame_id, self.task_rows)
+        if dead:
+            raise ParameterError(
+                "task_rows",
+                task_rows,
+                f"no joint moves frame {ee_frame!r} along {dead} (its Jacobian rows are zero "
+                "at the neutral pose and at 3 seeded random ones): choose task rows the "
+                "robot can move along, e.g. ('x', 'y') for an arm in the x-y plane",
             )
         rows = self.task_rows
         #: Position rows (indices into x, y, z) and rotation rows (into rx, ry, rz).

@@ -146,3 +146,25 @@ def test_invalid_matrices_raise_value_error_naming_the_parameter(name, kwargs, f
 def test_zero_dt_is_rejected():
     with pytest.raises(ParameterError, match="dt"):
         MaxwellModel(**PAPER).transition(0.0)
+
+
+def test_a_model_is_a_value_its_matrices_are_read_only():
+    """Editing ``C_d`` in place would leave ``C_d^-1``, the state matrix and the cached RK4
+    maps at the old value (a rest position from one C_d, a motion from another), for every
+    controller sharing the model: every matrix of every model is read-only."""
+    models = [
+        MaxwellModel([0.5, 0.5], [100.0, 100.0], [2.0, 2.0]),
+        VoigtModel([0.5, 0.5], [100.0, 100.0], [2.0, 2.0]),
+        ZenerModel([0.5, 0.5], [100.0, 100.0], [2.0, 2.0], [50.0, 50.0]),
+    ]
+    for m in models:
+        phi, gamma = m.transition(1e-3)
+        arrays = [m.M_d, m.K_d, m.C_d, m.M_d_inv, m.C_d_inv, phi, gamma]
+        arrays += [m.K_e] if isinstance(m, ZenerModel) else []
+        for a in arrays:
+            assert not a.flags.writeable
+            with pytest.raises(ValueError):
+                a[0, 0] = 4.0
+    A = models[0].A  # the copies a caller asks for stay theirs
+    A[0, 0] = 1.0
+    assert models[0].A[0, 0] == 0.0

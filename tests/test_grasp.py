@@ -311,6 +311,19 @@ def held():
     }
 
 
+def test_the_loops_period_is_the_controllers():
+    """At dt = 0.5 ms the object still ends at the push's impulse / C_o = 25 mm (the
+    controllers ran at their 1 ms default while the loop stepped 0.5 ms: twice that); at
+    2 ms the default G_v = 1000 1/s is refused by the controller (dt G_v = 2), not run at
+    1 ms."""
+    r = simulate_grasp("object", 2, push_profile("along"), 1.4, dt=5e-4)
+    assert r.dt == 5e-4
+    assert np.linalg.norm(r.displacement_world()[-1] - [0.025, 0.0]) <= 0.5e-3
+    with pytest.raises(ParameterError) as e:
+        simulate_grasp("object", 2, None, 0.01, dt=2e-3)
+    assert e.value.name == "G_v"
+
+
 @pytest.mark.parametrize("n", [2, 3])
 @pytest.mark.parametrize("direction", ["along", "across"])
 def test_the_object_ends_at_c_o_inverse_integral_of_w_hat_and_stays(held, n, direction):

@@ -608,3 +608,95 @@ def test_a_reset_that_fails_the_loop_check_leaves_the_hand_not_reset():
     hand.reset(stretched)
     assert np.isnan(hand.loop_spectral_radius)
     assert np.all(np.isfinite(hand.step(stretched, np.zeros(model.nv), {})))
+
+
+def test_the_hand_loop_takes_typed_frame_names_and_rotation_rows():
+    """simulate_hand resolves ``NAME:TYPE`` frames as the controller does, and a fingertip
+    with a rotation row reads the pushed force's moment about its origin (zero): the
+    pushed tip (rows x, rz) ends at C_d^-1 ∫F dt along x (0.2 N for 0.5 s, C_d = 2 N s/m:
+    50 mm; the ideal model, 1.5 s), the other tip (a typed name) stays."""
+    model, tips = load_hand()
+    typed = tips[1] + ":BODY"
+    tasks = [FingertipTask(tips[0], maxwell_for(("x", "rz")), ("x", "rz")),
+             FingertipTask(typed, maxwell_for(("x", "y")))]  # fmt: skip
+    c = MultiFingertipController(model, tasks)
+    push = ConstantForce([0.2, 0.0, 0.0], 0.0, 0.5)
+    run = simulate_hand(c, hand_plant(), {tips[0]: push}, 1.5, hand_q0())
+    C_x = tasks[0].deformation.C_d[0, 0]
+    moved = run.r_tip_true_world[tips[0]][-1] - run.r_tip_true_world[tips[0]][0]
+    assert moved[0] == pytest.approx(0.2 * 0.5 / C_x, abs=0.5e-3)
+    still = run.r_tip_true_world[typed][-1] - run.r_tip_true_world[typed][0]
+    assert np.abs(still).max() < 1e-4
+    assert c.reference(tips[0]).impulse.tolist() == pytest.approx([0.1, 0.0], abs=1e-12)
+
+
+def test_one_task_per_frame_and_clear_errors_for_a_task_not_in_a_list():
+    """Two names of one frame (``NAME`` and ``NAME:BODY``) are one fingertip twice: a
+    ParameterError on ``tasks`` naming both; a single task instead of a list is named too;
+    the object hold names a repeated frame in its own ``frames``."""
+    from maxwell_control.grasp import ObjectHoldController
+
+    model, tips = load_hand()
+    d = maxwell_for(("x", "y"))
+    with pytest.raises(ParameterError, match="name the same frame") as e:
+        MultiFingertipController(
+            model, [FingertipTask(tips[0], d), FingertipTask(tips[0] + ":BODY", d)]
+        )
+    assert e.value.name == "tasks" and tips[0] + ":BODY" in str(e.value)
+    with pytest.raises(ParameterError, match=r"\[task\]") as e:
+        MultiFingertipController(model, FingertipTask(tips[0], d))
+    assert e.value.name == "tasks"
+    normals = [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]]
+    with pytest.raises(ParameterError, match="more than once") as e:
+        ObjectHoldController(model, [tips[0], tips[1], tips[0]], normals, MaxwellModel(**PLANAR))
+    assert e.value.name == "frames"
+
+
+def test_period_and_ipl_are_read_only_and_the_record_s_terms_too():
+    """``dt`` and ``ipl`` were plain attributes: ``ipl = False`` on a tracked hand turned its
+    position loop off (the constructor refuses that) and ``dt = 0.5`` skipped every check.
+    Now both are read-only, and so is the mapping of per-fingertip terms in a step's
+    record (a caller who filtered it changed what the controller reports)."""
+    model, tips = load_hand()
+    c = MultiFingertipController(model, [FingertipTask(tips[0], maxwell_for(("x", "y")))])
+    for name, value in (("ipl", False), ("dt", 0.5)):
+        with pytest.raises(AttributeError):
+            setattr(c, name, value)
+    assert c.ipl is True and c.dt == 1e-3
+    c.reset(hand_q0())
+    tau = c.step(hand_q0(), np.zeros(model.nv), {tips[0]: [0.1, 0.0]})
+    with pytest.raises(TypeError):
+        c.terms.fingertips[tips[0]] = None
+    with pytest.raises(AttributeError):  # a read-only mapping has no pop
+        c.terms.fingertips.pop(tips[0])
+    assert np.allclose(c.terms.total.total, tau, rtol=0, atol=1e-15)
+
+
+def test_a_stretched_finger_at_reset_leaves_the_other_fingertips_loop_checked():
+    """One finger stretched at the reset pose puts the stacked task in the damping zone,
+    where the hand's loop is not checked. The other fingertips' loop is still checked
+    alone: an unstable gain there (G_p = 1e7 1/s^2 on finger 2, which fails the check
+    with finger 1 bent) raises, naming finger 2; with stable gains reset warns, naming
+    the stretched fingertip and the checked ones."""
+    from maxwell_control import ModelWarning
+
+    model, tips = load_hand()
+    d = maxwell_for(("x", "y"))
+    q = hand_q0()
+    stretched = q.copy()
+    stretched[1] = 0.0  # finger 1's second joint: the finger straight
+    hot = [FingertipTask(tips[0], d), FingertipTask(tips[1], d, G_p=1e7)]
+    with pytest.raises(ParameterError, match="unstable"):
+        MultiFingertipController(model, hot).reset(q)  # the premise: unstable when bent
+    c = MultiFingertipController(model, hot)
+    with pytest.raises(ParameterError, match="outside the damping zone") as e:
+        c.reset(stretched)
+    assert e.value.name == "tasks" and e.value.value == [tips[1]]
+    with pytest.raises(ParameterError, match="reset"):
+        c.step(stretched, np.zeros(model.nv), {})  # left not reset
+    ok = MultiFingertipController(model, [FingertipTask(tips[0], d), FingertipTask(tips[1], d)])
+    with pytest.warns(
+        ModelWarning, match=rf"fingertips \['{tips[0]}'\].*checked on \['{tips[1]}'\]"
+    ):
+        ok.reset(stretched)
+    assert np.isnan(ok.loop_spectral_radius)

@@ -171,6 +171,19 @@ def test_gripper_joints_left_moving_warn_naming_them_and_how_to_lock():
     assert kept.nq == 7  # () keeps them, knowingly
 
 
+def _a_moving_task(path) -> RobotModel:
+    """``RobotModel.from_urdf`` of the file with the frame of its last joint and the first
+    of the rows x, y, z its joints move that frame along (the gripper warning is the point)."""
+    frame = pin.buildModelFromUrdf(str(path)).names[-1] + ":JOINT"
+    for row in ("x", "y", "z"):
+        try:
+            return RobotModel.from_urdf(path, frame, (row,), check_physics=False)
+        except ParameterError as err:
+            if "no joint moves" not in err.reason:
+                raise
+    raise AssertionError(f"{path}: no joint moves {frame} at all")
+
+
 def test_the_gripper_warning_names_what_load_robot_locks_on_every_discovered_arm():
     import warnings
 
@@ -183,7 +196,7 @@ def test_the_gripper_warning_names_what_load_robot_locks_on_every_discovered_arm
         spec = robot_spec(row["name"])
         with warnings.catch_warnings(record=True) as rec:
             warnings.simplefilter("always", ModelWarning)
-            RobotModel.from_urdf(spec.urdf(), "universe", ("x",), check_physics=False)
+            _a_moving_task(spec.urdf())
         named = [str(w.message) for w in rec if "gripper or finger joints" in str(w.message)]
         if spec.locked_joints:
             with_grippers += 1
@@ -212,25 +225,27 @@ def test_bad_armature_is_a_parameter_error_naming_it(armature, words):
     assert np.allclose(good.model.armature, 1e-3)
 
 
-def test_a_reset_inside_the_damping_zone_warns_and_names_a_row_that_cannot_move():
-    """A planar two-joint arm that moves in the x-z plane (both axes along y), with the
-    default task rows x, y: its y row cannot move, sigma_min = 0, and reset says so (the
-    loop check is skipped there, so this was silent). On the finger at its start pose
-    reset stays silent."""
+def test_a_task_row_no_joint_moves_is_refused_and_a_singular_reset_warns():
+    """A planar two-joint arm that moves in the x-z plane (both axes along y) with the
+    default rows x, y: no joint moves its tip along y, at any pose: a ParameterError on
+    ``task_rows`` naming the row (it was a controller damped for ever along y, silently).
+    Rows x, z work. A reset at the stretched pose (inside the singularity damping zone,
+    where the sampled-loop check is skipped) warns, at the caller's line; at a bent pose
+    reset is silent."""
     from small_urdfs import chain_urdf
 
     from maxwell_control import MaxwellModel, ModelWarning, PlasticDeformationController
 
-    urdf = chain_urdf("xz_arm", ("revolute", "revolute"), axes=("0 1 0", "0 1 0"))
-    robot = RobotModel.from_urdf(urdf, "link2", check_physics=False)
-    assert robot.nv == 2 and robot.task_rows.tolist() == [0, 1]
+    urdf = chain_urdf("xz_arm", ("revolute", "revolute"), axes=("0 1 0", "0 1 0"), tool="tip")
+    with pytest.raises(ParameterError, match=r"along \['y'\]") as info:
+        RobotModel.from_urdf(urdf, "tip", check_physics=False)
+    assert info.value.name == "task_rows"
+    robot = RobotModel.from_urdf(urdf, "tip", ("x", "z"), check_physics=False)
     c = PlasticDeformationController(robot, MaxwellModel([0.5] * 2, [100.0] * 2, [2.0] * 2))
-    q = np.array([0.3, 0.6])
-    with pytest.warns(ModelWarning, match=r"damping zone.*task rows \['y'\] cannot move") as rec:
-        c.reset(q)
+    stretched = np.array([0.3, 0.0])
+    with pytest.warns(ModelWarning, match=r"damping zone.*dependent") as rec:
+        c.reset(stretched)
     assert [w.filename for w in rec] == [__file__]
-    J = robot.kinematic_task_coordinates(q, robot.frame_placement_world(q))[1]
-    assert np.abs(J[1]).max() < 1e-12 < np.abs(J[0]).max()  # the premise, from kinematics
-    finger = RobotModel.from_urdf(finger_urdf(), TIP_FRAME)
-    ok = PlasticDeformationController(finger, MaxwellModel([0.5] * 2, [100.0] * 2, [2.0] * 2))
-    _no_model_warning(lambda: ok.reset(np.array([0.5, 1.0])))
+    J = robot.kinematic_task_coordinates(stretched, robot.frame_placement_world(stretched))[1]
+    assert np.linalg.svd(J, compute_uv=False)[-1] < 1e-12  # the premise, from kinematics
+    _no_model_warning(lambda: c.reset(np.array([0.3, 0.8])))

@@ -438,10 +438,11 @@ def test_the_motor_sized_wall_is_stable_on_every_robot_with_position_limits():
     """The default wall_for_arm (3 degree margin) with the pose model at each robot's
     start pose, over every robot the package ships that has finite effort and position
     limits: it returns (the sampled reference holds it), radius below 1."""
-    from maxwell_control.robots import robot_names
+    from maxwell_control.robots import list_robots
 
+    shipped = [r["name"] for r in list_robots() if r["origin"] != "registered"]
     checked = 0
-    for name in robot_names():
+    for name in shipped:  # not the ones other tests register
         robot = load_robot(name)
         if robot.nv >= 6:
             robot = load_robot(name, task_rows="pose")

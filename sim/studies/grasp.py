@@ -153,6 +153,7 @@ def _controller(
     G_p: float,
     G_v: float,
     weight_world: np.ndarray | None,
+    dt: float,
 ):
     if kind == "object":
         return ObjectHoldController(
@@ -161,12 +162,13 @@ def _controller(
             normals,
             MaxwellModel(**OBJECT_MODEL),
             grip,
+            dt=dt,
             G_p=G_p,
             G_v=G_v,
             object_weight_world=weight_world,
         )
     tasks = [FingertipTask(f, MaxwellModel(**NAIVE_MODEL), ("x", "y"), G_p, G_v) for f in tips]
-    return MultiFingertipController(model, tasks)
+    return MultiFingertipController(model, tasks, dt=dt)
 
 
 def simulate_grasp(
@@ -195,6 +197,7 @@ def simulate_grasp(
             (``object`` only). sensor_gains: per fingertip sensor gain (1 each when None).
         tare: the object controller tares its estimate at reset.
         model_errors: the errors of the controller's hand (Section 4 kinds).
+        dt: the control period, s (the controller's and the loop's).
         G_p, G_v: every fingertip's IPL gains, 1/s^2 and 1/s.
         gravity_world: gravity in the hand's frame, m/s^2 (3,): zero for the horizontal
             hand; (0, -9.81, 0) turns the hand's plane vertical (on the hand, its model
@@ -220,7 +223,7 @@ def simulate_grasp(
     if weight_known and controller != "object":
         raise ParameterError("weight_known", weight_known, "only the object controller")
     weight = OBJECT_MASS * g[:2] if weight_known else None
-    ctrl = _controller(controller, cmodel, tips, normals, grip, G_p, G_v, weight)
+    ctrl = _controller(controller, cmodel, tips, normals, grip, G_p, G_v, weight, dt)
     gains = np.ones(n_fingers) if sensor_gains is None else np.asarray(sensor_gains, float)
     if gains.shape != (n_fingers,):
         raise ParameterError("sensor_gains", sensor_gains, f"must have {n_fingers} entries")

@@ -44,6 +44,7 @@ import pinocchio as pin
 
 from maxwell_control import MaxwellModel, ParameterError
 from maxwell_control.hand import FingertipTask, MultiFingertipController
+from maxwell_control.robot_model import find_frame
 from maxwell_control.validation import as_positive_scalar
 from sim.paper.section4 import F_PAPER, FRICTION_ERROR
 from sim.physics.errors import InjectedError, apply_model_errors
@@ -139,7 +140,9 @@ def simulate_hand(
     Args:
         controller: The hand's controller (its model may differ from the plant's).
         plant: The true hand, built with ``saturate=False`` (:func:`hand_plant`).
-        pushes: Force profile per fingertip frame (N, world axes); others get none.
+        pushes: Force profile per fingertip frame (N, world axes), applied at the frame's
+            origin (a fingertip task's rotation rows read its moment there, zero); others
+            get none.
         duration: Simulated time, s.
         q0: Initial joint positions, rad; every fingertip's equilibrium point.
 
@@ -164,7 +167,7 @@ def simulate_hand(
     controller.reset(plant.q)
     model = plant.model
     data = model.createData()
-    fids = {f: model.getFrameId(f) for f in controller.frames}
+    fids = {f: find_frame(model, f, "the plant's model") for f in controller.frames}
     rows = {t.frame: t.rows for t in controller.tasks}
     nv = model.nv
     lim = plant.effort_limit
@@ -189,7 +192,8 @@ def simulate_hand(
             if f in pushes:
                 F = pushes[f](t)
                 log_f[f][k] = F
-                measured[f] = F[rows[f]]
+                # a force at the frame's origin: its moment about it (rotation rows) is 0
+                measured[f] = np.concatenate((F, zero3))[rows[f]]
                 if np.any(F != 0.0):
                     J = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
                     tau_ext += J.T @ F
