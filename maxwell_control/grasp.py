@@ -155,6 +155,10 @@ class GripState:
         internal_error_n: s_F - s_des, N (d(N-1),).
         grip_target_n: g_des, N.
         sigma_m: The internal coordinate, m (d(N-1),). dsigma_m_s: its rate, m/s.
+        grip_required_n: The grip the floor and the friction cone ask for, N, before
+            the clip to ``[grip_n, grip_max_n]``.
+        saturated: True when that is above ``grip_max_n``: the grip held is less than
+            the cone needs, and the object may slip.
     """
 
     normal_forces_n: np.ndarray
@@ -164,6 +168,8 @@ class GripState:
     grip_target_n: float
     sigma_m: np.ndarray
     dsigma_m_s: np.ndarray
+    grip_required_n: float
+    saturated: bool
 
 
 def internal_basis(n_contacts: int, dim: int) -> np.ndarray:
@@ -365,12 +371,15 @@ class ObjectHoldController:
         need = np.full(n, p.grip_floor_n)
         if p.mu_estimate is not None:
             need = np.maximum(need, p.safety * load_t / p.mu_estimate)
-        target = float(np.max((need + load_n) / self.grip_shape))
-        target = float(np.clip(target, p.grip_n, p.grip_max_n))
+        required = float(np.max((need + load_n) / self.grip_shape))
+        target = float(np.clip(required, p.grip_n, p.grip_max_n))
         internal = self.V.T @ forces.ravel()
         error = internal - self.V.T @ (target * self._squeeze_unit)
         zero = np.zeros(len(internal))
-        return GripState(g, ft, internal, error, target, self._sigma.copy(), zero)
+        saturated = required > p.grip_max_n
+        return GripState(
+            g, ft, internal, error, target, self._sigma.copy(), zero, required, saturated
+        )
 
     def step(self, q, dq, forces_world: Mapping[str, object]) -> np.ndarray:
         """One control period: joint torque, N m (nv,).
@@ -408,6 +417,8 @@ class ObjectHoldController:
             state.grip_target_n,
             self._sigma.copy(),
             ds,
+            state.grip_required_n,
+            state.saturated,
         )
         self._sigma = self._sigma + self.dt * ds
         self._w_hat = w_hat

@@ -273,6 +273,8 @@ def test_grip_target_closed_form():
         state = c.grip_target(F)
         need = max(0.25, 1.5 * abs(L[1]) / 2 / 0.4) + abs(L[0]) / 2
         assert state.grip_target_n == pytest.approx(min(max(0.5, need), 1.5), abs=1e-12)
+        assert state.grip_required_n == pytest.approx(need, abs=1e-12)
+        assert state.saturated == (need > 1.5)  # [0, 3]: 5.6 N needed, 1.5 N held
         assert np.allclose(state.normal_forces_n, 0.5 - normals @ (L / 2))
     assert GripRegulator().max_contact_stiffness(1e-3) == pytest.approx(2e5)
 

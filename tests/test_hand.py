@@ -700,3 +700,15 @@ def test_a_stretched_finger_at_reset_leaves_the_other_fingertips_loop_checked():
     ):
         ok.reset(stretched)
     assert np.isnan(ok.loop_spectral_radius)
+
+
+def test_a_fingertip_row_no_joint_moves_is_refused_by_name():
+    """'position' on a planar finger of the paper's hand: no joint moves its tip along z,
+    so the task would be damped along z for ever (and turn the hand's loop check off at
+    every reset): a ParameterError on ``task_rows`` naming z."""
+    model, tips = load_hand()
+    with pytest.raises(ParameterError, match=r"along \['z'\]") as e:
+        MultiFingertipController(
+            model, [FingertipTask(tips[0], maxwell_for("position"), "position")]
+        )
+    assert e.value.name == "task_rows"
