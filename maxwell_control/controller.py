@@ -185,9 +185,10 @@ def warn_outside_position_limits(model: pin.Model, q: np.ndarray, what: str) -> 
 def warn_singular_reset(J: np.ndarray, task_rows: np.ndarray, threshold: float) -> None:
     """A :class:`ModelWarning` for a reset pose inside the singularity damping zone:
     ``sigma_min`` of the task Jacobian J (m/rad) below ``threshold``. There the law damps
-    the task along the weak direction and the sampled loop is not checked; with
-    ``sigma_min = 0`` (to round-off) some task row cannot move at all, e.g. the default
-    rows x, y on a planar arm that moves in another plane."""
+    the task along the weak direction and the sampled loop is not checked. With
+    ``sigma_min = 0`` (to round-off) the message names the rows whose Jacobian row is zero
+    at this pose (a row no joint moves at any pose is refused earlier, by
+    :class:`~maxwell_control.robot_model.RobotModel`)."""
     sigma = smallest_singular_value(J)
     scale = max(1.0, float(np.abs(J).max()))
     hint = ""

@@ -59,7 +59,6 @@ import math
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from types import MappingProxyType
 
 import numpy as np
 import pinocchio as pin
@@ -170,6 +169,20 @@ class TrackedReference:
         return TrackedReference(self.x.copy(), self.dx.copy(), self.ddx.copy(), self.impulse.copy())
 
 
+class _ReadOnlyDict(dict):
+    """A dict that refuses changes (the mapping of a step's record); it copies, pickles
+    and converts (``dataclasses.asdict``) as a dict does."""
+
+    def _refuse(self, *args, **kwargs):
+        raise TypeError("a step's record is read-only")
+
+    __setitem__ = __delitem__ = __ior__ = _refuse
+    clear = pop = popitem = setdefault = update = _refuse
+
+    def __reduce__(self):
+        return (type(self), (dict(self),))
+
+
 @dataclass(frozen=True)
 class HandTerms:
     """The torque of one step split by fingertip, N m, each (nv,).
@@ -184,7 +197,7 @@ class HandTerms:
     shared: TorqueTerms
 
     def __post_init__(self) -> None:  # a record: the mapping is read-only as its arrays
-        object.__setattr__(self, "fingertips", MappingProxyType(dict(self.fingertips)))
+        object.__setattr__(self, "fingertips", _ReadOnlyDict(self.fingertips))
 
     @property
     def total(self) -> TorqueTerms:

@@ -144,6 +144,28 @@ class _WallMixin:
     joint_reference: JointReference
     wall_force_world: np.ndarray
 
+    def reset(self, q) -> None:
+        """The controller's reset, then the joint wall's sampled stability at q
+        (:func:`wall_loop_radius` with this controller's model, period and inverse).
+
+        Raises:
+            ParameterError: named ``wall``, when the reference cannot hold it at this
+                period (the controller is then left not reset).
+        """
+        super().reset(q)
+        if self.wall is None:
+            return
+        rho = wall_loop_radius(self.robot, self.deformation, self.wall, q, self.dt, self.inverse)
+        if not rho < 1.0:
+            self.placement_0 = None  # not reset: step refuses to run until a reset passes
+            raise ParameterError(
+                "wall",
+                f"k = {self.wall.stiffness:.4g} N m/rad, c = {self.wall.damping:.4g} N m s/rad",
+                f"the wall is unstable with {self.deformation!r} at dt = {self.dt} s "
+                f"(spectral radius {rho:.4g} at the reset pose); size it for this period: "
+                f"wall_for_arm(robot, deformation, q0, dt={self.dt})",
+            )
+
     def _extra_reference_force(self, q, reference):
         F_w = np.zeros(self.robot.task_dim)
         if self.wall is not None:
@@ -290,6 +312,14 @@ def wall_for_arm(
     stable = margin  # the smallest stable margin (stiffest wall), by doubling and bisection
     while stable < 1e3 and wall_loop_radius(robot, deformation, sized(stable), q, dt) >= 1.0:
         stable *= 2.0
+    if wall_loop_radius(robot, deformation, sized(stable), q, dt) >= 1.0:
+        raise ParameterError(
+            "margin",
+            margin,
+            f"no joint wall is stable with {deformation!r} at dt = {dt} s (spectral radius "
+            f"{rho:.4g} at q, still above 1 at a margin of {stable:.4g} rad): use a heavier "
+            "M_d or a shorter dt",
+        )
     lo_m = stable / 2.0
     for _ in range(30):
         mid = 0.5 * (lo_m + stable)

@@ -188,17 +188,14 @@ class TaskCoordinates:
 def _rows_no_joint_moves(model: pin.Model, frame_id: int, rows: np.ndarray) -> list[str]:
     """The task rows (names) along which no joint moves the frame: its Jacobian row is
     zero (below 1e-12 of the Jacobian's largest entry) at the neutral pose and at 3 poses
-    drawn (seed 0) inside the position limits (+-pi where a limit is infinite)."""
+    ``integrate(neutral, v)`` with v drawn (seed 0) uniform in [-pi, pi] per joint
+    velocity. A kinematic question: the position limits are not used (a model may leave
+    them at their unset +-1.8e308, or at 0..0)."""
     rng = np.random.default_rng(0)
-    lo = np.where(np.isfinite(model.lowerPositionLimit), model.lowerPositionLimit, -np.pi)
-    hi = np.where(np.isfinite(model.upperPositionLimit), model.upperPositionLimit, np.pi)
     q0 = pin.neutral(model)
-    if model.nq == model.nv:  # inside the limits
-        poses = [q0] + [rng.uniform(lo, hi) for _ in range(3)]
-    else:  # continuous joints (cos, sin): move every joint by up to 1 rad
-        poses = [q0] + [
-            pin.integrate(model, q0, rng.uniform(-1.0, 1.0, model.nv)) for _ in range(3)
-        ]
+    poses = [q0] + [
+        pin.integrate(model, q0, rng.uniform(-np.pi, np.pi, model.nv)) for _ in range(3)
+    ]
     data = model.createData()
     moving = np.zeros(len(rows), dtype=bool)
     for q in poses:
@@ -210,7 +207,8 @@ def _rows_no_joint_moves(model: pin.Model, frame_id: int, rows: np.ndarray) -> l
 
 def _default_task_rows(nv: int, source: str, stacklevel: int) -> tuple[str, ...]:
     """The planar finger's task rows, for a caller that gave none; a :class:`ModelWarning`
-    when the model has more joint velocities (nv) than those two rows."""
+    when the model has more joint velocities (nv) than those two rows (``stacklevel`` as
+    :func:`warnings.warn`'s, counted from here: 3 is the caller of this function's caller)."""
     rows = TASK_PRESETS["planar"]
     if nv > len(rows):
         warnings.warn(
@@ -219,7 +217,7 @@ def _default_task_rows(nv: int, source: str, stacklevel: int) -> tuple[str, ...]
                 f"used on a model with nv={nv} joint velocities; pass task_rows= (e.g. "
                 "'position', 'pose', or rows such as ('x', 'y', 'z')) to choose the task"
             ),
-            stacklevel=stacklevel + 1,
+            stacklevel=stacklevel,
         )
     return tuple(rows)
 

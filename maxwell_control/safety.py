@@ -343,7 +343,8 @@ def default_force_range(robot: RobotModel, q, group: str = "force") -> float:
         cap = np.where(J > 0.0, limit[None, :] / np.where(J > 0.0, J, 1.0), np.inf).min(axis=1)
     finite = cap[np.isfinite(cap)]
     if finite.size == 0:
-        raise ParameterError("force_range", "auto", "no joint can push along the task axes")
+        setting = "force_range" if group == "force" else "force_range_torque"
+        raise ParameterError(setting, "auto", f"no joint can push along the task's {group} axes")
     return 2.0 * float(finite.max())
 
 

@@ -75,6 +75,8 @@ def as_real_array(name: str, value: Any) -> np.ndarray:
         raise ParameterError(name, value, "must be numeric, not text")
     if any(v is None for v in entries):
         raise ParameterError(name, value, "must be numeric (an entry is None)")
+    if any(_has_bool(v) for v in entries):  # an object array holding a bool
+        raise ParameterError(name, value, "must be numeric, not True or False")
     try:
         return np.array(value, dtype=float)
     except OverflowError as exc:

@@ -94,8 +94,12 @@ def test_light_wrist_arm_with_urdf_damping_runs_on_the_rk4_plant():
 
 
 def test_rk4_plant_runs_continuous_and_prismatic_joints(tmp_path):
-    for types in (("continuous", "continuous", "revolute"), ("revolute", "prismatic", "revolute")):
-        robot = RobotModel.from_urdf(_write(tmp_path, chain_urdf("c", types)), "link3", "position")
+    cases = (
+        (("continuous", "continuous", "revolute"), "position"),
+        (("revolute", "prismatic", "revolute"), ("x", "z")),  # axes y, x, y: the x-z plane
+    )
+    for types, rows in cases:
+        robot = RobotModel.from_urdf(_write(tmp_path, chain_urdf("c", types)), "link3", rows)
         plant = Plant(robot, dt_sub=1e-3, integrator="rk4")
         q0 = robot.neutral()
         plant.reset(q0, np.array([0.5, 0.1, -0.5]))

@@ -667,9 +667,20 @@ def test_period_and_ipl_are_read_only_and_the_record_s_terms_too():
     tau = c.step(hand_q0(), np.zeros(model.nv), {tips[0]: [0.1, 0.0]})
     with pytest.raises(TypeError):
         c.terms.fingertips[tips[0]] = None
-    with pytest.raises(AttributeError):  # a read-only mapping has no pop
+    with pytest.raises(TypeError):
         c.terms.fingertips.pop(tips[0])
     assert np.allclose(c.terms.total.total, tau, rtol=0, atol=1e-15)
+    import copy
+    import dataclasses
+    import pickle
+
+    for twin in (copy.deepcopy(c.terms), pickle.loads(pickle.dumps(c.terms))):  # still a record
+        assert list(twin.fingertips) == [tips[0]]
+        assert np.array_equal(twin.total.total, c.terms.total.total)
+        with pytest.raises(TypeError):
+            twin.fingertips.clear()
+    as_dict = dataclasses.asdict(c.terms)
+    assert np.array_equal(as_dict["fingertips"][tips[0]]["nc"], c.terms.fingertips[tips[0]].nc)
 
 
 def test_a_stretched_finger_at_reset_leaves_the_other_fingertips_loop_checked():

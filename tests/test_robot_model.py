@@ -134,22 +134,43 @@ def test_default_task_rows_warn_on_an_arm_and_not_on_the_finger():
 
 def test_the_constructor_warns_as_from_urdf_does_and_points_at_the_caller():
     """``RobotModel(model, frame)`` without task rows on an arm (nv = 7) warns as
-    ``from_urdf`` does; the warning's location is this file (the caller), not the library;
-    on the finger (nv = 2) it stays silent."""
+    ``from_urdf`` does; the warning's location is the line that called (this file, that
+    line), not the library nor the caller's caller; on the finger (nv = 2) it stays
+    silent."""
+    import inspect
+
     from maxwell_control import ModelWarning
 
     arm = RobotModel.from_urdf(_erd_file("xarm7"), "link_eef", "pose")
-    for build in (
-        lambda: RobotModel(arm.model, "link_eef"),
-        lambda: RobotModel.from_urdf(_erd_file("xarm7"), "link_eef"),
-    ):
-        with pytest.warns(ModelWarning, match=r"task_rows not given.*nv=7") as rec:
-            robot = build()
-        assert robot.task_rows.tolist() == [0, 1]
-        assert [w.filename for w in rec] == [__file__]
+    with pytest.warns(ModelWarning, match=r"task_rows not given.*nv=7") as rec:
+        line = inspect.currentframe().f_lineno + 1
+        robot = RobotModel(arm.model, "link_eef")
+    assert robot.task_rows.tolist() == [0, 1]
+    assert [(w.filename, w.lineno) for w in rec] == [(__file__, line)]
+    with pytest.warns(ModelWarning, match=r"task_rows not given.*nv=7") as rec:
+        line = inspect.currentframe().f_lineno + 1
+        robot = RobotModel.from_urdf(_erd_file("xarm7"), "link_eef")
+    assert [(w.filename, w.lineno) for w in rec] == [(__file__, line)]
     finger = RobotModel.from_urdf(finger_urdf(), TIP_FRAME)
     silent = _no_model_warning(lambda: RobotModel(finger.model, TIP_FRAME))
     assert silent.task_rows.tolist() == [0, 1]
+
+
+def test_a_model_left_at_pinocchios_unset_limits_loads():
+    """A model built by hand keeps Pinocchio's unset position limits (+-1.8e308): the
+    check of the task rows samples poses kinematically, not from the limits, and loads
+    it; a row it cannot move is still refused."""
+    model = pin.Model()
+    j1 = model.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "j1")
+    j2 = model.addJoint(j1, pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([0.3, 0, 0])), "j2")
+    for j in (j1, j2):
+        model.appendBodyToJoint(j, pin.Inertia.FromCylinder(1.0, 0.02, 0.3), pin.SE3.Identity())
+    model.addFrame(pin.Frame("tip", j2, 0, pin.SE3(np.eye(3), np.array([0.3, 0, 0])), pin.OP_FRAME))
+    assert model.upperPositionLimit.max() > 1e300  # the premise
+    robot = RobotModel(model, "tip", ("x", "y"))
+    assert robot.task_dim == 2
+    with pytest.raises(ParameterError, match=r"along \['z'\]"):
+        RobotModel(model, "tip", ("x", "z"))
 
 
 def test_gripper_joints_left_moving_warn_naming_them_and_how_to_lock():

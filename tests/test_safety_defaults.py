@@ -373,9 +373,11 @@ def test_the_guards_tare_fault_time_is_read_only():
 
 def _settle(robot, wall, model, q0, F, push_steps=2000, steps=3000) -> float:
     """Largest |dq_ref| (rad/s) over the last 0.5 s of a push F held for push_steps
-    periods, the robot following its reference exactly (as push_overshoot)."""
-    ctrl = LimitedPlasticController(robot, model, wall)
+    periods, the robot following its reference exactly (as push_overshoot). The wall is
+    put in after the reset, so that reset's own stability check does not refuse it."""
+    ctrl = LimitedPlasticController(robot, model, wall_for_arm(robot, model, q0))
     ctrl.reset(q0)
+    ctrl.wall = wall
     q, dq = q0.copy(), np.zeros(robot.nv)
     late = 0.0
     for k in range(steps):
@@ -404,6 +406,9 @@ def test_the_walls_sampled_radius_predicts_the_closed_loop():
     assert _settle(robot, sized, model, q0, F) < 1.0
     assert wall_loop_radius(robot, model, stiff, q0) > 1.5
     assert _settle(robot, stiff, model, q0, F) > 100.0
+    with pytest.raises(ParameterError, match="unstable") as info:  # what reset says of it
+        LimitedPlasticController(robot, model, stiff).reset(q0)
+    assert info.value.name == "wall"
 
 
 def test_a_wall_the_sampled_reference_cannot_hold_is_refused_naming_a_margin_that_can():
@@ -425,6 +430,13 @@ def test_a_wall_the_sampled_reference_cannot_hold_is_refused_naming_a_margin_tha
     assert wall_loop_radius(robot, light, ok, q0) < 1.0
     with pytest.raises(ParameterError):
         wall_for_arm(robot, light, q0, margin=0.99 * suggested)
+    controller = LimitedPlasticController(robot, light, ok, dt=2e-3, G_p=1e3, G_v=100.0)
+    with pytest.raises(ParameterError, match="unstable") as info:  # sized for 1 ms, run at 2
+        controller.reset(q0)
+    assert info.value.name == "wall"
+    with pytest.raises(ParameterError, match="reset"):
+        controller.step(q0, np.zeros(robot.nv), np.zeros(6))  # left not reset
+    LimitedPlasticController(robot, light, ok, G_p=1e3, G_v=100.0).reset(q0)  # at 1 ms: fine
     with pytest.raises(ParameterError) as info:  # a shorter period holds the stiffer wall
         wall_for_arm(robot, light, q0, margin=0.01, dt=0.0)
     assert info.value.name == "dt"

@@ -236,8 +236,15 @@ def test_bytes_like_and_ragged_input_are_named(value):
 
 @pytest.mark.parametrize(
     "value",
-    [True, np.bool_(False), [1.0, True], [[1.0, 0.0], [np.True_, 1.0]], np.array([True, False])],
-    ids=["bool", "numpy-bool", "in-a-list", "nested", "bool-array"],
+    [
+        True,
+        np.bool_(False),
+        [1.0, True],
+        [[1.0, 0.0], [np.True_, 1.0]],
+        np.array([True, False]),
+        np.array([True, 2.0], dtype=object),
+    ],
+    ids=["bool", "numpy-bool", "in-a-list", "nested", "bool-array", "object-array"],
 )
 def test_a_bool_is_not_taken_as_0_or_1(value):
     """numpy reads True as 1.0: a bool where a number goes is refused, naming the
