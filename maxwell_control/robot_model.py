@@ -118,6 +118,10 @@ def parse_task_rows(task_rows: str | Sequence[str | int]) -> np.ndarray:
                 "task_rows", task_rows, f"a preset must be one of {sorted(TASK_PRESETS)}"
             )
         task_rows = TASK_PRESETS[task_rows]
+    if not isinstance(task_rows, Sequence | np.ndarray):
+        raise ParameterError(
+            "task_rows", task_rows, f"must be a preset {sorted(TASK_PRESETS)} or a sequence of rows"
+        )
     rows = []
     for r in task_rows:
         if isinstance(r, str):

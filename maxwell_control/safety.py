@@ -54,8 +54,10 @@ controller and the motors. Per control period (``dt`` of the controller) it
    drift fault when one group is in its band and neither is beyond three times its ``d``;
 5. **limits the torque**: optional rate limit ``|tau_k - tau_{k-1}| <= max_torque_rate dt``
    per joint (libfranka: 1000 N m/s) and clipping at the model's effort limits;
-6. **anti-windup**: while the emitted torque differs from the controller's (saturation or
-   rate limit) the reference is kept on a leash of ``windup_leash`` per row (0.5 mm on a
+6. **anti-windup**: while the emitted torque is clipped at the effort limits (saturation;
+   a rate-limited step, over in a few periods, does not engage it: on the Panda a step push
+   locked the two into a loop that never settled) the reference is kept on a leash of
+   ``windup_leash`` per row (0.5 mm on a
    position row, 0.5 mrad on a rotation row) around the robot and moves with the
    robot's velocity; for the Maxwell model the damper position
    ``p = C_d^-1 (w - M_d dx)`` is kept, so the plastic state stays consistent (``w``
@@ -420,7 +422,7 @@ class SafetyGuard:
     Raises:
         ParameterError: ``controller`` is not a PlasticDeformationController, its model is
             too lightly damped for ``contact_stiffness``, or a leak is asked for with a
-            model other than Maxwell.
+            model other than Maxwell, or ``bias_tracking_time`` is not longer than dt.
     """
 
     def __init__(
@@ -456,6 +458,13 @@ class SafetyGuard:
         self._max_dtau = None if s.max_torque_rate is None else s.max_torque_rate * self.dt
         self._leak = None if s.leak_time is None else float(np.exp(-self.dt / s.leak_time))
         self._track = None if s.bias_tracking_time is None else self.dt / s.bias_tracking_time
+        if self._track is not None and not self._track < 1.0:
+            raise ParameterError(
+                "bias_tracking_time",
+                s.bias_tracking_time,
+                f"must be longer than the control period dt = {self.dt} s (the tracker "
+                "b += (F - b) dt / bias_tracking_time overshoots and is unstable beyond it)",
+            )
         self._stale_steps = int(round(s.stale_timeout / self.dt))
         self._fault_steps = int(round(s.stale_fault_timeout / self.dt))
         self._steps = 0
@@ -482,6 +491,7 @@ class SafetyGuard:
         self._have_good = False
         self._tau = np.zeros(nv)
         self._limited = False
+        self._saturated = False
         self._ramp_hold = np.zeros(nv)
         self._ramp_left = 0
         self._pending_ramp = False
@@ -555,13 +565,26 @@ class SafetyGuard:
         it in :class:`GuardSettings`)."""
         return self._tare_fault_time
 
-    def reset(self, q=None) -> None:
-        """Start over: no force sample seen, no fault, tare again; q (rad) is the pose now."""
+    def reset(self, q=None, tau_applied=None) -> None:
+        """Start over: no force sample seen, no fault, tare again.
+
+        Args:
+            q: The pose now, rad (nq,).
+            tau_applied: The torque the motors apply now, N m (nv,): where the rate limit
+                starts. Not given: the safe torque at q (the gravity hold), so that a
+                gravity-loaded arm is held from the first period instead of falling while
+                the rate limit ramps up from zero (give ``np.zeros(nv)`` for a robot on
+                its brakes whose torque must rise gently).
+        """
         if q is not None:
             q = as_finite_vector("q", q, self.robot.nq)
             self._q_good = q.copy()
             self._have_good = True
             self._set_force_limits(q)
+        if tau_applied is not None:
+            self._tau = as_finite_vector("tau_applied", tau_applied, self.robot.nv)
+        elif q is not None:
+            self._tau = self.safe_torque(q, np.zeros(self.robot.nv))
         self._f_accepted = self._f_previous = None
         self._drift_steps = 0
         self._implausible_run = 0
@@ -751,8 +774,8 @@ class SafetyGuard:
             ref.internal = ref.internal * self._leak
             ctrl.set_reference(ref)
         tau = self._emit(tau_ctrl, safe=False)
-        if self._limited and self.settings.windup_leash is not None:
-            self._leash()
+        if self._saturated and self.settings.windup_leash is not None:
+            self._leash()  # saturation only: a rate-limited step is over in a few periods
         return tau
 
     # -- internals -------------------------------------------------------------------
@@ -965,8 +988,11 @@ class SafetyGuard:
             over = np.abs(step) > self._max_dtau
             if over.any():
                 tau = np.where(over, self._tau + np.copysign(self._max_dtau, step), tau)
+        self._saturated = False
         if self.settings.saturate:
-            tau = np.minimum(np.maximum(tau, -self._limit), self._limit)
+            clipped = np.minimum(np.maximum(tau, -self._limit), self._limit)
+            self._saturated = not np.array_equal(clipped, tau)
+            tau = clipped
         if not math.isfinite(tau.sum()):  # cannot happen; never emit it
             tau = self.safe_torque()
         self._limited = not np.array_equal(tau, target)

@@ -66,6 +66,20 @@ def positive_float(text: str) -> float:
     return v
 
 
+#: The control period of every scenario the CLI runs, s (a run is at least one period).
+CONTROL_PERIOD = 1e-3
+
+
+def duration_seconds(text: str) -> float:
+    """A simulated duration, s: finite and at least one control period."""
+    v = positive_float(text)
+    if v < CONTROL_PERIOD:
+        raise argparse.ArgumentTypeError(
+            f"must be at least one control period ({CONTROL_PERIOD} s), got {text}"
+        )
+    return v
+
+
 def _add_output_options(p: argparse.ArgumentParser, default_out: str) -> None:
     p.add_argument(
         "--out", type=Path, default=Path(default_out),
@@ -155,8 +169,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     u.add_argument("--error", action="append", metavar="KIND=VALUE", help=ERROR_HELP)
     u.add_argument(
-        "--duration", type=positive_float, metavar="SECONDS",
-        help="simulated time, s, > 0 (default: the scenario's, 8 s for most of Section 4; "
+        "--duration", type=duration_seconds, metavar="SECONDS",
+        help="simulated time, s, >= 0.001 (default: the scenario's, 8 s for most of Section 4; "
         "3 s with --robot)",
     )  # fmt: skip
     u.add_argument(

@@ -266,3 +266,37 @@ def test_report_update_docs_outside_a_source_checkout_is_a_clear_error(
     assert "source checkout" in err and str(installed) in err and "README.md" in err
     assert "Traceback" not in err and "FileNotFoundError" not in err
     assert not (installed / "README.md").exists()  # nothing written
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "--robot", "xarm7", "--duration", "1e-4"],
+        ["run", "--scenario", "fig7/cd4", "--duration", "0.0005"],
+        ["sweep", "--duration", "1e-4"],
+    ],
+    ids=["robot", "scenario", "sweep"],
+)
+def test_a_duration_shorter_than_one_period_is_one_line(argv, capsys, tmp_path):
+    """A run shorter than the 1 ms control period has no sample: it was an IndexError
+    (a traceback, exit 1) after the checks; now argparse's one line, exit 2."""
+    code, out, err = run_cli([*argv, "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "control period" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    ("extra", "flag"),
+    [
+        (["--seed", "5"], "--seed:"),
+        (["--sample", "2", "--seeds", "7", "8"], "--seeds:"),
+        (["--scheduler-timeout", "3"], "--scheduler-timeout:"),
+    ],
+    ids=["seed-without-sample", "seeds-with-sample", "timeout-without-scheduler"],
+)
+def test_a_sweep_flag_that_would_be_ignored_is_one_line(extra, flag, capsys, tmp_path):
+    """Each was accepted and did nothing (the sample's seeds are drawn, the grid has no
+    generator, the local pool no scheduler): now an error naming the flag, exit 2."""
+    code, _, err = run_cli(["sweep", *extra, "--out", str(tmp_path / "o")], capsys)
+    assert code == 2
+    assert flag in err and "would be ignored" in err and len(err.strip().splitlines()) == 1

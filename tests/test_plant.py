@@ -182,3 +182,16 @@ def test_the_euler_plant_refuses_friction_it_cannot_integrate():
         slow.step(np.zeros(robot.nv), np.zeros(3), slow.dt_sub)
     assert np.all(np.isfinite(slow.dq))
     Plant(robot, integrator="rk4").reset(q0)
+
+
+def test_a_force_of_the_task_rows_size_is_named():
+    """The plant takes the force (3,) or the wrench (6,) on the tip frame; a 2-vector (the
+    finger's task rows) was numpy's matmul error."""
+    plant = Plant(finger_model())
+    plant.reset(np.zeros(2) + 0.5)
+    for bad in (np.array([8.0, 8.0]), [1.0, 2.0, 3.0, 4.0], None):
+        with pytest.raises(ParameterError) as info:
+            plant.step(np.zeros(2), bad, 1e-3)
+        assert info.value.name == "force_world"
+    plant.step(np.zeros(2), [0.0, 0.0, 0.0], 1e-3)  # a list of three is a force
+    plant.step(np.zeros(2), np.zeros(6), 1e-3)

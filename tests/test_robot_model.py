@@ -270,3 +270,11 @@ def test_a_task_row_no_joint_moves_is_refused_and_a_singular_reset_warns():
     J = robot.kinematic_task_coordinates(stretched, robot.frame_placement_world(stretched))[1]
     assert np.linalg.svd(J, compute_uv=False)[-1] < 1e-12  # the premise, from kinematics
     _no_model_warning(lambda: c.reset(np.array([0.3, 0.8])))
+
+
+def test_task_rows_that_are_not_a_sequence_are_named():
+    """``task_rows=3`` was ``TypeError: 'int' object is not iterable``."""
+    for bad in (3, 2.5):
+        with pytest.raises(ParameterError) as info:
+            RobotModel.from_urdf(finger_urdf(), TIP_FRAME, bad)
+        assert info.value.name == "task_rows"

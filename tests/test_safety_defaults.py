@@ -467,3 +467,57 @@ def test_the_motor_sized_wall_is_stable_on_every_robot_with_position_limits():
         assert wall_loop_radius(robot, pose_model(robot.task_dim), wall, q0) < 1.0, name
         checked += 1
     assert checked >= 15
+
+
+def test_a_guarded_arm_is_held_from_reset_and_a_step_push_ends_where_the_model_says():
+    """Every shipped arm with a pose task (nv >= 6), the guard's defaults, the true model
+    = the controller's (rk4 plant): from reset until the push the tip stays within 0.01 mm
+    (the rate limit starts from the gravity hold, not from zero: the Panda sagged 41 mm);
+    a 2 N step along z for 0.5 s ends at C_d^-1 (|F| - deadband) T = 19.8 mm along z,
+    within 0.5 mm, and the arm comes to rest (the rate limit and the windup leash locked
+    into a loop on the Panda and the UR5 that never settled)."""
+    from maxwell_control.robots import list_robots
+    from sim.physics.plant import Plant
+
+    model = MaxwellModel(
+        M_d=[2.0] * 3 + [0.05] * 3, K_d=[2000.0] * 3 + [250.0] * 3, C_d=[50.0] * 3 + [2.5] * 3
+    )
+    checked = []
+    for row in list_robots():
+        name = row["name"]
+        if row["origin"] == "registered" or row["dof"] < 6:
+            continue
+        robot = load_robot(name, task_rows="pose")
+        if not np.all(np.isfinite(robot.effort_limit)):
+            continue
+        q0 = np.array(robot_spec(name).q0)
+        ctrl = PlasticDeformationController(robot, model, ipl=True)
+        guard = SafetyGuard(ctrl, GuardSettings())
+        plant = Plant(load_robot(name, task_rows="pose"), dt_sub=1e-3, integrator="rk4")
+        plant.reset(q0)
+        guard.reset(q0)
+        p0 = plant.tip_position_world()
+        for k in range(1300):
+            F = np.array([0.0, 0.0, 2.0, 0.0, 0.0, 0.0]) if 300 <= k < 800 else np.zeros(6)
+            tau = guard.step(plant.q, plant.dq, F, force_seq=k)
+            plant.step(tau, F, DT)
+            if k == 299:
+                assert np.abs(plant.tip_position_world() - p0).max() < 1e-5, name
+        moved = plant.tip_position_world() - p0
+        expected = (2.0 - GuardSettings().deadband) * 0.5 / 50.0
+        assert np.abs(moved - [0.0, 0.0, expected]).max() < 0.5e-3, (name, moved)
+        assert np.abs(plant.dq).max() < 1e-3, (name, plant.dq)
+        checked.append(name)
+    assert {"panda", "ur5", "xarm7"} <= set(checked) and len(checked) >= 12
+
+
+def test_a_bias_tracker_faster_than_the_period_is_refused():
+    """``bias_tracking_time`` = 0.1 ms at dt = 1 ms is a tracker gain of 10 per period:
+    with 5 mN of noise the bias jumped to 0.1 N and the robot yielded to a force nobody
+    applied. Refused, named; one period longer than dt is accepted."""
+    ctrl = PlasticDeformationController(finger_model(), pose_model(2), dt=DT)
+    for bad in (1e-4, DT):
+        with pytest.raises(ParameterError) as info:
+            SafetyGuard(ctrl, GuardSettings(bias_tracking_time=bad))
+        assert info.value.name == "bias_tracking_time"
+    SafetyGuard(ctrl, GuardSettings(bias_tracking_time=2 * DT))

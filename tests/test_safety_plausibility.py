@@ -42,10 +42,12 @@ def test_a_one_sample_force_spike_moves_the_finger_less_than_0_1_mm(peak):
     moved = np.abs(run.tip_world - clean.tip_world).max()
     assert moved < 1e-4
     assert guard.status.implausible_forces == 1 and guard.mode == "active"
-    # without the checks the same spike throws the finger
+    # without the checks the same spike moves the finger: 0.29 mm for 9-1e3 N (the torque
+    # saturates and the anti-windup leash keeps most of the impulse off the reference),
+    # 14 mm for 1e6 N; at least twice the bound above
     guard, plant = build(replace(settings, force_range=None, max_force_step=None))
     run = run_guarded(guard, plant, _no_force, 0.8, Q_INITIAL, _spike(2, peak))
-    assert np.abs(run.tip_world - clean.tip_world).max() > 5e-3
+    assert np.abs(run.tip_world - clean.tip_world).max() > 2e-4
 
 
 def test_a_real_force_step_is_accepted_after_one_sample():
@@ -206,3 +208,17 @@ def test_numeric_settings_are_stored_as_numbers():
     with pytest.raises(ParameterError, match="not text") as info:  # numpy would parse it
         GuardSettings(force_range="5")
     assert info.value.name == "force_range"
+
+
+def test_a_gentle_push_in_the_drift_band_latches_the_drift_fault():
+    """The drift fault's documented cost: a 0.05 N push (between the 0.02 N deadband and
+    three times it) held for 1 s is taken for a drift and latches the fault; with
+    ``drift_fault_time=None`` the same push moves the finger and no fault latches."""
+    push = ConstantForce([0.05, 0.0], 0.3, 1.3)
+    guard, plant = build(GuardSettings())
+    run_guarded(guard, plant, push, 1.5, Q_INITIAL)
+    assert guard.mode == "fault" and guard.status.fault.startswith("sensor drift")
+    guard, plant = build(replace(GuardSettings(), drift_fault_time=None))
+    run = run_guarded(guard, plant, push, 1.5, Q_INITIAL)
+    assert guard.mode == "active"
+    assert np.abs(run.tip_world[-1] - run.tip_world[0]).max() > 1e-3  # it yielded

@@ -298,6 +298,17 @@ class Plant:
         else:
             self.tau_applied[:] = tau
         tau = self.tau_applied
+        if environment is None and not (
+            type(force_world) is np.ndarray and force_world.shape in ((3,), (6,))
+        ):
+            shape = np.shape(force_world) if force_world is not None else None
+            if shape not in ((3,), (6,)):
+                raise ParameterError(
+                    "force_world",
+                    force_world,
+                    f"must be the force (3,), N, or the wrench (6,) [N; N m] on the tip frame "
+                    f"in world axes, not shape {shape} (a task's rows are the controller's)",
+                )
         if self._rk4:
             if environment is not None:
                 raise ParameterError(

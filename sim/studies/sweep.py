@@ -372,7 +372,7 @@ def read_csv(path: str | Path) -> list[dict[str, Any]]:
 # -- command line: ``maxwell-sim sweep`` (registered by sim/cli.py) --------------------
 def add_parser(sub) -> None:
     """Add the ``sweep`` subcommand to an argparse subparsers object."""
-    from sim.cli import positive_float, positive_int
+    from sim.cli import duration_seconds, positive_float, positive_int
     from sim.studies.robustness import ROBUSTNESS_KINDS, ROBUSTNESS_SCENARIO, ROBUSTNESS_SIZES
 
     p = sub.add_parser(
@@ -401,17 +401,22 @@ def add_parser(sub) -> None:
         help="controllers (default: nominal ipl)",
     )  # fmt: skip
     p.add_argument(
-        "--seeds", nargs="+", type=int, default=[0], help="seeds of the grid (default: 0)"
-    )
+        "--seeds", nargs="+", type=int, default=None,
+        help="seeds of the grid, labels of repetitions (a fixed error kind repeats "
+        "exactly; default: 0); not with --sample",
+    )  # fmt: skip
     p.add_argument(
         "--sample", type=positive_int, default=None, metavar="N",
         help="N random specs (sizes uniform between min and max of --sizes) instead of the "
         "grid (default: the grid)",
     )  # fmt: skip
-    p.add_argument("--seed", type=int, default=0, help="seed of --sample's generator (default: 0)")
     p.add_argument(
-        "--duration", type=positive_float, default=None, metavar="SECONDS",
-        help="simulated time per run, s (default: the scenario's, 8 s)",
+        "--seed", type=int, default=None,
+        help="seed of --sample's generator (default: 0); only with --sample",
+    )  # fmt: skip
+    p.add_argument(
+        "--duration", type=duration_seconds, default=None, metavar="SECONDS",
+        help="simulated time per run, s, >= 0.001 (default: the scenario's, 8 s)",
     )  # fmt: skip
     p.add_argument(
         "--jobs", type=positive_int, default=None,
@@ -423,8 +428,8 @@ def add_parser(sub) -> None:
         "(default: local processes)",
     )  # fmt: skip
     p.add_argument(
-        "--scheduler-timeout", type=positive_float, default=10.0, metavar="SECONDS",
-        help="how long to try to reach --scheduler, s (default: 10)",
+        "--scheduler-timeout", type=positive_float, default=None, metavar="SECONDS",
+        help="how long to try to reach --scheduler, s (default: 10); only with --scheduler",
     )  # fmt: skip
     p.add_argument(
         "--out", type=Path, default=Path("out/sweep"),
@@ -435,16 +440,30 @@ def add_parser(sub) -> None:
 
 
 def main(args) -> int:
-    """Run ``maxwell-sim sweep``; returns the exit code (1 when any run failed)."""
+    """Run ``maxwell-sim sweep``; returns the exit code (1 when any run failed).
+
+    Raises:
+        ParameterError: a flag given without the one it qualifies (``--seed`` without
+            ``--sample``, ``--seeds`` with it, ``--scheduler-timeout`` without
+            ``--scheduler``): it would be ignored.
+    """
+    for flag, value, needs, ok in (
+        ("--seed", args.seed, "--sample", args.sample is not None),
+        ("--seeds", args.seeds, "no --sample (the grid)", args.sample is None),
+        ("--scheduler-timeout", args.scheduler_timeout, "--scheduler", args.scheduler is not None),
+    ):
+        if value is not None and not ok:
+            raise ParameterError(flag, value, f"applies only with {needs}; it would be ignored")
+    seeds = [0] if args.seeds is None else args.seeds
+    timeout = 10.0 if args.scheduler_timeout is None else args.scheduler_timeout
     if args.sample is not None:
         specs = sample(
-            args.sample, np.random.default_rng(args.seed), args.scenario, args.kinds,
+            args.sample, np.random.default_rng(0 if args.seed is None else args.seed),
+            args.scenario, args.kinds,
             (min(args.sizes), max(args.sizes)), args.controllers, args.duration,
         )  # fmt: skip
     else:
-        specs = grid(
-            args.scenario, args.kinds, args.sizes, args.controllers, args.seeds, args.duration
-        )
+        specs = grid(args.scenario, args.kinds, args.sizes, args.controllers, seeds, args.duration)
     if args.jobs is not None and args.jobs < 1:
         raise ParameterError("jobs", args.jobs, "must be >= 1")
     if args.scheduler and args.jobs is not None:
@@ -455,7 +474,7 @@ def main(args) -> int:
         from distributed import Client
 
         try:
-            client = Client(args.scheduler, timeout=args.scheduler_timeout)
+            client = Client(args.scheduler, timeout=timeout)
         except (OSError, ValueError, TypeError) as exc:
             raise ParameterError(
                 "scheduler", args.scheduler, f"cannot be reached ({type(exc).__name__}: {exc})"
