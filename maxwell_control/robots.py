@@ -243,8 +243,15 @@ def robot_names() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def robot_spec(name: str) -> RobotSpec:
-    """The :class:`RobotSpec` of a robot by name (an alias such as ``ur5_robot`` -> ``ur5``)."""
+def robot_spec(name: str | os.PathLike) -> RobotSpec:
+    """The :class:`RobotSpec` of a robot by name (an alias such as ``ur5_robot`` -> ``ur5``),
+    or of a URDF path (``*.urdf``) as :func:`load_robot` reads it (its start posture
+    ``q0``, frame and task rows by the rules of :func:`spec_from_urdf`)."""
+    text = os.fspath(name) if isinstance(name, str | os.PathLike) else name
+    if isinstance(name, os.PathLike) or (
+        isinstance(text, str) and (text.endswith(".urdf") or os.sep in text)
+    ):
+        return resolve_robot(name)
     if name in _REGISTRY:
         return _REGISTRY[name]
     _discover()
@@ -259,10 +266,11 @@ def resolve_robot(name: str | os.PathLike, check_physics: bool | None = None) ->
     """The spec of a robot name, or of a URDF path (``*.urdf``, by :func:`spec_from_urdf`)."""
     text = os.fspath(name)
     if isinstance(name, os.PathLike) or text.endswith(".urdf") or os.sep in text:
-        if text not in _REGISTRY:
-            return spec_from_urdf(
-                Path(text), check_physics=True if check_physics is None else check_physics
-            )
+        if text in _REGISTRY:
+            return _REGISTRY[text]
+        return spec_from_urdf(
+            Path(text), check_physics=True if check_physics is None else check_physics
+        )
     return robot_spec(text)
 
 

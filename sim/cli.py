@@ -330,10 +330,14 @@ def _list(args: argparse.Namespace) -> int:
         return 0
     for s in section4_scenarios():
         print(f"{s.key:20s} {s.title}")
+    from maxwell_control.robot_model import parse_task_rows
     from maxwell_control.robots import robot_names, robot_spec
 
     for name in robot_names():
-        print(f"--robot {name:16s} --scenario push|twist  {robot_spec(name).description}")
+        spec = robot_spec(name)
+        rotation = bool((parse_task_rows(spec.task_rows) >= 3).any())
+        kinds = "push|twist|planar" if rotation else "push|planar      "
+        print(f"--robot {name:16s} --scenario {kinds}  {spec.description}")
     from sim.paper.section5 import SCENARIOS as SECTION5
 
     for name in SECTION5:

@@ -300,3 +300,17 @@ def test_a_sweep_flag_that_would_be_ignored_is_one_line(extra, flag, capsys, tmp
     code, _, err = run_cli(["sweep", *extra, "--out", str(tmp_path / "o")], capsys)
     assert code == 2
     assert flag in err and "would be ignored" in err and len(err.strip().splitlines()) == 1
+
+
+def test_list_offers_twist_only_where_run_takes_it(capsys, tmp_path):
+    """``list`` offered ``--scenario push|twist`` for every robot; twist needs rotation
+    rows (the UR5's default task is a position task: refused, one line)."""
+    code, out, _ = run_cli(["list"], capsys)
+    assert code == 0
+    lines = {ln.split()[1]: ln for ln in out.splitlines() if ln.startswith("--robot ")}
+    assert "twist" in lines["panda"] and "twist" not in lines["ur5"]
+    assert "planar" in lines["ur5"] and "twist" not in lines["finger"]
+    code, _, err = run_cli(
+        ["run", "--robot", "ur5", "--scenario", "twist", "--out", str(tmp_path / "o")], capsys
+    )
+    assert code == 2 and "rotation rows" in err and len(err.strip().splitlines()) == 1

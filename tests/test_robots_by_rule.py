@@ -169,3 +169,21 @@ def test_cli_robot_options_without_a_robot_are_an_error(tmp_path):
     proc = _cli("run", "--scenario", "fig5", "--frame", "tool0", "--out", str(tmp_path))
     assert proc.returncode == 2 and "--frame needs --robot" in proc.stderr
     assert not (tmp_path / "metrics.json").exists()
+
+
+def test_robot_spec_takes_a_urdf_path_as_load_robot_does(tmp_path):
+    """``robot_spec(path)`` refused a path that ``load_robot(path)`` takes, so a newcomer's
+    own arm had no start posture from Python: now both read the file by the same rules."""
+    from small_urdfs import chain_urdf
+
+    from maxwell_control import load_robot, robot_spec
+    from maxwell_control.robot_model import parse_task_rows
+
+    path = tmp_path / "arm3.urdf"
+    path.write_text(chain_urdf("arm3", tool="tool"))
+    for given in (path, str(path)):
+        spec = robot_spec(given)
+        robot = load_robot(given)
+        assert spec.ee_frame == robot.ee_frame == "tool"
+        assert len(spec.q0) == robot.nq == 3
+        assert robot.task_rows.tolist() == parse_task_rows(spec.task_rows).tolist()
