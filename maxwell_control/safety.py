@@ -578,11 +578,14 @@ class SafetyGuard:
         """
         if q is not None:
             q = as_finite_vector("q", q, self.robot.nq)
+        if tau_applied is not None:  # checked before anything changes
+            tau_applied = as_finite_vector("tau_applied", tau_applied, self.robot.nv)
+        if q is not None:
             self._q_good = q.copy()
             self._have_good = True
             self._set_force_limits(q)
         if tau_applied is not None:
-            self._tau = as_finite_vector("tau_applied", tau_applied, self.robot.nv)
+            self._tau = tau_applied
         elif q is not None:
             self._tau = self.safe_torque(q, np.zeros(self.robot.nv))
         self._f_accepted = self._f_previous = None

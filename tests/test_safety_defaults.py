@@ -521,3 +521,22 @@ def test_a_bias_tracker_faster_than_the_period_is_refused():
             SafetyGuard(ctrl, GuardSettings(bias_tracking_time=bad))
         assert info.value.name == "bias_tracking_time"
     SafetyGuard(ctrl, GuardSettings(bias_tracking_time=2 * DT))
+
+
+def test_reset_takes_the_torque_applied_now():
+    """``tau_applied`` is where the rate limit starts: from zero (a robot on its brakes)
+    the first periods rise by max_torque_rate dt each; a bad one is refused by name and
+    changes nothing."""
+    robot = load_robot("panda", task_rows="pose")
+    q0 = np.array(robot_spec("panda").q0)
+    ctrl = PlasticDeformationController(robot, MaxwellModel([2.0] * 6, [2000.0] * 6, [50.0] * 6))
+    guard = SafetyGuard(ctrl, GuardSettings())
+    guard.reset(q0)
+    held = guard.step(q0, np.zeros(7), np.zeros(6), force_seq=0)
+    assert np.allclose(held, guard.safe_torque(q0, np.zeros(7)), rtol=0, atol=1e-12)
+    guard.reset(q0, tau_applied=np.zeros(7))
+    first = guard.step(q0, np.zeros(7), np.zeros(6), force_seq=1)
+    assert np.abs(first).max() == pytest.approx(GuardSettings().max_torque_rate * DT)
+    with pytest.raises(ParameterError) as info:
+        guard.reset(q0, tau_applied=np.zeros(3))
+    assert info.value.name == "tau_applied"
