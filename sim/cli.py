@@ -279,6 +279,12 @@ def _run_section4(args: argparse.Namespace) -> int:
     controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
     if len(controllers) == 1 and args.figure_format != ["png"]:
         raise CliError("--figure-format: a figure needs both controllers (--controller both)")
+    if not by_name and args.figure_format != ["png"]:
+        figure = args.scenario.partition("/")[0]
+        raise CliError(
+            f"--figure-format: one case ({args.scenario}) has no figure; run the whole "
+            f"figure for it (--scenario {figure})"
+        )
     results = {}
     with Progress(len(scenarios) * len(controllers), quiet=args.quiet) as bar:
         for s in scenarios:
@@ -302,6 +308,13 @@ def _run_section4(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     _check_out(args.out)
+    kinds = [t.partition("=")[0].strip() for t in args.error or []]
+    repeated = sorted({k for k in kinds if kinds.count(k) > 1})
+    if repeated:
+        raise CliError(
+            f"--error {repeated[0]} given {kinds.count(repeated[0])} times: errors of one kind "
+            "would compound (mass=0.2 then mass=0.3 is x1.56); give each kind once"
+        )
     if args.robot:
         if args.figure_format != ["png"]:
             raise CliError("--figure-format: not available with --robot (PNG only)")

@@ -314,3 +314,26 @@ def test_list_offers_twist_only_where_run_takes_it(capsys, tmp_path):
         ["run", "--robot", "ur5", "--scenario", "twist", "--out", str(tmp_path / "o")], capsys
     )
     assert code == 2 and "rotation rows" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_figure_format_for_one_case_is_refused_and_the_figure_takes_it(capsys, tmp_path):
+    """``run --scenario fig7/cd4 --figure-format svg`` wrote no figure (one case has none)
+    without a word: now one line naming the figure to run; the figure writes the SVG."""
+    code, _, err = run_cli(
+        ["run", "--scenario", "fig7/cd4", "--figure-format", "svg", "--out", str(tmp_path / "a")],
+        capsys,
+    )
+    assert code == 2 and "--scenario fig7" in err and len(err.strip().splitlines()) == 1
+    out = tmp_path / "b"
+    argv = ["run", "--scenario", "fig7", "--figure-format", "svg", "--duration", "0.05"]
+    code, _, _ = run_cli([*argv, "--quiet", "--out", str(out)], capsys)
+    assert code == 0 and len(list(out.glob("*.svg"))) == 1
+
+
+@pytest.mark.parametrize("robot", [[], ["--robot", "xarm7"]], ids=["finger", "arm"])
+def test_an_error_kind_given_twice_is_refused(robot, capsys, tmp_path):
+    """``--error mass=0.2 --error mass=0.3`` multiplied the masses by 1.56 without a word."""
+    scenario = [] if robot else ["--scenario", "fig7/cd4"]
+    argv = ["run", *robot, *scenario, "--error", "mass=0.2", "--error", "mass=0.3"]
+    code, _, err = run_cli([*argv, "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "mass given 2 times" in err and len(err.strip().splitlines()) == 1
