@@ -30,25 +30,9 @@ from maxwell_control.rotation import (
 _LWA = pin.LOCAL_WORLD_ALIGNED
 
 
-def _force_maps(model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """f_ve = F_x x + F_dx dx, f_pl = F_w w of a linear deformation model (probed)."""
-    eye, zero = np.eye(model.dim), np.zeros(model.dim)
-    F_x = np.column_stack([model.elastic_force(e, zero) for e in eye])
-    F_dx = np.column_stack([model.elastic_force(zero, e) for e in eye])
-    F_w = np.column_stack([model.plastic_force(e) for e in eye])
-    return F_x, F_dx, F_w
-
-
 def _generalised_inverse(inverse, J: np.ndarray, M_inv: np.ndarray) -> np.ndarray:
-    """``M_q J^+ = J^T Lambda`` with the damping of :class:`DampedInverse` (W = M_q)."""
-    m = J.shape[0]
-    sigma = float(np.linalg.svd(J, compute_uv=False)[-1])
-    lam2 = inverse.lambda2(sigma)
-    A = J @ M_inv @ J.T
-    if lam2 > 0.0:
-        u = np.linalg.svd(J)[2][m - 1]
-        A = A + lam2 * float(u @ M_inv @ u) * np.eye(m)
-    return J.T @ np.linalg.inv(A)
+    """``M_q J^+ = J^T Lambda`` by the controllers' own :class:`DampedInverse` (W = M_q)."""
+    return J.T @ inverse.solve(J, W_inv=M_inv).Lambda
 
 
 def lean_single_law(ctrl: PlasticDeformationController, q_posture: np.ndarray) -> Callable:
@@ -64,7 +48,7 @@ def lean_single_law(ctrl: PlasticDeformationController, q_posture: np.ndarray) -
     p0 = ctrl.placement_0.translation.copy()
     R0T = ctrl.placement_0.rotation.T.copy()
     d = ctrl.deformation
-    M_d_inv, (F_x, F_dx, F_w) = d.M_d_inv, _force_maps(d)
+    M_d_inv, (F_x, F_dx, F_w) = d.M_d_inv, d.force_maps()
     G_v, G_p, ipl = ctrl.G_v, ctrl.G_p, ctrl.ipl
     K_ns, D_ns = ctrl.nullspace_stiffness, ctrl.nullspace_damping
     upper = np.triu(np.ones((robot.nv, robot.nv), dtype=bool))
@@ -126,8 +110,7 @@ def lean_hand_law(ctrl: MultiFingertipController, q_posture: np.ndarray) -> Call
         return out
 
     M_d_inv = blocks(lambda t: t.deformation.M_d_inv)
-    maps = [_force_maps(t.deformation) for t in tasks]
-    F_x, F_dx, F_w = (blocks(lambda t, k=k: maps[tasks.index(t)][k]) for k in range(3))
+    F_x, F_dx, F_w = (blocks(lambda t, k=k: t.deformation.force_maps()[k]) for k in range(3))
     G_v, G_p = blocks(lambda t: t.G_v), blocks(lambda t: t.G_p)
     K_ns, D_ns = ctrl.nullspace_stiffness, ctrl.nullspace_damping
     upper = np.triu(np.ones((ctrl.nv, ctrl.nv), dtype=bool))

@@ -180,6 +180,17 @@ class DeformationModel:
         z = np.zeros(self.dim)
         return ReferenceState(z.copy(), z.copy(), z.copy(), z.copy())
 
+    def force_maps(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(F_x, F_dx, F_w)``, each (n, n): the model's forces as matrices,
+        ``f_ve(x, dx) = F_x x + F_dx dx`` (N/m, N s/m) and ``f_pl(w) = F_w w``, read from
+        :meth:`elastic_force` and :meth:`plastic_force` at the unit vectors (every model
+        is linear). New arrays."""
+        eye, zero = np.eye(self.dim), np.zeros(self.dim)
+        F_x = np.column_stack([self.elastic_force(e, zero) for e in eye])
+        F_dx = np.column_stack([self.elastic_force(zero, e) for e in eye])
+        F_w = np.column_stack([self.plastic_force(e) for e in eye])
+        return F_x, F_dx, F_w
+
     def acceleration(
         self, x: np.ndarray, dx: np.ndarray, internal: np.ndarray, force: np.ndarray
     ) -> np.ndarray:

@@ -220,10 +220,7 @@ class PlanarTwoJointController(PlasticDeformationController):
         current deformation model (every model here is linear; rebuilt when it changes)."""
         model = self._deformation
         if self._maps_of is None or self._maps_of[0] is not model:
-            eye, zero = np.eye(2), np.zeros(2)
-            fx = np.column_stack([model.elastic_force(e, zero) for e in eye])
-            fdx = np.column_stack([model.elastic_force(zero, e) for e in eye])
-            fw = np.column_stack([model.plastic_force(e) for e in eye])
+            fx, fdx, fw = model.force_maps()
             maps = (fx.tolist(), fdx.tolist(), fw.tolist(), model.M_d_inv.tolist())
             self._maps_of = (model, maps)
         return self._maps_of[1]

@@ -168,3 +168,25 @@ def test_a_model_is_a_value_its_matrices_are_read_only():
     A = models[0].A  # the copies a caller asks for stay theirs
     A[0, 0] = 1.0
     assert models[0].A[0, 0] == 0.0
+
+
+def test_force_maps_are_the_models_equations():
+    """Against eq. 7 written out, with non-commuting SPD matrices: Maxwell
+    ``f_ve = -(K C^-1 M dx + K x)``, ``f_pl = K C^-1 w``; Voigt ``-(C dx + K x)``, 0;
+    Zener ``-(K + K_e) x``, ``K w``."""
+    rng = np.random.default_rng(3)
+
+    def spd():
+        A = rng.normal(size=(3, 3))
+        return A @ A.T + 3.0 * np.eye(3)
+
+    M, K, C, Ke = spd(), spd(), spd(), spd()
+    Ci = np.linalg.inv(C)
+    expected = {
+        MaxwellModel(M, K, C): (-K, -K @ Ci @ M, K @ Ci),
+        VoigtModel(M, K, C): (-K, -C, np.zeros((3, 3))),
+        ZenerModel(M, K, C, Ke): (-(K + Ke), np.zeros((3, 3)), K),
+    }
+    for model, maps in expected.items():
+        for got, want in zip(model.force_maps(), maps, strict=True):
+            assert np.allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max(initial=1.0))

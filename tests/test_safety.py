@@ -370,12 +370,23 @@ def test_every_output_is_finite_and_within_limits_under_random_garbage(rng):
         ({"safe_damping": -0.1}, "safe_damping"),
         ({"deadband": None}, "bias_tracking_time"),
         ({"saturate": 1}, "saturate"),
+        ({"tare_fault_time": 0.2}, "tare_fault_time"),
+        ({"tare_fault_time": -1.0}, "tare_fault_time"),
+        ({"tare_max_spread_torque": 0.0}, "tare_max_spread_torque"),
+        ({"deadband_torque": float("nan")}, "deadband_torque"),
+        ({"force_range_torque": -1.0}, "force_range_torque"),
+        ({"max_force_step_torque": "5"}, "max_force_step_torque"),
     ],
 )
 def test_bad_settings_raise_parameter_error_naming_them(changes, name):
     with pytest.raises(ParameterError) as info:
         replace(GuardSettings(), **changes)
     assert info.value.name == name
+
+
+def test_without_a_tare_a_short_tare_fault_time_is_no_conflict():
+    s = replace(GuardSettings(), tare_time=None, tare_fault_time=0.1)  # raises with a tare
+    assert s.tare_fault_time == 0.1
 
 
 def test_settings_file_is_parsed_safely(tmp_path):

@@ -3,6 +3,7 @@
 from dataclasses import replace
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from maxwell_control import (
@@ -177,22 +178,6 @@ def test_the_tare_spread_limit_is_in_n_on_force_rows_and_n_m_on_torque_rows(xarm
         results[name] = (guard.mode, k)
     assert results["torque"] == ("fault", 1000)  # 0.004 > 0.0025 N m: past tare_fault_time
     assert results["force"] == ("active", 199)  # 0.004 < 0.05 N: the first window
-
-
-@pytest.mark.parametrize(
-    ("changes", "name"),
-    [
-        ({"tare_fault_time": 0.2}, "tare_fault_time"),
-        ({"tare_fault_time": -1.0}, "tare_fault_time"),
-        ({"tare_max_spread_torque": 0.0}, "tare_max_spread_torque"),
-        ({"deadband_torque": float("nan")}, "deadband_torque"),
-    ],
-)
-def test_bad_new_settings_name_themselves(changes, name):
-    with pytest.raises(ParameterError) as info:
-        replace(GuardSettings(), **changes)
-    assert info.value.name == name
-    replace(GuardSettings(), tare_time=None, tare_fault_time=0.1)  # no tare: no conflict
 
 
 # -- 2. force rows in N, torque rows in N m -----------------------------------------------
@@ -465,6 +450,8 @@ def test_the_motor_sized_wall_is_stable_on_every_robot_with_position_limits():
         q0 = np.array(robot_spec(name).q0)
         wall = wall_for_arm(robot, pose_model(robot.task_dim), q0)
         assert wall_loop_radius(robot, pose_model(robot.task_dim), wall, q0) < 1.0, name
+        # not a softened wall: the one sized for the motors (k = max tau_max / margin)
+        assert wall.stiffness == pytest.approx(robot.effort_limit.max() / DEFAULT_MARGIN)
         checked += 1
     assert checked >= 15
 
@@ -534,6 +521,9 @@ def test_reset_takes_the_torque_applied_now():
     guard.reset(q0)
     held = guard.step(q0, np.zeros(7), np.zeros(6), force_seq=0)
     assert np.allclose(held, guard.safe_torque(q0, np.zeros(7)), rtol=0, atol=1e-12)
+    gravity = pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q0)
+    assert np.abs(gravity).max() > 10.0  # the premise: the limit ramps 1 N m per period
+    assert np.allclose(held, gravity, rtol=0, atol=1e-9)  # the hold, by Pinocchio itself
     guard.reset(q0, tau_applied=np.zeros(7))
     first = guard.step(q0, np.zeros(7), np.zeros(6), force_seq=1)
     assert np.abs(first).max() == pytest.approx(GuardSettings().max_torque_rate * DT)
