@@ -240,21 +240,29 @@ class DeformationModel:
             force = np.asarray(force, dtype=float)
         if force.shape != (self.dim,):
             raise ParameterError("force", force, f"must have shape ({self.dim},)")
-        step_map = self._step_maps.get(dt) if type(dt) is float else None
-        if step_map is None:
-            step_map = self._step_map(dt)
-            if type(dt) is float:
-                self._step_maps[dt] = step_map
-        s = step_map @ np.concatenate((state.x, state.dx, state.internal, state.impulse, force))
+        s = self.step_map(dt) @ np.concatenate(
+            (state.x, state.dx, state.internal, state.impulse, force)
+        )
         n = self.dim
         return ReferenceState(s[:n], s[n : 2 * n], s[2 * n : 3 * n], s[3 * n :])
 
-    def _step_map(self, dt: float) -> np.ndarray:
-        """The map of one step, ``[s+; I+] = [[Phi, 0, Gamma], [0, I, dt I]] [s; I; F]``.
+    def step_map(self, dt: float) -> np.ndarray:
+        """The map of one :meth:`step` of dt seconds, (4n, 5n), read-only and cached:
+        ``[x+; dx+; w+; I+] = [[Phi, 0, Gamma], [0, I, dt I]] [x; dx; w; I; F]``.
 
         ``I`` is the impulse ``∫F dt``; under the held force it advances by ``dt F`` exactly
         (what RK4 gives for ``dI/dt = F``).
         """
+        cached = self._step_maps.get(dt) if type(dt) is float else None
+        if cached is None:
+            dt = as_positive_scalar("dt", dt)
+            cached = self._step_maps.get(dt)
+        if cached is None:
+            cached = self._build_step_map(dt)
+            self._step_maps[dt] = cached
+        return cached
+
+    def _build_step_map(self, dt: float) -> np.ndarray:
         phi, gamma = self.transition(dt)
         n = self.dim
         eye = np.eye(n)

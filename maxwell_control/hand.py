@@ -237,19 +237,6 @@ class HandStepOutcome:
     next_references: tuple[ReferenceState | TrackedReference, ...]
 
 
-def _freeze(out: HandStepOutcome) -> None:
-    """Make every array of a step's outcome read-only (the outcome is a record, and its
-    next references become the controller's state)."""
-    arrays = [out.tau, out.J, out.M_q, *out.r_e, *out.dr_e, *out.phi]
-    for t in (*out.terms.fingertips.values(), out.terms.shared):
-        arrays += [t.nc, t.ve, t.in_, t.pl, t.ns]
-    for ref in out.next_references:  # a ReferenceState or a TrackedReference
-        last = ref.ddx if isinstance(ref, TrackedReference) else ref.internal
-        arrays += [ref.x, ref.dx, ref.impulse, last]
-    for a in arrays:
-        a.setflags(write=False)
-
-
 class MultiFingertipController:
     """Plastic deformation control of several fingertips through one law (see the module).
 
@@ -339,6 +326,8 @@ class MultiFingertipController:
                 continue
             check_rk4_stability(t.deformation, self.dt)
             check_velocity_loop(t.deformation, t.G_v if self.ipl else None, self.dt)
+        self._blocks = _StackedBlocks.of(tasks, self.dt)
+        self._rotation = any(r.has_rotation for r in self.robots)
         self.inverse = DampedInverse(singular_threshold, damping_max)
         self.redundant = self.nv > self.task_dim
         #: null-space posture gains as accelerations: K_ns (1/s^2) and D_ns (1/s), (nv,)
@@ -582,7 +571,6 @@ class MultiFingertipController:
             "forces_world", forces_world, self.frames, [t.dim for t in self.tasks]
         )
         out = self.evaluate(q, dq, forces, self._references, self._phis, self._placements)
-        _freeze(out)  # the record of the step: read-only, so it can be kept as the state
         self._last = out
         self._references = out.next_references
         self._phis = out.phi
@@ -593,7 +581,7 @@ class MultiFingertipController:
         q: np.ndarray,
         dq: np.ndarray,
         forces: Sequence[np.ndarray],
-        references: Sequence[ReferenceState],
+        references: Sequence[ReferenceState | TrackedReference],
         phis_near: Sequence[np.ndarray],
         placements: Sequence[pin.SE3],
     ) -> HandStepOutcome:
@@ -602,6 +590,8 @@ class MultiFingertipController:
         Args: ``q`` (rad, (nq,)), ``dq`` (rad/s, (nv,)) float arrays; per fingertip, in
         the order of :attr:`frames`: its force (m_i,), N or N m; its reference at t_k; the
         rotation vector (rad, (3,)) its own is unwrapped near; its start placement.
+
+        Every array of the outcome is new and read-only.
         """
         states = self.robots[0].update_frames(q, dq, self._frame_ids)  # one computeAllTerms
         coords = [
@@ -610,77 +600,155 @@ class MultiFingertipController:
                 self.robots, states, placements, phis_near, strict=True
             )
         ]
-        state = states[0]
-        M = state.M_q
+        state, b, m = states[0], self._blocks, self.task_dim
+        # the stacked task (sum m_i rows, fingertips in order)
         J = np.vstack([c.J for c in coords])
+        J_w = np.vstack([c.J_wrench for c in coords]) if self._rotation else J
+        dJdq = np.concatenate([c.dJdq for c in coords])
+        r_e = np.concatenate([c.r for c in coords])
+        dr_e = J @ dq
+        # the stacked references at t_k and the forces: s = [x_c; dx_c; w; ∫F dt; F]
+        s = np.concatenate(
+            [*(r.x for r in references), *(r.dx for r in references),
+             *(_internal(r) for r in references), *(r.impulse for r in references), *forces]
+        )  # fmt: skip
+        x_c, dx_c, w, F = s[:m], s[m : 2 * m], s[2 * m : 3 * m], s[4 * m :]
         inv = self.inverse.solve(J, W_inv=state.M_q_inv)  # W = M_q
         MJp = J.T @ inv.Lambda  # M_q J^+ (nv, sum m_i)
-        per_tip: dict[str, TorqueTerms] = {}
-        r_es, dr_es, next_refs = [], [], []
-        zero = np.zeros(self.nv)
-        for task, c, sl, F, ref in zip(
-            self.tasks, coords, self._slices, forces, references, strict=True
-        ):
-            d = task.deformation
-            MJp_i = MJp[:, sl]
-            r_e, dr_e = c.r, c.J @ dq
-            a_fb = np.zeros(task.dim)
-            if self.ipl:
-                a_fb = task.G_v @ (ref.dx - dr_e) + task.G_p @ (ref.x - r_e)
-            r_es.append(r_e)
-            dr_es.append(dr_e)
-            if d is None:  # tracked: the reference's acceleration, the force cancelled
-                per_tip[task.frame] = TorqueTerms(
-                    nc=MJp_i @ (ref.ddx + a_fb - c.dJdq),
-                    ve=zero.copy(),
-                    in_=-(c.J_wrench.T @ F),
-                    pl=zero.copy(),
-                    ns=zero.copy(),
-                )
-                h = self.dt
-                next_refs.append(
-                    TrackedReference(
-                        ref.x + h * ref.dx + 0.5 * h * h * ref.ddx,
-                        ref.dx + h * ref.ddx,
-                        ref.ddx.copy(),
-                        ref.impulse + h * F,
-                    )
-                )
-                continue
-            E_i = MJp_i @ d.M_d_inv
-            per_tip[task.frame] = TorqueTerms(  # nc, ve, in_, pl, ns
-                MJp_i @ (a_fb - c.dJdq),
-                E_i @ d.elastic_force(r_e, dr_e),
-                E_i @ F - c.J_wrench.T @ F,
-                E_i @ d.plastic_force(ref.internal),
-                zero.copy(),
+        a_fb = b.G_v @ (dx_c - dr_e) + b.G_p @ (x_c - r_e) if self.ipl else np.zeros(m)
+        # the task accelerations of the law by term, stacked: M_d^-1 (F + f_ve + f_pl) of
+        # every modelled fingertip (M_d^-1 and the force maps are zero on tracked rows),
+        # and a tracked fingertip's ddr_c (its w) with the feedback
+        u = np.stack(
+            (
+                a_fb - dJdq + b.tracked * w,  # nc
+                b.M_d_inv @ (b.F_x @ r_e + b.F_dx @ dr_e),  # ve: f_ve(r_e, dr_e)
+                b.M_d_inv @ F,  # in_ (with -J_w^T F below)
+                b.M_d_inv @ (b.F_w @ w),  # pl: f_pl(w)
             )
-            next_refs.append(d.step(ref, F, self.dt))  # its impulse: ref's + dt F
-        ns = np.zeros(self.nv)
+        )
+        # parts[i, k]: term k (nc, ve, in_, pl, ns) of fingertip i, M_q J^+_i u_k,i (the
+        # columns of fingertip i: S selects its rows); parts[n]: the shared part (h, ns)
+        n = len(self.tasks)
+        parts = np.zeros((n + 1, 5, self.nv))
+        parts[:n, :4] = (MJp @ (u[:, :, None] * b.S)).transpose(2, 0, 1)
+        parts[:n, 2] -= (J_w.T @ (F[:, None] * b.S)).T  # J_w,i^T F_i
+        parts[n, 0] = state.h
         if self.redundant and (self.nullspace_stiffness.any() or self.nullspace_damping.any()):
-            ns = nullspace_torque(
+            parts[n, 4] = nullspace_torque(
                 self.model, q, dq, self._q_posture,
-                self.nullspace_stiffness, self.nullspace_damping, M, MJp, J,
+                self.nullspace_stiffness, self.nullspace_damping, state.M_q, MJp, J,
             )  # fmt: skip
-        shared = TorqueTerms(state.h.copy(), zero.copy(), zero.copy(), zero.copy(), ns)
-        terms = HandTerms(per_tip, shared)
-        # the torque: every term of every fingertip and the shared part, summed (the
-        # fingertips' ns and the shared ve, in_, pl are zero by construction)
-        tau = sum((p.nc + p.ve + p.in_ + p.pl for p in per_tip.values()), shared.nc + shared.ns)
+        tau = parts.sum(axis=(0, 1))  # every term of every fingertip and the shared part
         if not all_finite(tau):
             raise NumericalError(f"non-finite torque {tau} at q={q}, dq={dq}, forces={forces}")
+        s_next = b.step_map @ s  # every reference at t_{k+1}: [x_c; dx_c; w; ∫F dt]
+        phis = np.array([c.phi for c in coords])
+        for a in (tau, J, r_e, dr_e, parts, s_next, phis):
+            a.setflags(write=False)  # a record (and the next references the state): the
+            # views below inherit it
+        terms = HandTerms(
+            {t.frame: TorqueTerms(*parts[i]) for i, t in enumerate(self.tasks)},
+            TorqueTerms(*parts[n]),
+        )
+        next_refs = []
+        for task, sl in zip(self.tasks, self._slices, strict=True):
+            x, dx, w_next, impulse = (s_next[k * m :][sl] for k in range(4))
+            kind = TrackedReference if task.tracked else ReferenceState
+            next_refs.append(kind(x, dx, w_next, impulse))
         return HandStepOutcome(
             tau=tau,
             terms=terms,
-            r_e=tuple(r_es),
-            dr_e=tuple(dr_es),
-            phi=tuple(c.phi for c in coords),
+            r_e=tuple(r_e[sl] for sl in self._slices),
+            dr_e=tuple(dr_e[sl] for sl in self._slices),
+            phi=tuple(phis),
             J=J,
-            M_q=M,
+            M_q=state.M_q,
             sigma_min=inv.sigma_min,
             lambda2=inv.lambda2,
             next_references=tuple(next_refs),
         )
+
+
+@dataclass(frozen=True, eq=False)
+class _StackedBlocks:
+    """The fingertips' constant matrices stacked block-diagonally (sum m_i rows), for
+    :meth:`MultiFingertipController.evaluate`.
+
+    Attributes:
+        S: (sum m_i, n) selector, ``S[r, i] = 1`` when row r is fingertip i's.
+        M_d_inv: The models' M_d^-1, 1/kg (zero blocks for tracked fingertips).
+        F_x, F_dx, F_w: The models' force maps (:meth:`DeformationModel.force_maps`;
+            zero blocks for tracked fingertips).
+        tracked: (sum m_i,) 1 on a tracked fingertip's rows, else 0.
+        G_p, G_v: The IPL gains, 1/s^2 and 1/s.
+        step_map: (4 sum m_i, 5 sum m_i) every reference's step over dt:
+            ``[x+; dx+; w+; I+] = step_map [x; dx; w; I; F]``, each part stacked over the
+            fingertips (:meth:`DeformationModel.step_map` for a modelled fingertip; a
+            tracked one's moves on with its acceleration ``w = ddr_c`` held).
+    """
+
+    S: np.ndarray
+    M_d_inv: np.ndarray
+    F_x: np.ndarray
+    F_dx: np.ndarray
+    F_w: np.ndarray
+    tracked: np.ndarray
+    G_p: np.ndarray
+    G_v: np.ndarray
+    step_map: np.ndarray
+
+    @classmethod
+    def of(cls, tasks: Sequence[FingertipTask], dt: float) -> _StackedBlocks:
+        m, n = sum(t.dim for t in tasks), len(tasks)
+        S = np.zeros((m, n))
+        M_d_inv, F_x, F_dx, F_w, G_p, G_v = (np.zeros((m, m)) for _ in range(6))
+        tracked = np.zeros(m)
+        step_map = np.zeros((4 * m, 5 * m))
+        o = 0
+        for i, t in enumerate(tasks):
+            k = t.dim
+            sl = slice(o, o + k)
+            S[sl, i] = 1.0
+            G_p[sl, sl], G_v[sl, sl] = t.G_p, t.G_v
+            if t.tracked:
+                tracked[sl] = 1.0
+                own = _tracked_step_map(k, dt)
+            else:
+                d = t.deformation
+                M_d_inv[sl, sl] = d.M_d_inv
+                F_x[sl, sl], F_dx[sl, sl], F_w[sl, sl] = d.force_maps()
+                own = d.step_map(dt)
+            for a in range(4):  # block (a, c) of the fingertip's own map: part c to part a
+                for c in range(5):
+                    step_map[a * m + o : a * m + o + k, c * m + o : c * m + o + k] = own[
+                        a * k : (a + 1) * k, c * k : (c + 1) * k
+                    ]
+            o += k
+        out = cls(S, M_d_inv, F_x, F_dx, F_w, tracked, G_p, G_v, step_map)
+        for a in vars(out).values():
+            a.setflags(write=False)
+        return out
+
+
+def _tracked_step_map(m: int, dt: float) -> np.ndarray:
+    """A tracked fingertip's reference over dt with its acceleration held, (4m, 5m):
+    ``x+ = x + dt dx + dt^2 ddx / 2``, ``dx+ = dx + dt ddx``, ``ddx+ = ddx``,
+    ``I+ = I + dt F`` (its state ``[x; dx; ddx; I]``, input F)."""
+    eye, zero = np.eye(m), np.zeros((m, m))
+    return np.block(
+        [
+            [eye, dt * eye, 0.5 * dt * dt * eye, zero, zero],
+            [zero, eye, dt * eye, zero, zero],
+            [zero, zero, eye, zero, zero],
+            [zero, zero, zero, eye, dt * eye],
+        ]
+    )
+
+
+def _internal(ref: ReferenceState | TrackedReference) -> np.ndarray:
+    """A reference's third part: a model's internal state w, a tracked fingertip's ddr_c."""
+    return ref.ddx if isinstance(ref, TrackedReference) else ref.internal
 
 
 def _initial_references(

@@ -68,6 +68,27 @@ def test_cached_transition_equals_textbook_rk4(rng):
     )
 
 
+@pytest.mark.parametrize(
+    "model",
+    [MaxwellModel(**PAPER), VoigtModel(**PAPER), ZenerModel(**PAPER, K_e=[30.0, 50.0])],
+    ids=lambda m: type(m).__name__,
+)
+def test_step_map_is_textbook_rk4_and_the_exact_impulse(model, rng):
+    """``step_map(dt) [x; dx; w; I; F]`` against :func:`rk4_step` of ds = A s + B F for
+    (x, dx, w) and ``I + dt F`` for the impulse, at seeded states and forces; read-only,
+    cached per dt, and a bad dt named."""
+    dt = 1e-3
+    for _ in range(5):
+        s, impulse, F = rng.normal(size=6), rng.normal(size=2), rng.normal(size=2)
+        out = model.step_map(dt) @ np.concatenate((s, impulse, F))
+        assert np.allclose(out[:6], rk4_step(model.derivative, s, F, dt), rtol=0, atol=1e-14)
+        assert np.allclose(out[6:], impulse + dt * F, rtol=0, atol=1e-15)
+    assert model.step_map(dt) is model.step_map(1e-3)
+    assert not model.step_map(dt).flags.writeable
+    with pytest.raises(ParameterError, match="dt"):
+        model.step_map(-1e-3)
+
+
 def test_rk4_error_shrinks_with_fourth_order():
     model = MaxwellModel(**PAPER)
     s0 = np.array([0.01, -0.02, 0.1, 0.05, 0.3, 0.1])
