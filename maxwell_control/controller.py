@@ -72,7 +72,7 @@ from .validation import (
 
 @dataclass(frozen=True)
 class TorqueTerms:
-    """The terms of eq. 9 / eq. 12 of one step, N m, each (nv,) and owned by this object.
+    """The terms of eq. 9 / eq. 12 of one step, N m, each (nv,) (read-only in a step's record).
 
     ``ns`` is the null-space term (zero unless the robot is redundant for its task).
     """
@@ -499,7 +499,8 @@ class PlasticDeformationController:
         out = self.evaluate(q, dq, F, self._reference, self._phi)
         _freeze(out)  # the record of the step: read-only, so it can be kept as the state
         self._last = out
-        self._reference = out.next_reference
+        r = out.next_reference  # the state: a new object on the record's read-only arrays
+        self._reference = ReferenceState(r.x, r.dx, r.internal, r.impulse)
         self._phi = out.phi
         self.tau = out.tau.copy()
         return out.tau.copy()

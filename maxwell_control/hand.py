@@ -135,6 +135,8 @@ class FingertipTask:
         object.__setattr__(self, "rows", rows)
         object.__setattr__(self, "G_p", as_matrix("G_p", self.G_p, m, spd=False, allow_zero=True))
         object.__setattr__(self, "G_v", as_matrix("G_v", self.G_v, m, spd=False, allow_zero=True))
+        for a in (self.rows, self.G_p, self.G_v):  # a task is a value: the controller
+            a.setflags(write=False)  # stacks its gains once (build a new task for others)
 
     @property
     def dim(self) -> int:
@@ -462,7 +464,7 @@ class MultiFingertipController:
         phis = tuple(np.zeros(3) for _ in self.tasks)
 
         def torque(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-            return self.evaluate(q, dq, forces, refs, phis, placements).tau
+            return self._law(q, dq, forces, refs, phis, placements).tau
 
         return radius_of(closed_loop_matrix(self.model, q0, self.dt, torque))
 
@@ -570,9 +572,13 @@ class MultiFingertipController:
         forces = as_force_map(
             "forces_world", forces_world, self.frames, [t.dim for t in self.tasks]
         )
-        out = self.evaluate(q, dq, forces, self._references, self._phis, self._placements)
+        out = self._law(q, dq, forces, self._references, self._phis, self._placements)
         self._last = out
-        self._references = out.next_references
+        # the state: new reference objects on the record's read-only arrays (rebinding a
+        # field of the record does not reach it)
+        self._references = tuple(
+            type(r)(r.x, r.dx, _internal(r), r.impulse) for r in out.next_references
+        )
         self._phis = out.phi
         return out.tau.copy()
 
@@ -587,12 +593,60 @@ class MultiFingertipController:
     ) -> HandStepOutcome:
         """The stacked law at one state, without changing the controller (module docstring).
 
-        Args: ``q`` (rad, (nq,)), ``dq`` (rad/s, (nv,)) float arrays; per fingertip, in
-        the order of :attr:`frames`: its force (m_i,), N or N m; its reference at t_k; the
-        rotation vector (rad, (3,)) its own is unwrapped near; its start placement.
+        Args:
+            q: Joint positions, rad (nq,). dq: joint velocities, rad/s (nv,).
+            forces: Per fingertip, in the order of :attr:`frames`, its force (m_i,), N
+                (N m on rotation rows), world axes.
+            references: Per fingertip its reference at t_k: a :class:`ReferenceState`
+                of its model, a :class:`TrackedReference` for a tracked fingertip.
+            phis_near: Per fingertip the rotation vector (rad, (3,)) its own is
+                unwrapped near.
+            placements: Per fingertip its start placement (``pin.SE3``).
 
-        Every array of the outcome is new and read-only.
+        Every array of the outcome is read-only.
+
+        Raises:
+            ParameterError: an argument of the wrong kind, size or not finite (named).
         """
+        q = as_finite_vector("q", q, self.nq)
+        dq = as_finite_vector("dq", dq, self.nv)
+        parts = {"forces": forces, "references": references, "phis_near": phis_near,
+                 "placements": placements}  # fmt: skip
+        for name, seq in parts.items():
+            if isinstance(seq, str | Mapping) or len(seq) != len(self.tasks):
+                raise ParameterError(
+                    name, seq, f"must hold one item per fingertip, {list(self.frames)}"
+                )
+        forces = tuple(
+            as_finite_vector(f"forces[{i}]", f, t.dim)
+            for i, (t, f) in enumerate(zip(self.tasks, forces, strict=True))
+        )
+        for i, (t, r) in enumerate(zip(self.tasks, references, strict=True)):
+            kind = TrackedReference if t.tracked else ReferenceState
+            if not isinstance(r, kind):
+                raise ParameterError(
+                    f"references[{i}]", r, f"fingertip {t.frame!r} needs a {kind.__name__}"
+                )
+            for part in (r.x, r.dx, _internal(r), r.impulse):
+                as_finite_vector(f"references[{i}]", part, t.dim)
+        phis_near = tuple(
+            as_finite_vector(f"phis_near[{i}]", p, 3) for i, p in enumerate(phis_near)
+        )
+        for i, p in enumerate(placements):
+            if not isinstance(p, pin.SE3):
+                raise ParameterError(f"placements[{i}]", p, "must be a pinocchio.SE3")
+        return self._law(q, dq, forces, tuple(references), phis_near, tuple(placements))
+
+    def _law(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        forces: Sequence[np.ndarray],
+        references: Sequence[ReferenceState | TrackedReference],
+        phis_near: Sequence[np.ndarray],
+        placements: Sequence[pin.SE3],
+    ) -> HandStepOutcome:
+        """:meth:`evaluate` on arguments known to be valid (the controller's own state)."""
         states = self.robots[0].update_frames(q, dq, self._frame_ids)  # one computeAllTerms
         coords = [
             robot.task_coordinates(s, placement, phi)
@@ -627,8 +681,8 @@ class MultiFingertipController:
                 b.M_d_inv @ (b.F_w @ w),  # pl: f_pl(w)
             )
         )
-        # parts[i, k]: term k (nc, ve, in_, pl, ns) of fingertip i, M_q J^+_i u_k,i (the
-        # columns of fingertip i: S selects its rows); parts[n]: the shared part (h, ns)
+        # term k (nc, ve, in_, pl, ns) of fingertip i: M_q J^+_i u_k,i (the columns of
+        # fingertip i, S selecting its rows); then the shared part (h, ns)
         n = len(self.tasks)
         parts = np.zeros((n + 1, 5, self.nv))
         parts[:n, :4] = (MJp @ (u[:, :, None] * b.S)).transpose(2, 0, 1)

@@ -298,6 +298,17 @@ class RobotModel:
         self._upper = np.triu(np.ones((self.nv, self.nv), dtype=bool))  # where crba writes M_q
         self._state: RobotState | None = None
 
+    def __getstate__(self) -> dict:
+        """Pickling leaves out the Pinocchio workspaces (``pin.Data``: an unpickled one of
+        Pinocchio 4.1 lacks its Cholesky structure and crashes the process); unpickling
+        makes them anew from the model."""
+        return {**self.__dict__, "data": None, "_fk_data": None}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.data = self.model.createData()
+        self._fk_data = self.model.createData()
+
     @classmethod
     def from_urdf(
         cls,

@@ -565,6 +565,16 @@ class SafetyGuard:
         it in :class:`GuardSettings`)."""
         return self._tare_fault_time
 
+    def __getstate__(self) -> dict:
+        """Pickling leaves out the Pinocchio workspaces (``pin.Data``: an unpickled one of
+        Pinocchio 4.1 lacks its Cholesky structure and crashes the process); unpickling
+        makes them anew from the model."""
+        return {**self.__dict__, "_gravity_data": None}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._gravity_data = self.robot.model.createData()
+
     def reset(self, q=None, tau_applied=None) -> None:
         """Start over: no force sample seen, no fault, tare again.
 

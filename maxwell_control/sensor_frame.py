@@ -77,6 +77,16 @@ class WrenchSensor:
             )
         self._data = model.createData()
 
+    def __getstate__(self) -> dict:
+        """Pickling leaves out the Pinocchio workspaces (``pin.Data``: an unpickled one of
+        Pinocchio 4.1 lacks its Cholesky structure and crashes the process); unpickling
+        makes them anew from the model."""
+        return {**self.__dict__, "_data": None}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._data = self.robot.model.createData()
+
     def wrench_world(self, q, wrench_sensor) -> np.ndarray:
         """``[f_world (N); tau_world (N m, about the end-effector frame's origin)]`` (6,).
 

@@ -723,3 +723,145 @@ def test_a_fingertip_row_no_joint_moves_is_refused_by_name():
             model, [FingertipTask(tips[0], maxwell_for("position"), "position")]
         )
     assert e.value.name == "task_rows"
+
+
+def _mixed_allegro_tasks(ipl: bool) -> list[FingertipTask]:
+    """The Allegro's four fingertips with 2, 3, 1 and 3 rows (one of them a tracked tip
+    with IPL), each its own model kind, matrices and gains: a block of one fingertip put
+    at another's place in the stacked law would show."""
+    from maxwell_control import VoigtModel, ZenerModel
+
+    tips = load_hand_by_name("allegro").tips
+    zener = ZenerModel(
+        [0.5, 0.7, 0.3], [100.0, 60.0, 90.0], [2.0, 2.5, 1.0], K_e=[30.0, 50.0, 20.0]
+    )
+    voigt3 = VoigtModel([0.5, 0.7, 0.3], [100.0, 60.0, 90.0], [2.0, 2.5, 1.0])
+    layout = [
+        (("x", "y"), VoigtModel([0.4, 0.6], [80.0, 120.0], [3.0, 1.5])),
+        (("x", "y", "z"), zener if ipl else voigt3),
+        (("z",), None),
+        (("y", "x", "z"), MaxwellModel([0.3, 0.9, 0.6], [150.0, 70.0, 110.0], [1.0, 4.0, 2.2])),
+    ]
+    tasks = [
+        FingertipTask(t, d, rows, G_p=3000.0 * (i + 1), G_v=200.0 * (i + 1))
+        for i, (t, (rows, d)) in enumerate(zip(tips, layout, strict=True))
+    ]
+    return tasks if ipl else [t for t in tasks if not t.tracked]
+
+
+@pytest.mark.parametrize("ipl", [True, False])
+def test_fingertips_of_unequal_rows_and_models_each_accelerate_as_their_own_law(ipl, rng):
+    """Fingertips of 2, 3, 1 and 3 rows (Voigt, Zener, tracked, Maxwell; nominal: no tracked
+    tip, a Voigt for the Zener) on the Allegro: under ABA of the commanded torque and the
+    measured forces, each fingertip's classical acceleration (Pinocchio's frame
+    acceleration, position rows) is its own law's, ``M_d^-1 (F + f_ve + f_pl) [+ a_fb]``
+    from its model's methods, or ``ddr_c + a_fb`` for the tracked tip, at seeded states
+    outside the damping zone."""
+    hand = load_hand_by_name("allegro")
+    model = hand.model
+    tasks = _mixed_allegro_tasks(ipl)
+    c = MultiFingertipController(model, tasks, ipl=ipl)
+    c.reset(hand.q0)
+    data = model.createData()
+    checked, worst, scale = 0, 0.0, 0.0
+    while checked < 4:
+        q = hand.q0 + rng.normal(scale=0.2, size=model.nv)
+        dq = rng.normal(scale=0.5, size=model.nv)
+        forces = {t.frame: rng.normal(scale=0.3, size=t.dim) for t in tasks}
+        tracked = {
+            t.frame: [rng.normal(scale=s, size=t.dim) for s in (0.01, 0.1, 1.0)]
+            for t in tasks
+            if t.tracked
+        }
+        for frame, ref in tracked.items():
+            c.set_reference(frame, *ref)
+        c.step(q, dq, forces)  # the references have moved from rest
+        before = {t.frame: c.reference(t.frame) for t in tasks}
+        for frame, ref in tracked.items():
+            c.set_reference(frame, *ref)
+        tau = c.step(q, dq, forces)
+        out = c.last_step
+        if out.lambda2 > 0.0:
+            continue
+        checked += 1
+        ext = tau - model.damping * dq
+        for t in tasks:
+            fid = model.getFrameId(t.frame)
+            J6 = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+            ext = ext + J6[t.rows].T @ forces[t.frame]
+        ddq = pin.aba(model, model.createData(), q, dq, ext)
+        pin.forwardKinematics(model, data, q, dq, ddq)
+        pin.updateFramePlacements(model, data)
+        for i, t in enumerate(tasks):
+            fid = model.getFrameId(t.frame)
+            acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            r_e, dr_e, ref, F = out.r_e[i], out.dr_e[i], before[t.frame], forces[t.frame]
+            x_c, dx_c = tracked[t.frame][:2] if t.tracked else (ref.x, ref.dx)
+            a_fb = t.G_v @ (dx_c - dr_e) + t.G_p @ (x_c - r_e) if ipl else 0.0
+            if t.tracked:
+                expect = tracked[t.frame][2] + a_fb
+            else:
+                d = t.deformation
+                f_model = F + d.elastic_force(r_e, dr_e) + d.plastic_force(ref.internal)
+                expect = d.M_d_inv @ f_model + a_fb
+            worst = max(worst, np.abs(acc.linear[t.rows] - expect).max())
+            scale = max(scale, np.abs(expect).max())
+    assert scale > 1.0  # the accelerations are not all small: the check is not vacuous
+    assert worst < 1e-9 * scale
+
+
+def test_task_gains_are_read_only_and_evaluate_checks_its_arguments():
+    """The law stacks the tasks' gains once: an in-place edit of ``G_p`` would be ignored,
+    so it is refused. ``evaluate`` (public) names a reference of the wrong kind or size, a
+    sequence of the wrong length and a bad force."""
+    hand = load_hand_by_name("allegro")
+    tasks = _mixed_allegro_tasks(ipl=True)
+    for t in tasks:
+        for gain in (t.G_p, t.G_v):
+            with pytest.raises(ValueError):
+                gain[0, 0] = 1.0
+    c = MultiFingertipController(hand.model, tasks)
+    c.reset(hand.q0)
+    q, dq = hand.q0, np.zeros(hand.model.nv)
+    refs = [c.reference(f) for f in c.frames]
+    forces = [np.zeros(t.dim) for t in tasks]
+    phis = [np.zeros(3)] * 4
+    places = [c.placement_0(f) for f in c.frames]
+    tau = c.evaluate(q, dq, forces, refs, phis, places).tau
+    assert np.array_equal(tau, c.step(q, dq, {}))
+    swapped = [refs[0], refs[2], refs[1], refs[3]]  # a tracked reference for a model's
+    with pytest.raises(ParameterError, match=r"references\[1\]"):
+        c.evaluate(q, dq, forces, swapped, phis, places)
+    short = [refs[0].copy(), refs[1], refs[2], refs[3]]
+    short[0].x = np.zeros(3)  # 3 entries for a 2-row fingertip
+    with pytest.raises(ParameterError, match=r"references\[0\]"):
+        c.evaluate(q, dq, forces, short, phis, places)
+    with pytest.raises(ParameterError, match="forces"):
+        c.evaluate(q, dq, forces[:3], refs, phis, places)
+    with pytest.raises(ParameterError, match=r"forces\[2\]"):
+        c.evaluate(q, dq, [*forces[:2], [np.nan], forces[3]], refs, phis, places)
+
+
+def test_rebinding_a_field_of_the_record_does_not_change_the_controller():
+    """The controller's next references share the record's read-only arrays but are their
+    own objects: a caller who rebinds ``last_step.next_references[i].x`` (arrays cannot
+    be written in place) leaves the controller's reference as it was."""
+    hand = load_hand_by_name("allegro")
+    c = MultiFingertipController(hand.model, _mixed_allegro_tasks(ipl=True))
+    c.reset(hand.q0)
+    q, dq = hand.q0, np.zeros(hand.model.nv)
+    c.step(q, dq, {c.frames[0]: [0.2, 0.1]})
+    frame = c.frames[0]
+    kept = c.reference(frame)
+    record = c.last_step.next_references[0]
+    with pytest.raises(ValueError):
+        record.x[0] = 1.0
+    record.x = np.array([0.03, 0.0])
+    assert np.array_equal(c.reference(frame).x, kept.x)
+    assert not np.array_equal(kept.x, record.x)
+    single = PlasticDeformationController(finger_model(), MaxwellModel(0.5, 100.0, 2.0))
+    single.reset(Q_INITIAL)
+    single.step(Q_INITIAL, np.zeros(2), [0.2, 0.1])
+    kept = single.reference
+    single.last_step.next_reference.x = np.array([0.03, 0.0])
+    assert np.array_equal(single.reference.x, kept.x)

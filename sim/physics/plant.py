@@ -193,6 +193,22 @@ class Plant:
         self._total = np.zeros(nv)  # per sub-step torque buffer, N m
         self.t = 0.0
 
+    def __getstate__(self) -> dict:
+        """Pickling leaves out the Pinocchio workspaces (``pin.Data``: an unpickled one of
+        Pinocchio 4.1 lacks its Cholesky structure and crashes the process); unpickling
+        makes them anew from the model."""
+        state = {**self.__dict__, "data": None, "_oMf": None}
+        if "_aba_data" in state:
+            state["_aba_data"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.data = self.model.createData()
+        self._oMf = self.data.oMf
+        if "_aba_data" in state:
+            self._aba_data = self._aba_model.createData()
+
     def reset(self, q, dq=None) -> None:
         """Set the state: q (rad, (nq,)), dq (rad/s, (nv,), zero by default).
 

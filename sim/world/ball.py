@@ -234,6 +234,16 @@ class BallHandWorld:
         self._data = model.createData()
         self._zero3 = np.zeros(3)
 
+    def __getstate__(self) -> dict:
+        """Pickling leaves out the Pinocchio workspaces (``pin.Data``: an unpickled one of
+        Pinocchio 4.1 lacks its Cholesky structure and crashes the process); unpickling
+        makes them anew from the model."""
+        return {**self.__dict__, "_data": None}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._data = self.plant.model.createData()
+
     def tips_world(self) -> tuple[np.ndarray, np.ndarray]:
         """Fingertip sphere centres (m) and velocities (m/s) now, world, each (n, 3)."""
         model, data, plant = self.plant.model, self._data, self.plant
