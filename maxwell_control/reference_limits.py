@@ -62,7 +62,27 @@ from .validation import as_finite_vector, as_positive_scalar
 DEFAULT_MARGIN = float(np.radians(3.0))  # rad
 
 
-class ReferenceWall:
+class _Value:
+    """A wall is a value, set once in ``__init__`` (its arrays read-only): the controller
+    checks the wall it holds at reset, so an edit of it afterwards would run unchecked.
+    For other settings build a new wall, and a new controller with it."""
+
+    def __setattr__(self, name: str, value) -> None:
+        if getattr(self, "_sealed", False):
+            raise AttributeError(
+                f"{type(self).__name__}.{name} is read-only: build a new "
+                f"{type(self).__name__} (and a new controller with it, whose reset checks it)"
+            )
+        super().__setattr__(name, value)
+
+    def _seal(self) -> None:
+        for a in vars(self).values():
+            if isinstance(a, np.ndarray):
+                a.setflags(write=False)
+        self._sealed = True
+
+
+class ReferenceWall(_Value):
     """The virtual joint-space wall of the reference model.
 
     Args:
@@ -71,6 +91,8 @@ class ReferenceWall:
         margin: Distance before a limit where the wall starts, rad (>= 0).
         stiffness: Wall stiffness k, N m/rad (> 0).
         damping: Wall damping c, N m s/rad (>= 0).
+
+    A value: read-only once built (for other settings build a new wall and controller).
     """
 
     def __init__(self, lower, upper, margin=DEFAULT_MARGIN, stiffness=20.0, damping=0.2):
@@ -85,6 +107,7 @@ class ReferenceWall:
         self.damping = float(as_finite_vector("damping", [damping], 1)[0])
         if self.damping < 0.0:
             raise ParameterError("damping", damping, "must be >= 0, N m s/rad")
+        self._seal()
 
     def torque(self, q_ref: np.ndarray, dq_ref: np.ndarray) -> np.ndarray:
         """Wall torque on the reference, N m (nv,)."""
@@ -101,7 +124,7 @@ class ReferenceWall:
         return out
 
 
-class WorkspaceWall:
+class WorkspaceWall(_Value):
     """A task-space wall at the edge of the reachable workspace (full stretch).
 
     With ``R`` the reach (``L1 + L2`` for the finger) and ``p = r_0 + r_c - center``, the
@@ -114,6 +137,8 @@ class WorkspaceWall:
     Args:
         center: Workspace centre (the first joint), m, world axes of the task's position rows.
         reach: R, m (> 0). margin: m (>= 0). stiffness: N/m (> 0). damping: N s/m (>= 0).
+
+    A value: read-only once built, as :class:`ReferenceWall`.
     """
 
     def __init__(self, center, reach, margin=0.002, stiffness=2000.0, damping=40.0) -> None:
@@ -126,6 +151,7 @@ class WorkspaceWall:
         self.damping = float(damping)
         if not (np.isfinite(self.damping) and self.damping >= 0.0):
             raise ParameterError("damping", damping, "must be finite and >= 0, N s/m")
+        self._seal()
 
     def force(self, r_world: np.ndarray, dr_world: np.ndarray) -> np.ndarray:
         """Wall force on the reference, N (m,), at position r (m) and velocity dr (m/s)."""
@@ -139,14 +165,33 @@ class WorkspaceWall:
 
 
 class _WallMixin:
-    wall: ReferenceWall | None
-    workspace: WorkspaceWall | None
+    _wall: ReferenceWall | None
+    _workspace: WorkspaceWall | None
     joint_reference: JointReference
     wall_force_world: np.ndarray
+
+    @property
+    def wall(self) -> ReferenceWall | None:
+        """The joint-space wall, read-only (as the controller's ``dt``): build a new
+        controller for another. Its sampled stability is checked by :meth:`reset` at the
+        reset pose, so a wall put in after the reset would run unchecked; and a setter
+        that checked at once could not check it honestly either: the radius depends on
+        the pose (through ``J^+``), and by then the reference has left the reset pose,
+        perhaps into the new wall's zone (where the wall starts with a step force)."""
+        return self._wall
+
+    @property
+    def workspace(self) -> WorkspaceWall | None:
+        """The task-space wall, read-only (as :attr:`wall`): build a new controller for
+        another."""
+        return self._workspace
 
     def reset(self, q) -> None:
         """The controller's reset, then the joint wall's sampled stability at q
         (:func:`wall_loop_radius` with this controller's model, period and inverse).
+
+        The walls are fixed at construction (:attr:`wall`), so the wall this checks is
+        the one the controller runs.
 
         Raises:
             ParameterError: named ``wall``, when the reference cannot hold it at this
@@ -377,8 +422,8 @@ class LimitedPlasticController(_WallMixin, JointReferenceMixin, PlasticDeformati
             stability_margin=stability_margin,
         )
         _check_walls(robot, wall, workspace)
-        self.wall = wall
-        self.workspace = workspace
+        self._wall = wall
+        self._workspace = workspace
         self.joint_reference = JointReference(self)
         self.wall_force_world = np.zeros(robot.task_dim)
 
@@ -421,6 +466,6 @@ class LimitedJointSpaceController(_WallMixin, JointSpacePlasticController):
             stability_margin=stability_margin,
         )
         _check_walls(robot, wall, workspace)
-        self.wall = wall
-        self.workspace = workspace
+        self._wall = wall
+        self._workspace = workspace
         self.wall_force_world = np.zeros(robot.task_dim)

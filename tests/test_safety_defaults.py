@@ -13,6 +13,7 @@ from maxwell_control import (
     load_robot,
     robot_spec,
 )
+from maxwell_control.joint_space import JointReferenceMixin
 from maxwell_control.reference_limits import (
     DEFAULT_MARGIN,
     LimitedJointSpaceController,
@@ -356,13 +357,20 @@ def test_the_guards_tare_fault_time_is_read_only():
         guard.tare_fault_time = 5.0
 
 
+class _UncheckedWall(LimitedPlasticController):
+    """The controller with its reset's wall check skipped (the reset of the classes
+    below the wall's), to run a wall that the check refuses. Test only."""
+
+    def reset(self, q) -> None:
+        JointReferenceMixin.reset(self, q)
+
+
 def _settle(robot, wall, model, q0, F, push_steps=2000, steps=3000) -> float:
     """Largest |dq_ref| (rad/s) over the last 0.5 s of a push F held for push_steps
-    periods, the robot following its reference exactly (as push_overshoot). The wall is
-    put in after the reset, so that reset's own stability check does not refuse it."""
-    ctrl = LimitedPlasticController(robot, model, wall_for_arm(robot, model, q0))
+    periods, the robot following its reference exactly (as push_overshoot). The wall's
+    check at reset is skipped (:class:`_UncheckedWall`), so that it does not refuse it."""
+    ctrl = _UncheckedWall(robot, model, wall)
     ctrl.reset(q0)
-    ctrl.wall = wall
     q, dq = q0.copy(), np.zeros(robot.nv)
     late = 0.0
     for k in range(steps):
