@@ -204,12 +204,26 @@ def warn_singular_reset(J: np.ndarray, task_rows: np.ndarray, threshold: float) 
             "along, or reset away from the singularity"
         )
     warnings.warn(
-        ModelWarning(
-            f"q at reset is inside the singularity damping zone: sigma_min of the task "
-            f"Jacobian {sigma:.3g} m/rad < singular_threshold {threshold:g}; the task is "
-            f"damped there and the sampled loop is not checked{hint}"
-        ),
-        stacklevel=3,
+        singular_reset_warning("the task Jacobian", sigma, threshold, hint=hint), stacklevel=3
+    )
+
+
+def singular_reset_warning(
+    where: str,
+    sigma: float,
+    threshold: float,
+    loop: str = "the sampled loop is not checked",
+    hint: str = "",
+) -> ModelWarning:
+    """The one wording of the warning for a reset pose inside the singularity damping
+    zone, the single controller's (:func:`warn_singular_reset`) and the hand's: ``where``
+    names the Jacobian ("the task Jacobian", "the Jacobian of fingertips [...]"),
+    ``sigma`` is its sigma_min (m/rad) below ``threshold`` (m/rad), ``loop`` says what of
+    the sampled loop was checked, ``hint`` (from "; ") what to do."""
+    return ModelWarning(
+        f"q at reset is inside the singularity damping zone: sigma_min of {where} is "
+        f"{sigma:.3g} m/rad < singular_threshold {threshold:g}; the task is damped there "
+        f"and {loop}{hint}"
     )
 
 

@@ -67,10 +67,11 @@ from .controller import (
     TorqueTerms,
     nullspace_torque,
     posture_gains,
+    singular_reset_warning,
     warn_outside_position_limits,
 )
 from .deformation import DeformationModel, ReferenceState
-from .exceptions import ModelWarning, NumericalError, ParameterError
+from .exceptions import NumericalError, ParameterError
 from .inverse import DampedInverse, smallest_singular_value
 from .loop_stability import closed_loop_matrix, radius_of
 from .model_checks import VELOCITY_LOOP_LIMIT, check_rk4_stability, check_velocity_loop
@@ -437,19 +438,12 @@ class MultiFingertipController:
             checked = f"the sampled loop was checked on {names} alone (spectral radius {rho:.4g})"
         weak = [J for t, J in zip(self.tasks, Js, strict=True) if t.frame in inside]
         if weak:
-            where = f"fingertips {inside}"
+            where = f"the Jacobian of fingertips {inside}"
             sigma = min(smallest_singular_value(J) for J in weak)
         else:  # each alone is outside the zone, not together (shared joints)
-            where = "the fingertips' tasks together"
+            where = "the fingertips' stacked Jacobian"
             sigma = smallest_singular_value(np.vstack(Js))
-        warnings.warn(
-            ModelWarning(
-                f"q at reset is inside the singularity damping zone: {where} (sigma_min "
-                f"{sigma:.3g} m/rad < singular_threshold {thr:g}); the task is damped there "
-                f"and {checked}"
-            ),
-            stacklevel=3,
-        )
+        warnings.warn(singular_reset_warning(where, sigma, thr, checked), stacklevel=3)
 
     def sampled_loop_radius(self, q0) -> float:
         """Spectral radius of this law on its own model over one period, linearised at
