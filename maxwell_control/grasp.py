@@ -75,7 +75,13 @@ are those of the grasp at reset (a translating object keeps them); the estimate
 ``w_hat`` is the sum of the sensors, so a gain mismatch between them under the grip is a
 bias (a 2% mismatch of one of two sensors under 0.5 N reads 0.01 N, which the object's
 Maxwell model integrates as a creep of 0.01 N / C_o) unless tared; a tare at reset does
-not follow a later change of the grip.
+not follow a later change of the grip. The contact stiffness k_c is not checked: it is the
+contact's (the simulator's ``ContactParameters``, or the real fingertips' and object's),
+and no argument of this module sets it, so the squeeze loop's bound
+``k_c <= GripRegulator.max_contact_stiffness(dt)`` (2e5 N/m for the defaults at 1 ms) is
+the caller's to check. tests/test_grasp.py holds the object (within 0.5 mm of
+C_o^-1 ∫w_hat dt, no contact lost) for k_c from 1e3 to 1e5 N/m with 2 fingertips and from
+1e4 to 1e5 N/m with 3.
 """
 
 from __future__ import annotations

@@ -9,6 +9,7 @@ bias; the object's rest C_o^-1 ∫w_hat dt recomputed from the logged sensor for
 push's impulse.
 """
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -354,6 +355,7 @@ def test_the_object_ends_at_c_o_inverse_integral_of_w_hat_and_stays(held, n, dir
 RUN = (
     "2f_along_k1e3",
     "2f_along_k1e5",
+    "3f_across_k1e5",
     "2f_across_0.5N_cone",
     "2f_across_0.5N_no_cone",
     "2f_gain2pct_no_tare",
@@ -376,11 +378,38 @@ def records(held):
 
 
 def test_a_stiff_and_a_soft_contact_both_hold(records):
-    for name, k in (("2f_along_k1e3", 1e3), ("2f_along_k1e5", 1e5)):
+    for name, k in (("2f_along_k1e3", 1e3), ("2f_along_k1e5", 1e5), ("3f_across_k1e5", 1e5)):
         rec = records[name]
         assert rec["contact_stiffness_n_per_m"] == k
-        assert rec["end_error_mm"] <= 0.5 and abs(rec["object_end_x_mm"] - 25.0) <= 0.5
+        end = rec["object_end_x_mm"] if "along" in name else rec["object_end_y_mm"]
+        assert rec["end_error_mm"] <= 0.5 and abs(end - 25.0) <= 0.5
         assert rec["grip_min_n"] >= 0.3 and rec["grip_lost_s"] is None
+
+
+def test_the_documented_contact_stiffness_range_is_the_one_these_runs_hold(records):
+    """No argument of the library sets the contact stiffness (the simulator's), so the
+    grasp module documents it as unchecked, with the range of k_c held here: the smallest
+    and largest k_c of the pushes above (2f/3f along/across, the k1e3, k1e5 cases), per
+    number of fingertips, each of which holds the object."""
+    import inspect
+
+    import maxwell_control.grasp as grasp
+
+    for cls in (grasp.ObjectHoldController, grasp.GripRegulator):
+        assert not [p for p in inspect.signature(cls).parameters if "stiff" in p], cls
+    doc = " ".join(grasp.__doc__.split())
+    m = re.search(
+        r"for k_c from (\S+) to (\S+) N/m with 2 fingertips and from (\S+) to (\S+) N/m "
+        r"with 3\.",
+        doc,
+    )
+    assert m, "the grasp module does not state the tested k_c range"
+    pushes = [r for n, r in records.items() if re.fullmatch(r"\df_(along|across)(_k1e\d)?", n)]
+    for n, (lo, hi) in zip((2, 3), (m.group(1, 2), m.group(3, 4)), strict=True):
+        ks = [r["contact_stiffness_n_per_m"] for r in pushes if r["n_fingers"] == n]
+        assert (min(ks), max(ks)) == (float(lo), float(hi)), n
+    for r in pushes:
+        assert r["end_error_mm"] <= 0.5 and r["grip_lost_s"] is None, r["case"]
 
 
 def test_the_grip_follows_the_friction_cone(records):
