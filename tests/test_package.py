@@ -25,6 +25,25 @@ def _project_field(name: str) -> str:
     return match.group(1)
 
 
+def test_requires_python_admits_no_python_the_tests_cannot_run_on():
+    """The tests read pyproject with tomllib, new in Python 3.11 (PEP 680): requires-python
+    admits this interpreter and no 3.10; every Python version classifier is admitted by
+    it, and the floor's minor version is among them."""
+    from packaging.specifiers import SpecifierSet
+    from packaging.version import Version
+
+    spec = SpecifierSet(PROJECT["requires-python"])
+    assert Version(".".join(map(str, sys.version_info[:3]))) in spec
+    assert not any(Version(f"3.10.{patch}") in spec for patch in range(20))
+    minors = [
+        Version(c.rsplit(" :: ", 1)[1])
+        for c in PROJECT.get("classifiers", [])
+        if re.fullmatch(r"Programming Language :: Python :: 3\.\d+", c)
+    ]
+    assert minors and all(v in spec for v in minors)
+    assert Version("3.11") in minors
+
+
 def test_license_file_is_the_one_pyproject_names():
     assert "BSD-3-Clause" in _project_field("license")
     text = (ROOT / "LICENSE").read_text()
