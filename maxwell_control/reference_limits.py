@@ -191,7 +191,8 @@ class _WallMixin:
         (:func:`wall_loop_radius` with this controller's model, period and inverse).
 
         The walls are fixed at construction (:attr:`wall`), so the wall this checks is
-        the one the controller runs.
+        the one the controller runs. The radius depends on the deformation model too:
+        after changing ``deformation``, call ``reset`` again (as for the sampled loop).
 
         Raises:
             ParameterError: named ``wall``, when the reference cannot hold it at this
