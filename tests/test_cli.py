@@ -337,3 +337,23 @@ def test_an_error_kind_given_twice_is_refused(robot, capsys, tmp_path):
     argv = ["run", *robot, *scenario, "--error", "mass=0.2", "--error", "mass=0.3"]
     code, _, err = run_cli([*argv, "--out", str(tmp_path / "o")], capsys)
     assert code == 2 and "mass given 2 times" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    ("only", "figures"),
+    [(["fig7/cd4"], 0), (["impact"], 1), (["singularity"], 1), (["fig5"], 3)],
+    ids=["one-case", "impact", "section5-name", "fig5"],
+)
+def test_reproduce_says_how_many_figure_files_it_wrote(only, figures, tmp_path, capsys):
+    """``reproduce --only fig7/cd4`` makes no figure (Fig. 7 needs two cases) yet said
+    "wrote 2 records, figures and report.md": now the count of figure files, the ones in
+    the folder, or "no figures"; a second run into the same folder counts them again."""
+    for _ in range(2):
+        code, out, _ = run_cli(["reproduce", "--only", *only, "--jobs", "1", "--out",
+                                str(tmp_path)], capsys)  # fmt: skip
+        assert code == 0
+        files = sorted(p.name for p in tmp_path.glob("*.png"))
+        assert len(files) == figures, files
+        last = out.strip().splitlines()[-1]
+        said = "no figures" if figures == 0 else f"{figures} figure file"
+        assert said in last and "report.md" in last, last

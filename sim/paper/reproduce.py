@@ -227,6 +227,15 @@ def select_section4(only: list[str] | None) -> list[Scenario]:
     return [s for s in scenarios if s.name in wanted or s.key in wanted]
 
 
+def _figure_files(out: Path, formats: tuple[str, ...]) -> dict[Path, int]:
+    """The figure files in ``out`` (``NAME.png`` ...), each with its modification time, ns."""
+    return {p: p.stat().st_mtime_ns for f in dict.fromkeys(formats) for p in out.glob(f"*.{f}")}
+
+
+def _figures_phrase(n: int) -> str:
+    return "no figures" if n == 0 else f"{n} figure file{'s' if n > 1 else ''}"
+
+
 def reproduce(
     out: Path,
     only: list[str] | None = None,
@@ -256,6 +265,7 @@ def reproduce(
         raise ParameterError("jobs", jobs, "must be >= 1")
     jobs = jobs or min(os.cpu_count() or 1, 4)
     out.mkdir(parents=True, exist_ok=True)
+    before = _figure_files(out, formats)  # the hand's figures are counted as files, too
     t0 = time.perf_counter()
     n_runs = len(scenarios) * len(CONTROLLERS) + len(names5) + len(hand_groups)
     with Progress(n_runs, quiet=quiet) as bar:
@@ -283,11 +293,12 @@ def reproduce(
         if html:
             write_html(results, scenarios, out / "html", quiet=quiet, progress=bar)
     if not quiet:
+        written = [p for p, t in _figure_files(out, formats).items() if before.get(p) != t]
         print(format_table(records))
         if records5:
             print(format_summary(records5))
         print(
-            f"wrote {len(all_records)} records, figures and report.md to {out} in "
-            f"{time.perf_counter() - t0:.1f} s"
+            f"wrote {len(all_records)} records, {_figures_phrase(len(written))} and report.md "
+            f"to {out} in {time.perf_counter() - t0:.1f} s"
         )
     return all_records
