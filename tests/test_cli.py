@@ -357,3 +357,37 @@ def test_reproduce_says_how_many_figure_files_it_wrote(only, figures, tmp_path, 
         last = out.strip().splitlines()[-1]
         said = "no figures" if figures == 0 else f"{figures} figure file"
         assert said in last and "report.md" in last, last
+
+
+SHORT_SWEEP = ["sweep", "--kinds", "mass", "--duration", "0.05", "--jobs", "1"]
+
+
+@pytest.mark.parametrize(
+    ("extra", "why"),
+    [
+        (["--sizes", "0.2"], "at least two error sizes"),
+        (["--sizes", "0.2", "--sample", "2"], "at least two error sizes"),
+        (["--sizes", "0.1", "0.2", "--scenario", "fig5", "fig10/mass"], "one scenario"),
+    ],
+    ids=["one-size", "sample-of-one-size", "two-scenarios"],
+)
+def test_a_sweep_that_draws_no_figure_says_why(extra, why, capsys, tmp_path):
+    """One size drew no robustness.png without a word; two scenarios drew one whose curves
+    mixed both (the figure is of one scenario). Now no figure, and the line says why."""
+    code, out, _ = run_cli([*SHORT_SWEEP, *extra, "--out", str(tmp_path)], capsys)
+    assert code == 0 and (tmp_path / "sweep.csv").is_file()
+    assert not list(tmp_path.glob("*.png"))
+    assert "no figure (robustness.png)" in out and why in out, out
+    code, out, _ = run_cli([*SHORT_SWEEP, *extra, "--no-figure", "--out", str(tmp_path)], capsys)
+    assert code == 0 and "no figure" not in out  # asked for: nothing to explain
+
+
+def test_sizes_for_kinds_that_take_none_are_refused(capsys, tmp_path):
+    """``--kinds none`` ran every default size (18 identical runs); ``--sizes`` given to
+    such kinds is ignored: one line; without --sizes, one size (one run per controller)."""
+    argv = ["sweep", "--kinds", "none", "scenario", "--duration", "0.05", "--jobs", "1"]
+    code, _, err = run_cli([*argv, "--sizes", "0.1", "0.2", "--out", str(tmp_path)], capsys)
+    assert_one_line_error(code, err, "--sizes", "would be ignored")
+    code, _, _ = run_cli([*argv, "--quiet", "--out", str(tmp_path)], capsys)
+    rows = (tmp_path / "sweep.csv").read_text().strip().splitlines()[1:]
+    assert code == 0 and len(rows) == 2 * 2, rows

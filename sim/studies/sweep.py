@@ -373,7 +373,7 @@ def read_csv(path: str | Path) -> list[dict[str, Any]]:
 def add_parser(sub) -> None:
     """Add the ``sweep`` subcommand to an argparse subparsers object."""
     from sim.cli import duration_seconds, positive_float, positive_int
-    from sim.studies.robustness import ROBUSTNESS_KINDS, ROBUSTNESS_SCENARIO, ROBUSTNESS_SIZES
+    from sim.studies.robustness import ROBUSTNESS_KINDS, ROBUSTNESS_SCENARIO
 
     p = sub.add_parser(
         "sweep",
@@ -393,8 +393,9 @@ def add_parser(sub) -> None:
         help=f"error kinds, of {', '.join(SWEEP_KINDS)} (default: {' '.join(ROBUSTNESS_KINDS)})",
     )  # fmt: skip
     p.add_argument(
-        "--sizes", nargs="+", type=float, default=list(ROBUSTNESS_SIZES), metavar="FRACTION",
-        help="relative error sizes, fractions (default: -0.4 ... 0.4 in steps of 0.1)",
+        "--sizes", nargs="+", type=float, default=None, metavar="FRACTION",
+        help="relative error sizes, fractions (default: -0.4 ... 0.4 in steps of 0.1; 0 when "
+        "every kind is none or scenario, which take no size)",
     )  # fmt: skip
     p.add_argument(
         "--controllers", nargs="+", default=list(CONTROLLERS), choices=CONTROLLERS,
@@ -439,6 +440,39 @@ def add_parser(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
 
 
+#: Error kinds whose size means nothing (see the module docstring).
+SIZELESS_KINDS = ("none", "scenario")
+
+
+def _sizes(given: list[float] | None, kinds: list[str]) -> list[float]:
+    """``--sizes``, or its default; ParameterError when every kind would ignore them."""
+    from sim.studies.robustness import ROBUSTNESS_SIZES
+
+    sizeless = all(k in SIZELESS_KINDS for k in kinds)
+    if given is None:
+        return [0.0] if sizeless else list(ROBUSTNESS_SIZES)
+    if sizeless and len(set(given)) > 1:
+        raise ParameterError(
+            "--sizes", " ".join(map(str, given)),
+            f"--kinds {' '.join(kinds)}: none of them takes a size, so {len(set(given))} sizes "
+            "would repeat the same runs (they would be ignored); give one size or none",
+        )  # fmt: skip
+    return given
+
+
+def _no_figure_reason(specs: Sequence[RunSpec]) -> str:
+    """Why robustness.png cannot be drawn from ``specs`` ("" when it can)."""
+    scenarios = sorted({s.scenario for s in specs})
+    if len(scenarios) > 1:
+        return (
+            f"it shows one scenario, --scenario gave {len(scenarios)} ({' '.join(scenarios)}); "
+            "sweep.csv has every run"
+        )
+    if len({s.error_size for s in specs}) < 2:
+        return "a curve needs at least two error sizes; this sweep has one (--sizes)"
+    return ""
+
+
 def main(args) -> int:
     """Run ``maxwell-sim sweep``; returns the exit code (1 when any run failed).
 
@@ -454,16 +488,17 @@ def main(args) -> int:
     ):
         if value is not None and not ok:
             raise ParameterError(flag, value, f"applies only with {needs}; it would be ignored")
+    sizes = _sizes(args.sizes, args.kinds)
     seeds = [0] if args.seeds is None else args.seeds
     timeout = 10.0 if args.scheduler_timeout is None else args.scheduler_timeout
     if args.sample is not None:
         specs = sample(
             args.sample, np.random.default_rng(0 if args.seed is None else args.seed),
             args.scenario, args.kinds,
-            (min(args.sizes), max(args.sizes)), args.controllers, args.duration,
+            (min(sizes), max(sizes)), args.controllers, args.duration,
         )  # fmt: skip
     else:
-        specs = grid(args.scenario, args.kinds, args.sizes, args.controllers, seeds, args.duration)
+        specs = grid(args.scenario, args.kinds, sizes, args.controllers, seeds, args.duration)
     if args.jobs is not None and args.jobs < 1:
         raise ParameterError("jobs", args.jobs, "must be >= 1")
     if args.scheduler and args.jobs is not None:
@@ -489,7 +524,8 @@ def main(args) -> int:
     wall = time.perf_counter() - t0
     path = write_csv(rows, args.out / "sweep.csv")
     written = [path]
-    if not args.no_figure and len(set(args.sizes)) > 1:
+    no_figure = "--no-figure" if args.no_figure else _no_figure_reason(specs)
+    if not no_figure:
         from sim.studies.robustness import robustness_figure
         from sim.view import plots
 
@@ -498,6 +534,8 @@ def main(args) -> int:
     if not args.quiet:
         print(f"{len(rows)} runs in {wall:.1f} s ({len(rows) / wall:.2f} runs/s), "
               f"{len(failed)} failed; wrote {', '.join(map(str, written))}")  # fmt: skip
+        if no_figure and not args.no_figure:
+            print(f"no figure (robustness.png): {no_figure}")
         for r in failed[:10]:
             print(f"  failed: {r['scenario']} {r['error_kind']}{r['error_size']:+g} "
                   f"{r['controller']}: {r['error']}")  # fmt: skip
