@@ -391,3 +391,47 @@ def test_sizes_for_kinds_that_take_none_are_refused(capsys, tmp_path):
     code, _, _ = run_cli([*argv, "--quiet", "--out", str(tmp_path)], capsys)
     rows = (tmp_path / "sweep.csv").read_text().strip().splitlines()[1:]
     assert code == 0 and len(rows) == 2 * 2, rows
+
+
+def _chain_with_limit(limit: str | None, joint_type: str = "revolute") -> str:
+    """A 3-joint chain (tests/small_urdfs.py) whose every ``<limit .../>`` is ``limit``."""
+    import re
+
+    from small_urdfs import chain_urdf
+
+    text = chain_urdf(types=(joint_type,) * 3)
+    return re.sub(r"<limit [^>]*/>", limit or "", text)
+
+
+@pytest.mark.parametrize(
+    ("limit", "words"),
+    [
+        ('<limit lower="-2.9" upper="2.9" velocity="3"/>', ("has no effort",)),
+        ('<limit lower="-2.9" upper="2.9" effort="5"/>', ("has no velocity",)),
+        (None, ("revolute joint needs a <limit",)),
+        ('<limit lower="-2.9" upper="2.9" effort="5 N m" velocity="3"/>', ("effort is '5 N m'",)),
+        ('<limit lower="low" upper="2.9" effort="5" velocity="3"/>', ("lower is 'low'",)),
+    ],
+    ids=["no-effort", "no-velocity", "no-limit", "effort-not-a-number", "lower-not-a-number"],
+)
+def test_a_urdf_with_a_bad_limit_is_one_line_and_not_urdfdoms(limit, words, tmp_path, capfd):
+    """``run --robot PATH`` on a file whose joint limit urdfdom rejects printed urdfdom's
+    ``Error: joint [joint1]: limit has no effort / at line 176 in .../joint.cpp`` lines on
+    the C++ stderr before our error: now only our line, naming the joint (fd 2 captured)."""
+    path = tmp_path / "arm.urdf"
+    path.write_text(_chain_with_limit(limit))
+    capfd.readouterr()
+    code = main(["run", "--robot", str(path), "--duration", "0.05", "--out", str(tmp_path / "o")])
+    err = capfd.readouterr().err
+    assert_one_line_error(code, err, "joint1", str(path), *words)
+    assert not any(m in err for m in ("urdf_parser", "joint.cpp", "Error:")), err
+
+
+def test_continuous_joints_without_limits_still_run_and_stay_quiet(tmp_path, capfd):
+    """urdfdom accepts a continuous joint without <limit>: the check refuses nothing more."""
+    path = tmp_path / "arm.urdf"
+    path.write_text(_chain_with_limit(None, "continuous"))
+    capfd.readouterr()
+    argv = ["run", "--robot", str(path), "--duration", "0.05", "--quiet"]
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 0
+    assert capfd.readouterr().err == ""
