@@ -329,30 +329,37 @@ def _run_section4(args: argparse.Namespace) -> int:
     controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
     if len(controllers) == 1 and args.figure_format != ["png"]:
         raise CliError("--figure-format: a figure needs both controllers (--controller both)")
-    if not by_name and args.figure_format != ["png"]:
-        figure = args.scenario.partition("/")[0]
-        raise CliError(
-            f"--figure-format: one case ({args.scenario}) has no figure; run the whole "
-            f"figure for it (--scenario {figure})"
-        )
     results = {}
     with Progress(len(scenarios) * len(controllers), quiet=args.quiet) as bar:
         for s in scenarios:
             for c in controllers:
                 results[(s.key, c)] = s.run(c)
                 bar.update(1)
+    figures = []
+    if len(controllers) == 2:
+        figures = write_figures(results, scenarios, args.out, tuple(args.figure_format))
+    whole = args.scenario.partition("/")[0]
+    if not figures and args.figure_format != ["png"]:  # checked before anything is written
+        raise CliError(
+            f"--figure-format: {args.scenario} alone makes no figure; run the whole figure "
+            f"for it (--scenario {whole})"
+        )
     records = [record(s, c, results[(s.key, c)]) for s in scenarios for c in controllers]
     for (key, c), res in results.items():
         res.save(args.out / f"{key.replace('/', '_')}_{c}.npz")
     (args.out / "metrics.json").write_text(json.dumps(records, indent=2))
-    if len(controllers) == 2:
-        write_figures(results, scenarios, args.out, tuple(args.figure_format))
     if args.html:
         paths = write_html(results, scenarios, args.out / "html", quiet=args.quiet)
         if not args.quiet:
             print("\n".join(f"wrote {p}" for p in paths))
     if not args.quiet:
         print(format_table(records))
+        if figures:
+            print(f"wrote {', '.join(p.name for p in figures)} to {args.out}")
+        elif len(controllers) == 1:
+            print("no figure: a figure needs both controllers (--controller both)")
+        else:
+            print(f"no figure: {args.scenario} alone makes none (--scenario {whole} does)")
     return 0
 
 

@@ -435,3 +435,35 @@ def test_continuous_joints_without_limits_still_run_and_stay_quiet(tmp_path, cap
     argv = ["run", "--robot", str(path), "--duration", "0.05", "--quiet"]
     assert main([*argv, "--out", str(tmp_path / "o")]) == 0
     assert capfd.readouterr().err == ""
+
+
+@pytest.mark.parametrize(
+    ("argv", "said", "pngs"),
+    [
+        (["--scenario", "fig7/cd4"], "no figure: fig7/cd4 alone makes none (--scenario fig7", 0),
+        (["--scenario", "fig7", "--controller", "ipl"], "no figure: a figure needs both", 0),
+        (["--scenario", "fig7"], "wrote fig7.png", 1),
+        (["--scenario", "fig5/friction"], "wrote fig5.png, fig6.png, overview.png", 3),
+    ],
+    ids=["one-case", "one-controller", "whole-figure", "the-case-fig5-draws"],
+)
+def test_run_says_which_figures_it_wrote_or_why_none(argv, said, pngs, capsys, tmp_path):
+    """``run`` ("write ... the figure") wrote none for one case or one controller without
+    a word: now its last line names the files, or says why there is none."""
+    code, out, _ = run_cli(["run", *argv, "--duration", "0.05", "--out", str(tmp_path)], capsys)
+    assert code == 0
+    assert said in out.strip().splitlines()[-1], out
+    assert len(list(tmp_path.glob("*.png"))) == pngs
+
+
+def test_a_figure_format_for_a_case_that_draws_figures_is_honoured(capsys, tmp_path):
+    """``run --scenario fig5/friction --figure-format svg`` was refused ("one case has no
+    figure") though that case draws Figs. 5, 6 and the overview: now it writes the SVGs."""
+    argv = ["run", "--scenario", "fig5/friction", "--figure-format", "svg", "--duration", "0.05"]
+    code, _, err = run_cli([*argv, "--quiet", "--out", str(tmp_path)], capsys)
+    assert code == 0, err
+    assert sorted(p.name for p in tmp_path.glob("*.svg")) == [
+        "fig5.svg",
+        "fig6.svg",
+        "overview.svg",
+    ]
