@@ -341,8 +341,8 @@ def test_an_error_kind_given_twice_is_refused(robot, capsys, tmp_path):
 
 @pytest.mark.parametrize(
     ("only", "figures"),
-    [(["fig7/cd4"], 0), (["impact"], 1), (["singularity"], 1), (["fig5"], 3)],
-    ids=["one-case", "impact", "section5-name", "fig5"],
+    [(["fig7/cd4"], 0), (["impact"], 1), (["singularity"], 1), (["fig5"], 3), (["catch"], 1)],
+    ids=["one-case", "impact", "section5-name", "fig5", "a-hand-group"],
 )
 def test_reproduce_says_how_many_figure_files_it_wrote(only, figures, tmp_path, capsys):
     """``reproduce --only fig7/cd4`` makes no figure (Fig. 7 needs two cases) yet said
