@@ -337,3 +337,133 @@ def test_an_error_kind_given_twice_is_refused(robot, capsys, tmp_path):
     argv = ["run", *robot, *scenario, "--error", "mass=0.2", "--error", "mass=0.3"]
     code, _, err = run_cli([*argv, "--out", str(tmp_path / "o")], capsys)
     assert code == 2 and "mass given 2 times" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    ("only", "figures"),
+    [(["fig7/cd4"], 0), (["impact"], 1), (["singularity"], 1), (["fig5"], 3), (["catch"], 1)],
+    ids=["one-case", "impact", "section5-name", "fig5", "a-hand-group"],
+)
+def test_reproduce_says_how_many_figure_files_it_wrote(only, figures, tmp_path, capsys):
+    """``reproduce --only fig7/cd4`` makes no figure (Fig. 7 needs two cases) yet said
+    "wrote 2 records, figures and report.md": now the count of figure files, the ones in
+    the folder, or "no figures"; a second run into the same folder counts them again."""
+    for _ in range(2):
+        code, out, _ = run_cli(["reproduce", "--only", *only, "--jobs", "1", "--out",
+                                str(tmp_path)], capsys)  # fmt: skip
+        assert code == 0
+        files = sorted(p.name for p in tmp_path.glob("*.png"))
+        assert len(files) == figures, files
+        last = out.strip().splitlines()[-1]
+        said = "no figures" if figures == 0 else f"{figures} figure file"
+        assert said in last and "report.md" in last, last
+
+
+SHORT_SWEEP = ["sweep", "--kinds", "mass", "--duration", "0.05", "--jobs", "1"]
+
+
+@pytest.mark.parametrize(
+    ("extra", "why"),
+    [
+        (["--sizes", "0.2"], "at least two error sizes"),
+        (["--sizes", "0.2", "--sample", "2"], "at least two error sizes"),
+        (["--sizes", "0.1", "0.2", "--scenario", "fig5", "fig10/mass"], "one scenario"),
+    ],
+    ids=["one-size", "sample-of-one-size", "two-scenarios"],
+)
+def test_a_sweep_that_draws_no_figure_says_why(extra, why, capsys, tmp_path):
+    """One size drew no robustness.png without a word; two scenarios drew one whose curves
+    mixed both (the figure is of one scenario). Now no figure, and the line says why."""
+    code, out, _ = run_cli([*SHORT_SWEEP, *extra, "--out", str(tmp_path)], capsys)
+    assert code == 0 and (tmp_path / "sweep.csv").is_file()
+    assert not list(tmp_path.glob("*.png"))
+    assert "no figure (robustness.png)" in out and why in out, out
+    code, out, _ = run_cli([*SHORT_SWEEP, *extra, "--no-figure", "--out", str(tmp_path)], capsys)
+    assert code == 0 and "no figure" not in out  # asked for: nothing to explain
+
+
+def test_sizes_for_kinds_that_take_none_are_refused(capsys, tmp_path):
+    """``--kinds none`` ran every default size (18 identical runs); ``--sizes`` given to
+    such kinds is ignored: one line; without --sizes, one size (one run per controller)."""
+    argv = ["sweep", "--kinds", "none", "scenario", "--duration", "0.05", "--jobs", "1"]
+    code, _, err = run_cli([*argv, "--sizes", "0.1", "0.2", "--out", str(tmp_path)], capsys)
+    assert_one_line_error(code, err, "--sizes", "would be ignored")
+    code, _, _ = run_cli([*argv, "--quiet", "--out", str(tmp_path)], capsys)
+    rows = (tmp_path / "sweep.csv").read_text().strip().splitlines()[1:]
+    assert code == 0 and len(rows) == 2 * 2, rows
+
+
+def _chain_with_limit(limit: str | None, joint_type: str = "revolute") -> str:
+    """A 3-joint chain (tests/small_urdfs.py) whose every ``<limit .../>`` is ``limit``."""
+    import re
+
+    from small_urdfs import chain_urdf
+
+    text = chain_urdf(types=(joint_type,) * 3)
+    return re.sub(r"<limit [^>]*/>", limit or "", text)
+
+
+@pytest.mark.parametrize(
+    ("limit", "words"),
+    [
+        ('<limit lower="-2.9" upper="2.9" velocity="3"/>', ("has no effort",)),
+        ('<limit lower="-2.9" upper="2.9" effort="5"/>', ("has no velocity",)),
+        (None, ("revolute joint needs a <limit",)),
+        ('<limit lower="-2.9" upper="2.9" effort="5 N m" velocity="3"/>', ("effort is '5 N m'",)),
+        ('<limit lower="low" upper="2.9" effort="5" velocity="3"/>', ("lower is 'low'",)),
+    ],
+    ids=["no-effort", "no-velocity", "no-limit", "effort-not-a-number", "lower-not-a-number"],
+)
+def test_a_urdf_with_a_bad_limit_is_one_line_and_not_urdfdoms(limit, words, tmp_path, capfd):
+    """``run --robot PATH`` on a file whose joint limit urdfdom rejects printed urdfdom's
+    ``Error: joint [joint1]: limit has no effort / at line 176 in .../joint.cpp`` lines on
+    the C++ stderr before our error: now only our line, naming the joint (fd 2 captured)."""
+    path = tmp_path / "arm.urdf"
+    path.write_text(_chain_with_limit(limit))
+    capfd.readouterr()
+    code = main(["run", "--robot", str(path), "--duration", "0.05", "--out", str(tmp_path / "o")])
+    err = capfd.readouterr().err
+    assert_one_line_error(code, err, "joint1", str(path), *words)
+    assert not any(m in err for m in ("urdf_parser", "joint.cpp", "Error:")), err
+
+
+def test_continuous_joints_without_limits_still_run_and_stay_quiet(tmp_path, capfd):
+    """urdfdom accepts a continuous joint without <limit>: the check refuses nothing more."""
+    path = tmp_path / "arm.urdf"
+    path.write_text(_chain_with_limit(None, "continuous"))
+    capfd.readouterr()
+    argv = ["run", "--robot", str(path), "--duration", "0.05", "--quiet"]
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 0
+    assert capfd.readouterr().err == ""
+
+
+@pytest.mark.parametrize(
+    ("argv", "said", "pngs"),
+    [
+        (["--scenario", "fig7/cd4"], "no figure: fig7/cd4 alone makes none (--scenario fig7", 0),
+        (["--scenario", "fig7", "--controller", "ipl"], "no figure: a figure needs both", 0),
+        (["--scenario", "fig7"], "wrote fig7.png", 1),
+        (["--scenario", "fig5/friction"], "wrote fig5.png, fig6.png, overview.png", 3),
+    ],
+    ids=["one-case", "one-controller", "whole-figure", "the-case-fig5-draws"],
+)
+def test_run_says_which_figures_it_wrote_or_why_none(argv, said, pngs, capsys, tmp_path):
+    """``run`` ("write ... the figure") wrote none for one case or one controller without
+    a word: now its last line names the files, or says why there is none."""
+    code, out, _ = run_cli(["run", *argv, "--duration", "0.05", "--out", str(tmp_path)], capsys)
+    assert code == 0
+    assert said in out.strip().splitlines()[-1], out
+    assert len(list(tmp_path.glob("*.png"))) == pngs
+
+
+def test_a_figure_format_for_a_case_that_draws_figures_is_honoured(capsys, tmp_path):
+    """``run --scenario fig5/friction --figure-format svg`` was refused ("one case has no
+    figure") though that case draws Figs. 5, 6 and the overview: now it writes the SVGs."""
+    argv = ["run", "--scenario", "fig5/friction", "--figure-format", "svg", "--duration", "0.05"]
+    code, _, err = run_cli([*argv, "--quiet", "--out", str(tmp_path)], capsys)
+    assert code == 0, err
+    assert sorted(p.name for p in tmp_path.glob("*.svg")) == [
+        "fig5.svg",
+        "fig6.svg",
+        "overview.svg",
+    ]
