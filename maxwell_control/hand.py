@@ -366,8 +366,9 @@ class MultiFingertipController:
 
         Raises:
             ParameterError: q is not a finite (nq,) vector, or the sampled loop's spectral
-                radius exceeds ``1 - stability_margin`` (lower the IPL gains or the
-                null-space frequency, or shorten dt); then the controller is left not
+                radius exceeds ``1 - stability_margin`` (the message says what to change:
+                the IPL gains, or nominal the models; the null-space frequency or dt);
+                then the controller is left not
                 reset and ``step`` refuses to run. Inside the singularity damping zone the
                 loop of the whole hand is not checked (``loop_spectral_radius`` is NaN), as
                 in :func:`maxwell_control.loop_stability.check_sampled_loop`; the loop of
@@ -401,10 +402,18 @@ class MultiFingertipController:
                 "tasks",
                 list(self.frames),
                 f"the sampled loop at dt = {self.dt} s is unstable (spectral radius "
-                f"{rho:.4g} > {bound:.6g}); lower the IPL gains G_p, G_v or the null-space "
-                "frequency, or shorten dt",
+                f"{rho:.4g} > {bound:.6g}); {self._loop_advice()}",
             )
         self.loop_spectral_radius = rho
+
+    def _loop_advice(self) -> str:
+        """What can make an unstable sampled loop stable, for this controller's errors."""
+        if self.ipl:
+            return "lower the IPL gains G_p, G_v or the null-space frequency, or shorten dt"
+        return (
+            "nominal control has no position loop: choose better damped deformation models "
+            "(more C_d or M_d), lower the null-space frequency, or shorten dt"
+        )
 
     def _check_outside_the_zone(self, q: np.ndarray, Js: list[np.ndarray], bound: float) -> None:
         """At a reset pose inside the damping zone: the loop of the fingertips outside it
@@ -434,8 +443,7 @@ class MultiFingertipController:
                     names,
                     f"the sampled loop of the fingertips outside the damping zone at dt = "
                     f"{self.dt} s is unstable (spectral radius {rho:.4g} > {bound:.6g}; "
-                    f"{inside} left out, inside the zone); lower their IPL gains G_p, G_v "
-                    "or the null-space frequency, or shorten dt",
+                    f"{inside} left out, inside the zone); {self._loop_advice()}",
                 )
             checked = f"the sampled loop was checked on {names} alone (spectral radius {rho:.4g})"
         weak = [J for t, J in zip(self.tasks, Js, strict=True) if t.frame in inside]

@@ -865,3 +865,21 @@ def test_rebinding_a_field_of_the_record_does_not_change_the_controller():
     kept = single.reference
     single.last_step.next_reference.x = np.array([0.03, 0.0])
     assert np.array_equal(single.reference.x, kept.x)
+
+
+def test_an_unstable_nominal_hand_is_not_told_to_lower_gains_it_does_not_use():
+    """Nominal control (``ipl=False``) does not use G_p and G_v: the error of an unstable
+    nominal loop (a Zener fingertip on the Allegro, spectral radius just above 1) names
+    what it does use; with the IPL the same words would name the gains."""
+    from maxwell_control import ZenerModel
+
+    hand = load_hand_by_name("allegro")
+    zener = ZenerModel(
+        [0.5, 0.7, 0.3], [100.0, 60.0, 90.0], [2.0, 2.5, 1.0], K_e=[30.0, 50.0, 20.0]
+    )
+    c = MultiFingertipController(
+        hand.model, [FingertipTask(hand.tips[1], zener, "position")], ipl=False
+    )
+    with pytest.raises(ParameterError, match="unstable") as err:
+        c.reset(hand.q0)
+    assert "G_p" not in str(err.value) and "nominal control has no position loop" in str(err.value)

@@ -7,9 +7,8 @@ import os
 import re
 import subprocess
 import sys
-from pathlib import Path
-
 import tomllib
+from pathlib import Path
 
 import maxwell_control
 from sim.extra import SIM_EXTRA, missing_sim_packages

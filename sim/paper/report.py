@@ -72,7 +72,7 @@ def provenance(command: str | None = None, wall_s: float | None = None) -> dict[
         "version": maxwell_control.__version__,
         "git_commit": _git_commit(),
         "command": command if command is not None else shlex.join(sys.argv),
-        "date_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "date_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "wall_time_s": None if wall_s is None else round(wall_s, 2),
         "python": platform.python_version(),
         "numpy": numpy.__version__,
