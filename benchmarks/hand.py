@@ -12,7 +12,7 @@
   for ``--duration`` simulated seconds (default 2 s): the real-time factor, simulated
   time over wall time (target >= 2).
 - ``--profile``: the step's parts timed alone (the four ``RobotModel.update`` calls, the
-  task coordinates, the generalised inverse, the reference steps, the input checks), then
+  task coordinates, the generalised inverse, the input checks), then
   cProfile over 2000 steps: the functions with the largest own time, µs per step.
 
 Method as :mod:`benchmarks.run` (``time.perf_counter_ns`` around each call, the garbage
@@ -154,16 +154,11 @@ def bench_parts(rep: Report, calls: int) -> None:
     M_inv = states[0].M_q_inv
     model, data = hand.model, hand.model.createData()
     pin.computeAllTerms(model, data, q, dq)
-    refs = [ctrl.reference(t) for t in hand.tips]
     F = [np.asarray(forces[t]) for t in hand.tips]
 
     def task_coords():
         for r, s, p in zip(robots, states, placements, strict=True):
             r.task_coordinates(s, p)
-
-    def deformation_steps():
-        for task, ref, f in zip(ctrl.tasks, refs, F, strict=True):
-            task.deformation.step(ref, f, ctrl.dt)
 
     def checks():
         as_finite_vector("q", q, model.nq)
@@ -182,7 +177,6 @@ def bench_parts(rep: Report, calls: int) -> None:
         (f"{n} x RobotModel.task_coordinates", task_coords),
         ("DampedInverse.solve(J 12x16, W_inv=M_q^-1)", lambda: ctrl.inverse.solve(J, W_inv=M_inv)),
         ("  of which np.linalg.svd(J, compute_uv=False)", lambda: np.linalg.svd(J, False, False)),
-        (f"{n} x MaxwellModel.step (RK4 map)", deformation_steps),
         ("input checks (q, dq, 4 forces)", checks),
         ("the whole step", lambda: ctrl.step(q, dq, forces)),
     )  # fmt: skip
