@@ -735,10 +735,14 @@ def parse_urdf_xml(xml_text: str, source: str = "<urdf string>") -> ET.Element:
     urdfdom (Pinocchio's URDF parser) prints its complaints on stderr, where Python cannot
     catch them (``Error: No name given for the robot.``), before Pinocchio raises; the
     structure it needs is checked here first: well-formed XML whose root is ``<robot>``
-    with a non-empty ``name``.
+    with a non-empty ``name``, and joint limits as urdfdom reads them: a revolute or
+    prismatic joint has a ``<limit>``, and a ``<limit>`` has numbers for ``effort`` (N m
+    or N) and ``velocity`` (rad/s or m/s), and for ``lower`` and ``upper`` when given
+    (rad or m).
 
     Raises:
-        ModelError: the text is not XML, or its root is not a named ``<robot>``.
+        ModelError: the text is not XML, its root is not a named ``<robot>``, or a joint's
+            limit is missing or not a number (the joint named).
     """
     try:
         root = ET.fromstring(xml_text)
@@ -757,7 +761,35 @@ def parse_urdf_xml(xml_text: str, source: str = "<urdf string>") -> ET.Element:
             element="robot",
             value=root.get("name"),
         )
+    for joint in root.iter("joint"):
+        limit, kind, name = joint.find("limit"), joint.get("type"), joint.get("name")
+        if limit is None and kind in ("revolute", "prismatic"):
+            problem = f"a {kind} joint needs a <limit effort=... velocity=...>"
+        else:
+            problem = "" if limit is None else _limit_problem(limit.attrib)
+        if problem:
+            raise ModelError(
+                source,
+                f"joint {name}: {problem} (Pinocchio's URDF parser rejects the file)",
+                element=f"joint {name!r}",
+                value=None if limit is None else dict(limit.attrib),
+            )
     return root
+
+
+def _limit_problem(attrib: dict[str, str]) -> str:
+    """What urdfdom rejects in a ``<limit>``'s attributes ("" if nothing)."""
+    for name in ("effort", "velocity", "lower", "upper"):
+        value = attrib.get(name)
+        if value is None:
+            if name in ("effort", "velocity"):
+                return f"<limit> has no {name}"
+            continue
+        try:
+            float(value)
+        except ValueError:
+            return f"<limit> {name} is {value!r}, not a number"
+    return ""
 
 
 def _checked_armature(armature, model: pin.Model) -> np.ndarray:

@@ -214,8 +214,6 @@ def _run_robot(args: argparse.Namespace) -> int:
     from sim.studies.arms import run_from_cli
 
     controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
-    if args.robot.endswith(".urdf") or os.sep in args.robot:
-        _check_joint_limits(Path(args.robot))
     try:
         return run_from_cli(
             args.robot, args.scenario or "push", controllers, args.out, frame=args.frame,
@@ -226,52 +224,6 @@ def _run_robot(args: argparse.Namespace) -> int:
         if args.frame is None or exc.frame != args.frame:
             raise
         raise CliError(f"--frame {args.frame}: {_robot_file(args.robot)}: {exc.problem}") from None
-
-
-#: Joint types whose URDF ``<limit>`` urdfdom requires.
-LIMITED_JOINTS = ("revolute", "prismatic")
-
-
-def _check_joint_limits(path: Path) -> None:
-    """CliError naming the joint whose ``<limit>`` urdfdom (Pinocchio's URDF parser) rejects.
-
-    urdfdom prints its complaints on the C++ stderr, lines Python cannot catch, before
-    Pinocchio raises; so its rules are checked first: a revolute or prismatic joint has a
-    ``<limit>``, and a ``<limit>`` has a number for ``effort`` (N m or N) and ``velocity``
-    (rad/s or m/s), and for ``lower`` and ``upper`` when given (rad or m).
-    """
-    from maxwell_control.robot_model import parse_urdf_xml
-
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
-        return  # the loader's own error names the file
-    for joint in parse_urdf_xml(text, str(path)).findall("joint"):
-        limit, kind = joint.find("limit"), joint.get("type")
-        if limit is None and kind in LIMITED_JOINTS:
-            problem = f"a {kind} joint needs a <limit effort=... velocity=...>"
-        else:
-            problem = "" if limit is None else _limit_problem(limit.attrib)
-        if problem:
-            raise CliError(
-                f"--robot {path}: joint {joint.get('name')}: {problem} (Pinocchio's URDF "
-                "parser rejects the file)"
-            )
-
-
-def _limit_problem(attrib: dict[str, str]) -> str:
-    """What urdfdom rejects in a ``<limit>``'s attributes ("" if nothing)."""
-    for name in ("effort", "velocity", "lower", "upper"):
-        value = attrib.get(name)
-        if value is None:
-            if name in ("effort", "velocity"):
-                return f"<limit> has no {name}"
-            continue
-        try:
-            float(value)
-        except ValueError:
-            return f"<limit> {name} is {value!r}, not a number"
-    return ""
 
 
 def _robot_file(robot: str) -> str:

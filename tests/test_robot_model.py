@@ -278,3 +278,28 @@ def test_task_rows_that_are_not_a_sequence_are_named():
         with pytest.raises(ParameterError) as info:
             RobotModel.from_urdf(finger_urdf(), TIP_FRAME, bad)
         assert info.value.name == "task_rows"
+
+
+@pytest.mark.parametrize(
+    ("limit", "words"),
+    [
+        ('<limit lower="-2.9" upper="2.9" velocity="3"/>', "has no effort"),
+        ('<limit lower="-2.9" upper="2.9" effort="5"/>', "has no velocity"),
+        ("", "revolute joint needs a <limit"),
+        ('<limit lower="-2.9" upper="2.9" effort="5 N m" velocity="3"/>', "'5 N m'"),
+    ],
+    ids=["no-effort", "no-velocity", "no-limit", "effort-not-a-number"],
+)
+def test_a_joint_limit_urdfdom_rejects_is_a_model_error_naming_the_joint(limit, words, capfd):
+    """From Python as from the CLI: a ``<limit>`` urdfdom rejects is a ModelError naming the
+    joint, raised before Pinocchio's parser prints its C++ ``Error:`` lines (fd 2)."""
+    import re
+
+    from small_urdfs import chain_urdf
+
+    text = re.sub(r"<limit [^>]*/>", limit, chain_urdf(types=("revolute",) * 3))
+    capfd.readouterr()
+    with pytest.raises(ModelError, match=re.escape(words)) as err:
+        RobotModel.from_urdf(text, "tool0", "position")
+    assert "joint1" in str(err.value)
+    assert capfd.readouterr().err == ""
