@@ -220,6 +220,7 @@ def check_urdf_physics(
         seen.add(link)
         return masses.get(link, 0.0) + sum(carried(c, seen) for c in children.get(link, []))
 
+    efforts: dict[str, float] = {}  # a moving joint's effort limit, N m or N, when given
     for name, child, joint in moving:
         where = f"joint {name!r}"
         if joint.get("type") in ("revolute", "continuous", "prismatic"):
@@ -261,6 +262,18 @@ def check_urdf_physics(
                     val = _number(source, where, f"{key} limit", limit.get(key))
                     if val < 0.0:
                         raise _fail(source, where, f"{key} limit {val} is negative", val)
+                    if key == "effort":
+                        efforts[name] = val
+    unpowered = sorted(n for n, e in efforts.items() if e == 0.0)
+    if unpowered and len(unpowered) < len(moving):
+        raise _fail(
+            source,
+            f"joints {unpowered}",
+            "effort limit 0 where other moving joints have one: these joints could not be "
+            "driven (the guard and the plant clip their torque to 0 N m); give their "
+            "effort, or 0 on every joint for no limits",
+            {n: efforts[n] for n in unpowered},
+        )
     if model is None:
         return
     _check_transmissions(root, model, source)

@@ -708,7 +708,10 @@ def build_checked_model(
     """The Pinocchio model of URDF text: built, its armature set (from the file's
     transmissions, or ``armature`` kg m^2 per joint velocity), checked
     (:func:`~maxwell_control.model_checks.check_urdf_physics`, unless ``check_physics``
-    is False) and with ``locked_joints`` removed (at ``locked_positions``).
+    is False) and with ``locked_joints`` removed (at ``locked_positions``). A file that
+    gives no effort limits (0 on every joint, Pinocchio's reading of none) has none: they
+    become ``inf`` N m, not a torque clipped to 0 (one joint at 0 among limited ones is a
+    ModelError of the checks).
 
     Raises:
         ModelError: the text does not build or fails a check (a failing check's clearer
@@ -726,7 +729,10 @@ def build_checked_model(
         model.armature = _checked_armature(armature, model)
     if check_physics:
         check_urdf_physics(xml_text, model, source, locked_joints)
-    return lock_joints(model, locked_joints, locked_positions, source)
+    reduced = lock_joints(model, locked_joints, locked_positions, source)
+    if reduced.nv and np.all(reduced.effortLimit <= 0.0):
+        reduced.effortLimit = np.full(reduced.nv, np.inf)
+    return reduced
 
 
 def parse_urdf_xml(xml_text: str, source: str = "<urdf string>") -> ET.Element:

@@ -300,6 +300,31 @@ def test_a_joint_limit_urdfdom_rejects_is_a_model_error_naming_the_joint(limit, 
     text = re.sub(r"<limit [^>]*/>", limit, chain_urdf(types=("revolute",) * 3))
     capfd.readouterr()
     with pytest.raises(ModelError, match=re.escape(words)) as err:
-        RobotModel.from_urdf(text, "tool0", "position")
+        RobotModel.from_urdf(text, "link3", "position")
     assert "joint1" in str(err.value)
     assert capfd.readouterr().err == ""
+
+
+def test_one_joint_without_torque_among_driven_ones_is_refused_by_name():
+    """``effort="0"`` on one joint of a chain whose others have limits: that joint could
+    not be driven (the plant and the guard clip its torque to 0). A ModelError names it;
+    0 on every joint (the files that give no limits) and a continuous joint with no
+    ``<limit>`` (Pinocchio: unlimited) still load."""
+    import re
+
+    from small_urdfs import chain_urdf
+
+    text = chain_urdf(types=("revolute",) * 3)
+    one_zero = re.sub(r'(<joint name="joint2".*?effort=")[^"]*', r"\g<1>0", text, flags=re.S)
+    assert one_zero != text
+    with pytest.raises(ModelError, match=r"joints \['joint2'\].*effort limit 0") as err:
+        RobotModel.from_urdf(one_zero, "link3", "position")
+    assert err.value.value == {"joint2": 0.0}
+    all_zero = re.sub(r'effort="[^"]*"', 'effort="0"', text)
+    assert np.all(RobotModel.from_urdf(all_zero, "link3", "position").effort_limit == np.inf)
+    continuous = chain_urdf(types=("revolute", "continuous", "revolute"))
+    free = re.sub(
+        r'(<joint name="joint2" type="continuous">.*?)<limit [^>]*/>', r"\1", continuous, flags=re.S
+    )
+    assert "limit" not in free.split('name="joint2"')[1].split("</joint>")[0]
+    assert RobotModel.from_urdf(free, "link3", "position").nv == 3
