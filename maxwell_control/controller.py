@@ -67,6 +67,7 @@ from .validation import (
     as_matrix,
     as_positive_scalar,
     as_stability_margin,
+    freeze_arrays,
 )
 
 
@@ -364,6 +365,12 @@ class PlasticDeformationController:
         return model
 
     # -- state ------------------------------------------------------------------------
+    def __setstate__(self, state: dict) -> None:
+        """Unpickled or deep-copied, arrays come back writable: read-only again
+        (the last step's record and the reference it shares arrays with)."""
+        vars(self).update(state)
+        freeze_arrays((self._last, self._reference))
+
     def reset(self, q) -> None:
         """Set the deformation equilibrium point r_0 at the pose q (rad); zero the reference.
 

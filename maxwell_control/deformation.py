@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import ParameterError
-from .validation import as_matrix, as_positive_scalar
+from .validation import as_matrix, as_positive_scalar, freeze_arrays
 
 
 @dataclass
@@ -156,6 +156,12 @@ class DeformationModel:
         for a in vars(self).values():
             if isinstance(a, np.ndarray):
                 a.setflags(write=False)
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickled or deep-copied, arrays come back writable: read-only again
+        (the matrices and the cached maps)."""
+        vars(self).update(state)
+        freeze_arrays(state)
 
     # -- to be provided by each model -------------------------------------------------
     def _build(self) -> None:

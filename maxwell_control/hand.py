@@ -84,6 +84,7 @@ from .validation import (
     as_matrix,
     as_positive_scalar,
     as_stability_margin,
+    freeze_arrays,
 )
 
 
@@ -138,6 +139,12 @@ class FingertipTask:
         object.__setattr__(self, "G_v", as_matrix("G_v", self.G_v, m, spd=False, allow_zero=True))
         for a in (self.rows, self.G_p, self.G_v):  # a task is a value: the controller
             a.setflags(write=False)  # stacks its gains once (build a new task for others)
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickled or deep-copied, arrays come back writable: read-only again
+        (the rows and gains)."""
+        vars(self).update(state)
+        freeze_arrays((self.rows, self.G_p, self.G_v))
 
     @property
     def dim(self) -> int:
@@ -346,6 +353,13 @@ class MultiFingertipController:
         self._references = _initial_references(tasks)
         self._phis = tuple(np.zeros(3) for _ in tasks)
         self._last: HandStepOutcome | None = None
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickled or deep-copied, arrays come back writable: read-only again
+        (the stacked blocks, the last step's record and the references it
+        shares arrays with)."""
+        vars(self).update(state)
+        freeze_arrays((self._blocks, self._last, self._references))
 
     @property
     def dt(self) -> float:

@@ -57,7 +57,7 @@ from .inverse import DampedInverse
 from .joint_space import JointReference, JointReferenceMixin, JointSpacePlasticController
 from .loop_stability import radius_of
 from .robot_model import RobotModel
-from .validation import as_finite_vector, as_positive_scalar
+from .validation import as_finite_vector, as_positive_scalar, freeze_arrays
 
 DEFAULT_MARGIN = float(np.radians(3.0))  # rad
 
@@ -74,6 +74,11 @@ class _Value:
                 f"{type(self).__name__} (and a new controller with it, whose reset checks it)"
             )
         super().__setattr__(name, value)
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickled or deep-copied, arrays come back writable: read-only again."""
+        vars(self).update(state)
+        freeze_arrays(state)
 
     def _seal(self) -> None:
         for a in vars(self).values():

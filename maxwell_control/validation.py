@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -96,6 +97,24 @@ def all_finite(a: np.ndarray) -> bool:
         return bool(np.isfinite(a).all())
     entries = a.tolist() if a.ndim == 1 else a.ravel().tolist()
     return math.isfinite(sum(entries)) or bool(np.isfinite(a).all())
+
+
+def freeze_arrays(value: Any) -> None:
+    """Make every numpy array in ``value`` read-only: the value itself, the items of a
+    tuple, list or dict, and the fields of a dataclass instance, recursively (records and
+    values; other objects are left alone). Unpickling and ``copy.deepcopy`` bring arrays
+    back writable; the objects whose arrays are read-only call this in ``__setstate__``."""
+    if isinstance(value, np.ndarray):
+        value.setflags(write=False)
+    elif isinstance(value, tuple | list):
+        for item in value:
+            freeze_arrays(item)
+    elif isinstance(value, dict):
+        for item in value.values():
+            freeze_arrays(item)
+    elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+        for f in dataclasses.fields(value):
+            freeze_arrays(getattr(value, f.name, None))
 
 
 def as_finite_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:

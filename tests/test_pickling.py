@@ -95,3 +95,41 @@ def test_the_ball_world_steps_alike_after_pickling():
     assert np.array_equal(world.ball.p, w2.ball.p)
     assert np.abs(world.plant.dq).max() > 0.0  # the ball hit the hand
     assert np.array_equal(world.plant.q, w2.plant.q)
+
+
+def test_what_is_read_only_stays_read_only_after_pickle_and_deepcopy():
+    """numpy brings arrays back writable from a pickle or a deepcopy: the values (models,
+    tasks, walls) and the controllers' records re-freeze theirs, so an edit that the law
+    would not see (a stacked gain, a model matrix behind its cached maps) or that would
+    reach the controller's state (the record's next reference) is still refused."""
+    import copy
+
+    from maxwell_control.reference_limits import LimitedPlasticController, ReferenceWall
+
+    hand = load_hand_by_name("allegro")
+    c = hand.controller()
+    c.reset(hand.q0)
+    c.step(hand.q0, np.zeros(hand.model.nv), {hand.tips[0]: [0.1, 0.0, 0.0]})
+    robot = finger_model()
+    wall = ReferenceWall([-2.0, 0.05], [2.0, 3.0])
+    single = LimitedPlasticController(robot, MaxwellModel(0.5, 100.0, 2.0), wall=wall)
+    single.reset(Q_INITIAL)
+    single.step(Q_INITIAL, np.zeros(2), [0.1, 0.0])
+    for twin in (_copy, copy.deepcopy):
+        h2, s2 = twin(c), twin(single)
+        arrays = {
+            "hand G_p": h2.tasks[0].G_p,
+            "hand model K_d": h2.tasks[0].deformation.K_d,
+            "hand record tau": h2.last_step.tau,
+            "hand record's next reference": h2.last_step.next_references[0].x,
+            "hand term": h2.last_step.terms.fingertips[hand.tips[0]].nc,
+            "single record's next reference": s2.last_step.next_reference.x,
+            "single model's cached map": s2.deformation.step_map(s2.dt),
+            "wall": s2.wall.lower,
+        }
+        writable = [name for name, a in arrays.items() if a.flags.writeable]
+        assert not writable, (twin.__name__, writable)
+        assert np.array_equal(
+            h2.step(hand.q0, np.zeros(hand.model.nv), {}),
+            c.step(hand.q0, np.zeros(hand.model.nv), {}),
+        )
