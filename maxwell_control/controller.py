@@ -276,7 +276,7 @@ class PlasticDeformationController:
             raise ParameterError("robot", type(robot).__name__, "must be a RobotModel")
         self.robot = robot
         m, nv = robot.task_dim, robot.nv
-        self.dt = as_positive_scalar("dt", dt)
+        self._dt = as_positive_scalar("dt", dt)
         self._ipl = as_flag("ipl", ipl)
         self._G_p = as_matrix("G_p", G_p, m, spd=False, allow_zero=True)
         self._G_v = as_matrix("G_v", G_v, m, spd=False, allow_zero=True)
@@ -305,6 +305,12 @@ class PlasticDeformationController:
     def damping_max(self) -> float:
         """lambda at a singularity, m/rad."""
         return self.inverse.damping_max
+
+    @property
+    def dt(self) -> float:
+        """The control period, s (read-only: the model, the gains and the sampled loop are
+        checked against it; build a new controller for another)."""
+        return self._dt
 
     @property
     def deformation(self) -> DeformationModel:

@@ -196,13 +196,14 @@ class _WallMixin:
         (:func:`wall_loop_radius` with this controller's model, period and inverse).
 
         The walls are fixed at construction (:attr:`wall`), so the wall this checks is
-        the one the controller runs. The radius depends on the deformation model too:
-        after changing ``deformation``, call ``reset`` again (as for the sampled loop).
+        the one the controller runs. The radius depends on the deformation model too: a
+        new ``deformation`` is checked against the wall at this pose when it is set.
 
         Raises:
             ParameterError: named ``wall``, when the reference cannot hold it at this
                 period (the controller is then left not reset).
         """
+        self._wall_pose = None
         super().reset(q)
         if self.wall is None:
             return
@@ -215,6 +216,36 @@ class _WallMixin:
                 f"the wall is unstable with {self.deformation!r} at dt = {self.dt} s "
                 f"(spectral radius {rho:.4g} at the reset pose); size it for this period: "
                 f"wall_for_arm(robot, deformation, q0, dt={self.dt})",
+            )
+        self._wall_pose = as_finite_vector("q", q, self.robot.nq)
+
+    @property
+    def deformation(self) -> DeformationModel:
+        """The target deformation model. A new one is checked as the controller checks it
+        and, after a reset, against the joint wall at the reset pose (the wall's radius
+        depends on the model, :func:`wall_loop_radius`): a ParameterError named
+        ``deformation`` keeps the old model when the reference could not hold the wall
+        with the new one."""
+        return PlasticDeformationController.deformation.fget(self)
+
+    @deformation.setter
+    def deformation(self, model: DeformationModel) -> None:
+        old = self.deformation
+        PlasticDeformationController.deformation.fset(self, model)
+        pose = getattr(self, "_wall_pose", None)
+        if self.wall is None or pose is None:
+            return
+        rho = wall_loop_radius(self.robot, model, self.wall, pose, self.dt, self.inverse)
+        if not rho < 1.0:
+            PlasticDeformationController.deformation.fset(self, old)
+            raise ParameterError(
+                "deformation",
+                model,
+                f"the wall (k = {self.wall.stiffness:.4g} N m/rad, c = "
+                f"{self.wall.damping:.4g} N m s/rad) is unstable with it at dt = {self.dt} s "
+                f"(spectral radius {rho:.4g} at the reset pose); the old model is kept: "
+                "build a new controller with a wall sized for this model "
+                f"(wall_for_arm(robot, deformation, q0, dt={self.dt}))",
             )
 
     def _extra_reference_force(self, q, reference):

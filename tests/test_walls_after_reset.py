@@ -76,3 +76,31 @@ def test_another_wall_comes_in_a_new_controller_whose_reset_checks_it():
     ok = LimitedPlasticController(robot, MODEL, soft)
     ok.reset(q0)
     assert np.all(np.isfinite(ok.step(q0, np.zeros(robot.nv), np.array([0.5, 0.0]))))
+
+
+@pytest.mark.parametrize("cls", [LimitedPlasticController, LimitedJointSpaceController])
+def test_a_model_the_wall_cannot_hold_is_refused_after_reset_and_the_old_kept(cls):
+    """The wall's radius depends on the deformation model: a lighter M_d (0.05 kg, radius
+    1.63 at the reset pose by the linearisation, which reset refuses) set after the reset
+    is refused, named ``deformation``, and the controller keeps the checked model; a model
+    the wall holds is taken. The period is read-only on every controller."""
+    robot, q0, soft, _ = _walls()
+    light = MaxwellModel([0.05] * 2, [100.0] * 2, [2.0] * 2)
+    assert wall_loop_radius(robot, light, soft, q0) > 1.0  # the premise
+    heavier = MaxwellModel([0.8] * 2, [100.0] * 2, [2.0] * 2)
+    assert wall_loop_radius(robot, heavier, soft, q0) < 1.0
+    ctrl = cls(robot, MODEL, soft)
+    ctrl.deformation = light  # before a reset: the reset checks it (and refuses)
+    with pytest.raises(ParameterError, match="wall"):
+        ctrl.reset(q0)
+    ctrl.deformation = MODEL
+    ctrl.reset(q0)
+    with pytest.raises(ParameterError, match="deformation") as err:
+        ctrl.deformation = light
+    assert "spectral radius 1.6" in str(err.value)
+    assert ctrl.deformation is MODEL
+    ctrl.deformation = heavier
+    assert ctrl.deformation is heavier
+    assert np.all(np.isfinite(ctrl.step(q0, np.zeros(2), np.array([0.2, 0.0]))))
+    with pytest.raises(AttributeError):
+        ctrl.dt = 0.01
