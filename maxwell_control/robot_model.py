@@ -31,6 +31,7 @@ parsers ignore the extra element. ``armature=`` overrides it.
 from __future__ import annotations
 
 import os
+import re
 import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
@@ -767,8 +768,9 @@ def parse_urdf_xml(xml_text: str, source: str = "<urdf string>") -> ET.Element:
             element="robot",
             value=root.get("name"),
         )
-    for joint in root.iter("joint"):
-        limit, kind, name = joint.find("limit"), joint.get("type"), joint.get("name")
+    for joint in _children(root, "joint"):  # urdfdom reads the robot's own joints only
+        limits = _children(joint, "limit")
+        limit, kind, name = limits[0] if limits else None, joint.get("type"), joint.get("name")
         if limit is None and kind in ("revolute", "prismatic"):
             problem = f"a {kind} joint needs a <limit effort=... velocity=...>"
         else:
@@ -783,6 +785,16 @@ def parse_urdf_xml(xml_text: str, source: str = "<urdf string>") -> ET.Element:
     return root
 
 
+#: A number as urdfdom reads one (a C++ stream in the classic locale, to the end of the
+#: text): leading blanks, no trailing ones, no ``inf``, ``nan`` or ``1_0``.
+_URDF_NUMBER = re.compile(r"\s*[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+
+
+def _children(element: ET.Element, tag: str) -> list[ET.Element]:
+    """The direct children of ``element`` named ``tag`` (a default namespace aside)."""
+    return [c for c in element if c.tag.rsplit("}", 1)[-1] == tag]
+
+
 def _limit_problem(attrib: dict[str, str]) -> str:
     """What urdfdom rejects in a ``<limit>``'s attributes ("" if nothing)."""
     for name in ("effort", "velocity", "lower", "upper"):
@@ -791,9 +803,7 @@ def _limit_problem(attrib: dict[str, str]) -> str:
             if name in ("effort", "velocity"):
                 return f"<limit> has no {name}"
             continue
-        try:
-            float(value)
-        except ValueError:
+        if not _URDF_NUMBER.fullmatch(value):
             return f"<limit> {name} is {value!r}, not a number"
     return ""
 

@@ -287,8 +287,10 @@ def test_task_rows_that_are_not_a_sequence_are_named():
         ('<limit lower="-2.9" upper="2.9" effort="5"/>', "has no velocity"),
         ("", "revolute joint needs a <limit"),
         ('<limit lower="-2.9" upper="2.9" effort="5 N m" velocity="3"/>', "'5 N m'"),
+        ('<limit lower="-2.9" upper="2.9" effort="10 " velocity="3"/>', "'10 '"),
+        ('<limit lower="-2.9" upper="2.9" effort="5" velocity="1_0"/>', "'1_0'"),
     ],
-    ids=["no-effort", "no-velocity", "no-limit", "effort-not-a-number"],
+    ids=["no-effort", "no-velocity", "no-limit", "effort-not-a-number", "blank", "underscore"],
 )
 def test_a_joint_limit_urdfdom_rejects_is_a_model_error_naming_the_joint(limit, words, capfd):
     """From Python as from the CLI: a ``<limit>`` urdfdom rejects is a ModelError naming the
@@ -328,3 +330,21 @@ def test_one_joint_without_torque_among_driven_ones_is_refused_by_name():
     )
     assert "limit" not in free.split('name="joint2"')[1].split("</joint>")[0]
     assert RobotModel.from_urdf(free, "link3", "position").nv == 3
+
+
+def test_the_limit_check_reads_the_robot_s_own_joints_as_urdfdom_does():
+    """A ``<gazebo>`` block's SDF joint (limits under ``<axis>``) is not a URDF joint:
+    urdfdom and the check ignore it. A default XML namespace does not hide a bad limit."""
+    import re
+
+    from small_urdfs import chain_urdf
+
+    text = chain_urdf(types=("revolute",) * 3)
+    sdf = '<gazebo><joint name="loop" type="revolute"><axis><limit/></axis></joint></gazebo>'
+    nested = text.replace("</robot>", sdf + "</robot>")
+    assert RobotModel.from_urdf(nested, "link3", "position").nv == 3
+    bad = re.sub(r"<limit [^>]*/>", '<limit lower="-1" upper="1" velocity="3"/>', text)
+    namespaced = bad.replace("<robot ", '<robot xmlns="http://example.org/urdf" ', 1)
+    assert namespaced != bad
+    with pytest.raises(ModelError, match="has no effort"):
+        RobotModel.from_urdf(namespaced, "link3", "position")
