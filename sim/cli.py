@@ -280,7 +280,10 @@ def _run_section4(args: argparse.Namespace) -> int:
         scenarios = [replace(s, duration=args.duration) for s in scenarios]
     controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
     if len(controllers) == 1 and args.figure_format != ["png"]:
-        raise CliError("--figure-format: a figure needs both controllers (--controller both)")
+        raise CliError(
+            "--figure-format: the figures compare both controllers and this run has one "
+            "(--controller both)"
+        )
     results = {}
     with Progress(len(scenarios) * len(controllers), quiet=args.quiet) as bar:
         for s in scenarios:
@@ -309,7 +312,7 @@ def _run_section4(args: argparse.Namespace) -> int:
         if figures:
             print(f"wrote {', '.join(p.name for p in figures)} to {args.out}")
         elif len(controllers) == 1:
-            print("no figure: a figure needs both controllers (--controller both)")
+            print("no figure: the figures compare both controllers and this run has one")
         else:
             print(f"no figure: {args.scenario} alone makes none (--scenario {whole} does)")
     return 0

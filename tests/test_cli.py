@@ -441,7 +441,7 @@ def test_continuous_joints_without_limits_still_run_and_stay_quiet(tmp_path, cap
     ("argv", "said", "pngs"),
     [
         (["--scenario", "fig7/cd4"], "no figure: fig7/cd4 alone makes none (--scenario fig7", 0),
-        (["--scenario", "fig7", "--controller", "ipl"], "no figure: a figure needs both", 0),
+        (["--scenario", "fig7", "--controller", "ipl"], "the figures compare both controllers", 0),
         (["--scenario", "fig7"], "wrote fig7.png", 1),
         (["--scenario", "fig5/friction"], "wrote fig5.png, fig6.png, overview.png", 3),
     ],
@@ -467,3 +467,22 @@ def test_a_figure_format_for_a_case_that_draws_figures_is_honoured(capsys, tmp_p
         "fig6.svg",
         "overview.svg",
     ]
+
+
+def test_a_kind_without_a_size_runs_once_and_says_why_it_draws_no_curve(tmp_path, capsys):
+    """``none`` and ``scenario`` take no error size: in a grid they run once, at size 0,
+    beside the sized kinds (they ran once per size, labelled with sizes that meant
+    nothing); one ``--sizes`` value for them alone is refused as several are; alone they
+    draw no curve, and the sweep says so (not "give two sizes", which it would refuse)."""
+    from sim.studies.sweep import grid
+
+    specs = grid(["fig5"], ["none", "mass"], [-0.2, 0.2], ["ipl"], [0, 1])
+    assert [(s.error_kind, s.error_size) for s in specs] == [
+        ("none", 0.0), ("none", 0.0), ("mass", -0.2), ("mass", -0.2), ("mass", 0.2), ("mass", 0.2)
+    ]  # fmt: skip
+    argv = ["sweep", "--kinds", "none", "--duration", "0.05", "--jobs", "1"]
+    code, _, err = run_cli([*argv, "--sizes", "0.3", "--out", str(tmp_path)], capsys)
+    assert_one_line_error(code, err, "--sizes", "would be ignored")
+    code, out, _ = run_cli([*argv, "--out", str(tmp_path)], capsys)
+    assert code == 0 and "take no error size" in out and "two error sizes" not in out
+    assert not (tmp_path / "robustness.png").exists()

@@ -25,8 +25,8 @@ Error sizes are relative fractions for every kind (0.2 = +20%):
 - ``friction``: a relative error of each link's true viscous friction coefficient
   (0.05 N m s/rad on the finger), passed on as the absolute offset
   ``size * 0.05`` N m s/rad; the paper's -0.01 is size -0.2.
-- ``none``: the controller's model is exact (size ignored).
-- ``scenario``: the scenario's own errors, unchanged (size ignored).
+- ``none``: the controller's model is exact (no size: run once, at size 0).
+- ``scenario``: the scenario's own errors, unchanged (no size: run once, at size 0).
 - ``random``: every kind above, uniform in ``[-size, size]`` per kind and link, drawn by
   :func:`sim.physics.errors.random_errors` from ``numpy.random.default_rng(seed)``.
 
@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import itertools
 import math
 import os
 import time
@@ -75,6 +74,10 @@ METRIC_COLUMNS = (
 )
 SPEC_COLUMNS = ("index", "scenario", "error_kind", "error_size", "controller", "seed")
 COLUMNS = (*SPEC_COLUMNS, *METRIC_COLUMNS, "errors", "wall_s", "error")
+
+
+#: Error kinds whose size means nothing (see the module docstring).
+SIZELESS_KINDS = ("none", "scenario")
 
 
 @dataclass(frozen=True)
@@ -206,7 +209,8 @@ def grid(
     seeds: Sequence[int] = (0,),
     duration: float | None = None,
 ) -> list[RunSpec]:
-    """Every combination of scenario x kind x size x controller x seed (in that order).
+    """Every combination of scenario x kind x size x controller x seed (in that order);
+    a kind that takes no size (:data:`SIZELESS_KINDS`) once, at size 0.
 
     Sizes are relative fractions (see the module docstring); duration in s (None: the
     scenario's). Unknown scenarios raise :class:`ParameterError` here, before any run.
@@ -214,15 +218,15 @@ def grid(
     scenarios = _as_list("scenarios", scenarios)
     for key in scenarios:
         get_scenario(key)
+    sizes = [float(e) for e in _as_list("sizes", sizes)]
+    controllers, seeds = _as_list("controllers", controllers), _as_list("seeds", seeds)
     return [
-        RunSpec(s, k, float(e), c, int(seed), duration)
-        for s, k, e, c, seed in itertools.product(
-            scenarios,
-            _as_list("kinds", kinds),
-            _as_list("sizes", sizes),
-            _as_list("controllers", controllers),
-            _as_list("seeds", seeds),
-        )
+        RunSpec(s, k, e, c, int(seed), duration)
+        for s in scenarios
+        for k in _as_list("kinds", kinds)
+        for e in ([0.0] if k in SIZELESS_KINDS else sizes)
+        for c in controllers
+        for seed in seeds
     ]
 
 
@@ -254,8 +258,8 @@ def sample(
         out.append(
             RunSpec(
                 scenarios[int(rng.integers(len(scenarios)))],
-                kinds[int(rng.integers(len(kinds)))],
-                float(rng.uniform(lo, hi)),
+                kind := kinds[int(rng.integers(len(kinds)))],
+                0.0 if kind in SIZELESS_KINDS else float(rng.uniform(lo, hi)),
                 controllers[int(rng.integers(len(controllers)))],
                 int(rng.integers(2**31 - 1)),
                 duration,
@@ -440,10 +444,6 @@ def add_parser(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
 
 
-#: Error kinds whose size means nothing (see the module docstring).
-SIZELESS_KINDS = ("none", "scenario")
-
-
 def _sizes(given: list[float] | None, kinds: list[str]) -> list[float]:
     """``--sizes``, or its default; ParameterError when every kind would ignore them."""
     from sim.studies.robustness import ROBUSTNESS_SIZES
@@ -451,11 +451,11 @@ def _sizes(given: list[float] | None, kinds: list[str]) -> list[float]:
     sizeless = all(k in SIZELESS_KINDS for k in kinds)
     if given is None:
         return [0.0] if sizeless else list(ROBUSTNESS_SIZES)
-    if sizeless and len(set(given)) > 1:
+    if sizeless:
         raise ParameterError(
             "--sizes", " ".join(map(str, given)),
-            f"--kinds {' '.join(kinds)}: none of them takes a size, so {len(set(given))} sizes "
-            "would repeat the same runs (they would be ignored); give one size or none",
+            f"--kinds {' '.join(kinds)}: none of them takes a size (each runs once, at size "
+            "0), so --sizes would be ignored; leave it out",
         )  # fmt: skip
     return given
 
@@ -468,6 +468,9 @@ def _no_figure_reason(specs: Sequence[RunSpec]) -> str:
             f"it shows one scenario, --scenario gave {len(scenarios)} ({' '.join(scenarios)}); "
             "sweep.csv has every run"
         )
+    if all(s.error_kind in SIZELESS_KINDS for s in specs):
+        kinds = " ".join(sorted({s.error_kind for s in specs}))
+        return f"--kinds {kinds} take no error size: there is no curve; sweep.csv has the runs"
     if len({s.error_size for s in specs}) < 2:
         return "a curve needs at least two error sizes; this sweep has one (--sizes)"
     return ""
