@@ -883,3 +883,65 @@ def test_an_unstable_nominal_hand_is_not_told_to_lower_gains_it_does_not_use():
     with pytest.raises(ParameterError, match="unstable") as err:
         c.reset(hand.q0)
     assert "G_p" not in str(err.value) and "nominal control has no position loop" in str(err.value)
+
+
+def test_a_tracked_reference_moves_on_with_its_acceleration_held_between_settings():
+    """Between two ``set_reference`` calls a tracked fingertip's reference moves on as the
+    module says, in closed form over k steps of dt: ``x + k dt dx + (k dt)^2 ddx / 2``,
+    ``dx + k dt ddx``, ``ddx``; its impulse grows by ``dt F`` per step."""
+    hand = load_hand_by_name("allegro")
+    tasks = _mixed_allegro_tasks(ipl=True)
+    c = MultiFingertipController(hand.model, tasks)
+    c.reset(hand.q0)
+    tracked = next(t for t in tasks if t.tracked)
+    x, dx, ddx = np.array([0.002]), np.array([-0.03]), np.array([0.5])
+    c.set_reference(tracked.frame, x, dx, ddx)
+    F = np.array([0.07])
+    for _ in range(5):
+        c.step(hand.q0, np.zeros(hand.model.nv), {tracked.frame: F})
+    ref, t = c.reference(tracked.frame), 5 * c.dt
+    assert np.allclose(ref.x, x + t * dx + 0.5 * t * t * ddx, rtol=0, atol=1e-15)
+    assert np.allclose(ref.dx, dx + t * ddx, rtol=0, atol=1e-15)
+    assert np.array_equal(ref.ddx, ddx)
+    assert np.allclose(ref.impulse, t * F, rtol=0, atol=1e-15)
+
+
+def test_a_rotation_row_is_unwrapped_near_the_rotation_vector_it_is_given():
+    """``evaluate``'s ``phis_near``: given a start placement turned by pi - 1e-3 rad about
+    z from where the fingertip is, the fingertip is turned by -(pi - 1e-3) from it, whose
+    rotation vectors about z are -(pi - 1e-3) and pi + 1e-3; the rz row is the one near
+    ``phis_near``."""
+    model, tips, q = wrist_hand()
+    tasks = [FingertipTask(tips[0], None, ("x", "y", "rz"), G_p=100.0, G_v=20.0)]
+    c = MultiFingertipController(model, tasks)
+    c.reset(q)
+    now = c.placement_0(tips[0])
+    turned = pin.SE3(now.rotation @ pin.rpy.rpyToMatrix(0.0, 0.0, np.pi - 1e-3), now.translation)
+    refs, forces, places = [c.reference(tips[0])], [np.zeros(3)], [turned]
+    for near, expect in ((3.0, np.pi + 1e-3), (-3.0, -(np.pi - 1e-3))):
+        out = c.evaluate(q, np.zeros(model.nv), forces, refs, [np.array([0, 0, near])], places)
+        assert out.r_e[0][2] == pytest.approx(expect, abs=1e-9)
+
+
+def test_the_posture_loop_acts_with_stiffness_alone():
+    """A redundant hand's null-space posture term with damping ratio 0 (stiffness only,
+    D_ns = 0; its sampled loop is undamped, so ``reset`` refuses it and ``evaluate`` is
+    used) is still computed: away from the posture it is the closed form
+    ``M_q a_0 - M_q J^+ J a_0`` with ``a_0 = K_ns (q_p ⊖ q)``, not zero."""
+    model, tips, q0 = wrist_hand()
+    tasks = [FingertipTask(t, maxwell_for(("x", "y")), ("x", "y")) for t in tips]
+    c = MultiFingertipController(model, tasks, nullspace_frequency=5.0, nullspace_damping_ratio=0.0)
+    assert c.redundant
+    with pytest.raises(ParameterError, match="unstable"):
+        c.reset(q0)  # sets the posture q0 before the check refuses the loop
+    q = pin.integrate(model, q0, np.full(model.nv, 0.02))
+    places = [r.frame_placement_world(q0) for r in c.robots]
+    refs = [c.reference(t) for t in tips]
+    out = c.evaluate(q, np.zeros(model.nv), [np.zeros(2)] * 2, refs, [np.zeros(3)] * 2, places)
+    ns = out.terms.shared.ns
+    M, J = out.M_q, out.J
+    a_0 = 25.0 * pin.difference(model, q, q0)
+    MJp = J.T @ np.linalg.inv(J @ np.linalg.solve(M, J.T))  # M_q J^+, lambda = 0 here
+    assert out.lambda2 == 0.0
+    assert np.abs(ns).max() > 1e-6
+    assert np.allclose(ns, M @ a_0 - MJp @ (J @ a_0), rtol=1e-9, atol=1e-12)
