@@ -85,8 +85,9 @@ def test_step_map_is_textbook_rk4_and_the_exact_impulse(model, rng):
         assert np.allclose(out[6:], impulse + dt * F, rtol=0, atol=1e-15)
     assert model.step_map(dt) is model.step_map(1e-3)
     assert not model.step_map(dt).flags.writeable
-    with pytest.raises(ParameterError, match="dt"):
+    with pytest.raises(ParameterError, match="dt") as err:
         model.step_map(-1e-3)
+    assert err.value.name == "dt"
 
 
 def test_rk4_error_shrinks_with_fourth_order():
