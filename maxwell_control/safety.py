@@ -412,6 +412,19 @@ class GuardStatus:
     force_range_torque: float | None = None
 
 
+def _set_model_and_velocity_gain(
+    ctrl: PlasticDeformationController, model: DeformationModel, G_v: np.ndarray
+) -> None:
+    """Set both: one of the two orders passes the setters' checks when the end state does
+    (each setter checks the pair it leaves)."""
+    try:
+        ctrl.deformation = model
+        ctrl.G_v = G_v
+    except ParameterError:
+        ctrl.G_v = G_v
+        ctrl.deformation = model
+
+
 class SafetyGuard:
     """Input checks, sensor conditioning, torque limits and bumpless transfer.
 
@@ -642,7 +655,9 @@ class SafetyGuard:
 
         Raises:
             ParameterError: a model of another class or dimension, bad gains, or a
-                combination the stability checks reject (nothing is changed then).
+                combination the stability checks reject, the guard's or the controller's
+                own (a limited controller's wall at its reset pose); nothing is changed
+                then.
         """
         ctrl = self.controller
         old_model = ctrl.deformation
@@ -661,12 +676,12 @@ class SafetyGuard:
         check_rk4_stability(new_model, ctrl.dt)
         check_velocity_loop(new_model, G_v_new if ctrl.ipl else None, ctrl.dt)
         ref = ctrl.reference
-        try:  # one of the two orders passes the setters' checks when the end state does
-            ctrl.deformation = new_model
-            ctrl.G_v = G_v_new
-        except ParameterError:
-            ctrl.G_v = G_v_new
-            ctrl.deformation = new_model
+        old_G_v = ctrl.G_v
+        try:
+            _set_model_and_velocity_gain(ctrl, new_model, G_v_new)
+        except ParameterError:  # a check of the controller's own (a limited controller's
+            _set_model_and_velocity_gain(ctrl, old_model, old_G_v)  # wall): nothing changed
+            raise
         ctrl.G_p = G_p_new
         if self._mode == "active":
             if isinstance(new_model, MaxwellModel):

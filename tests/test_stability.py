@@ -94,3 +94,28 @@ def test_guard_set_parameters_rejects_without_changing_anything():
     # raising K_d while lowering G_v: passes in one order of the setters only
     guard.set_parameters(MaxwellModel(0.5, 2400.0, 2.0), G_v=500.0)
     assert np.allclose(np.diag(ctrl.G_v), 500.0)
+
+
+def test_guard_set_parameters_on_a_limited_controller_refused_by_its_wall_changes_nothing():
+    """A limited controller checks a new model against its wall at the reset pose; when it
+    refuses one the guard's own checks pass (M_d 0.03 kg, C_d 0.5 N s/m with G_v 500:
+    the wall's radius 1.9), ``set_parameters`` raises and leaves the model and both gains
+    as they were (the new G_v stayed, with no blend to it)."""
+    from maxwell_control.reference_limits import LimitedPlasticController, wall_for_arm
+    from sim.physics.finger import Q_INITIAL
+
+    robot = _finger()
+    model = MaxwellModel(0.5, 100.0, 2.0)
+    wall = wall_for_arm(robot, model, Q_INITIAL)
+    ctrl = LimitedPlasticController(robot, model, wall, G_p=1e4, G_v=1e3)
+    guard = SafetyGuard(ctrl, GuardSettings(tare_time=0.002))
+    guard.reset(Q_INITIAL)
+    for _ in range(5):
+        guard.step(Q_INITIAL, np.zeros(2), np.zeros(2))
+    assert guard.mode == "active"
+    with pytest.raises(ParameterError, match="wall"):
+        guard.set_parameters(MaxwellModel(0.03, 100.0, 0.5), G_v=500.0)
+    assert ctrl.deformation is model
+    assert np.allclose(np.diag(ctrl.G_v), 1e3) and np.allclose(np.diag(ctrl.G_p), 1e4)
+    guard.set_parameters(MaxwellModel(0.6, 120.0, 3.0))  # one the wall holds: taken
+    assert np.allclose(np.diag(ctrl.deformation.K_d), 120.0)
