@@ -133,7 +133,7 @@ def check_inertial(source: str, link: str, inertial: ET.Element) -> float:
 
 
 def _check_transmissions(root: ET.Element, model: pin.Model, source: str) -> None:
-    for trans in root.iter("transmission"):
+    for trans in root.findall("transmission"):
         joint = trans.find("joint")
         name = None if joint is None else joint.get("name")
         if name is None or not model.existJointName(name):
@@ -150,6 +150,23 @@ def _check_transmissions(root: ET.Element, model: pin.Model, source: str) -> Non
                 val = _number(source, where, "rotorInertia", rotor.strip())
                 if val < 0.0:
                     raise _fail(source, where, f"rotorInertia {val} kg m^2 is negative", val)
+
+
+def urdf_tree(xml_text: str, source: str = "<urdf string>") -> ET.Element:
+    """The element tree of URDF text with every tag as urdfdom (Pinocchio's URDF parser)
+    reads it: an XML namespace (``<robot xmlns="...">``) is not part of the name there,
+    so it is removed here; the checks then see what Pinocchio builds.
+
+    Raises:
+        ModelError: the text is not well-formed XML.
+    """
+    try:
+        root = ET.fromstring(xml_text)
+    except ET.ParseError as exc:
+        raise ModelError(source, f"malformed XML: {exc}") from exc
+    for element in root.iter():
+        element.tag = element.tag.rsplit("}", 1)[-1]
+    return root
 
 
 def check_urdf_physics(
@@ -173,17 +190,15 @@ def check_urdf_physics(
     Warns:
         ModelWarning: an inertia violates the triangle inequality.
     """
-    try:
-        root = ET.fromstring(xml_text)
-    except ET.ParseError as exc:
-        raise ModelError(source, f"malformed XML: {exc}") from exc
+    root = urdf_tree(xml_text, source)
     locked = set(locked_joints)
-    links = {link.get("name", "?"): link for link in root.iter("link")}
+    # the robot's own links and joints, as urdfdom reads them (not a <gazebo> block's)
+    links = {link.get("name", "?"): link for link in root.findall("link")}
     children: dict[str, list[str]] = {}
     parent_joint: dict[str, ET.Element] = {}
     parent_link: dict[str, str] = {}
     moving: list[tuple[str, str, ET.Element]] = []
-    for joint in root.iter("joint"):
+    for joint in root.findall("joint"):
         name = joint.get("name", "?")
         parent, child = joint.find("parent"), joint.find("child")
         if parent is None or child is None:

@@ -42,13 +42,13 @@ import numpy as np
 import pinocchio as pin
 
 from .exceptions import FrameNotFoundError, ModelError, ModelWarning, ParameterError
-from .model_checks import check_urdf_physics
+from .model_checks import check_urdf_physics, urdf_tree
 from .rotation import (
     left_jacobian_inverse,
     left_jacobian_inverse_rate,
     unwrapped_rotation_vector,
 )
-from .validation import as_finite_vector
+from .validation import as_finite_vector, freeze_arrays
 
 TASK_AXES = {"x": 0, "y": 1, "z": 2, "rx": 3, "ry": 4, "rz": 5}
 TASK_PRESETS: dict[str, tuple[str, ...]] = {
@@ -74,12 +74,9 @@ def armature_from_transmissions(
     xml_text: str, model: pin.Model, source: str = "urdf"
 ) -> np.ndarray:
     """Reflected rotor inertia per velocity index, N^2 I_r, kg m^2, from ``<transmission>``."""
-    try:
-        root = ET.fromstring(xml_text)
-    except ET.ParseError as exc:
-        raise ModelError(source, f"malformed XML: {exc}") from exc
+    root = urdf_tree(xml_text, source)
     armature = np.zeros(model.nv)
-    for trans in root.iter("transmission"):
+    for trans in root.findall("transmission"):
         joint = trans.find("joint")
         actuator = trans.find("actuator")
         if joint is None or actuator is None:
@@ -309,6 +306,7 @@ class RobotModel:
         self.__dict__.update(state)
         self.data = self.model.createData()
         self._fk_data = self.model.createData()
+        freeze_arrays(self._state)  # read-only, as update left it
 
     @classmethod
     def from_urdf(
@@ -745,18 +743,15 @@ def parse_urdf_xml(xml_text: str, source: str = "<urdf string>") -> ET.Element:
     with a non-empty ``name``, and joint limits as urdfdom reads them: a revolute or
     prismatic joint has a ``<limit>``, and a ``<limit>`` has numbers for ``effort`` (N m
     or N) and ``velocity`` (rad/s or m/s), and for ``lower`` and ``upper`` when given
-    (rad or m).
+    (rad or m). The tree returned is :func:`~maxwell_control.model_checks.urdf_tree`'s
+    (tags without an XML namespace, as urdfdom reads them).
 
     Raises:
         ModelError: the text is not XML, its root is not a named ``<robot>``, or a joint's
             limit is missing or not a number (the joint named).
     """
-    try:
-        root = ET.fromstring(xml_text)
-    except ET.ParseError as exc:
-        raise ModelError(source, f"malformed XML: {exc}") from exc
-    tag = root.tag.rsplit("}", 1)[-1]  # the local name (a default namespace prefixes it)
-    if tag != "robot":
+    root = urdf_tree(xml_text, source)
+    if root.tag != "robot":
         raise ModelError(
             source, f"not a URDF: the root element is `{root.tag}`, not `robot`", value=root.tag
         )
@@ -768,9 +763,8 @@ def parse_urdf_xml(xml_text: str, source: str = "<urdf string>") -> ET.Element:
             element="robot",
             value=root.get("name"),
         )
-    for joint in _children(root, "joint"):  # urdfdom reads the robot's own joints only
-        limits = _children(joint, "limit")
-        limit, kind, name = limits[0] if limits else None, joint.get("type"), joint.get("name")
+    for joint in root.findall("joint"):  # urdfdom reads the robot's own joints only
+        limit, kind, name = joint.find("limit"), joint.get("type"), joint.get("name")
         if limit is None and kind in ("revolute", "prismatic"):
             problem = f"a {kind} joint needs a <limit effort=... velocity=...>"
         else:
@@ -788,11 +782,6 @@ def parse_urdf_xml(xml_text: str, source: str = "<urdf string>") -> ET.Element:
 #: A number as urdfdom reads one (a C++ stream in the classic locale, to the end of the
 #: text): leading blanks, no trailing ones, no ``inf``, ``nan`` or ``1_0``.
 _URDF_NUMBER = re.compile(r"\s*[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
-
-
-def _children(element: ET.Element, tag: str) -> list[ET.Element]:
-    """The direct children of ``element`` named ``tag`` (a default namespace aside)."""
-    return [c for c in element if c.tag.rsplit("}", 1)[-1] == tag]
 
 
 def _limit_problem(attrib: dict[str, str]) -> str:

@@ -43,7 +43,6 @@ from __future__ import annotations
 import importlib.metadata
 import os
 import re
-import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -52,7 +51,7 @@ import numpy as np
 import pinocchio as pin
 
 from .exceptions import MaxwellControlError, MissingDependencyError, ModelError, ParameterError
-from .model_checks import check_urdf_physics
+from .model_checks import check_urdf_physics, urdf_tree
 from .robot_model import (
     RobotModel,
     _read_urdf,
@@ -342,7 +341,7 @@ def gripper_joints(model: pin.Model, xml_text: str = "") -> list[str]:
     """The joints the gripper/finger rule locks (see :func:`spec_from_urdf`)."""
     mimic = set()
     if xml_text:
-        for joint in ET.fromstring(xml_text).iter("joint"):
+        for joint in urdf_tree(xml_text).findall("joint"):
             if joint.find("mimic") is not None:
                 mimic.add(joint.get("name", ""))
     names = list(model.names)[1:]

@@ -486,3 +486,6 @@ def test_a_kind_without_a_size_runs_once_and_says_why_it_draws_no_curve(tmp_path
     code, out, _ = run_cli([*argv, "--out", str(tmp_path)], capsys)
     assert code == 0 and "take no error size" in out and "two error sizes" not in out
     assert not (tmp_path / "robustness.png").exists()
+    mixed = ["sweep", "--kinds", "none", "mass", "--sizes", "0.2", "--duration", "0.05"]
+    code, out, _ = run_cli([*mixed, "--jobs", "1", "--out", str(tmp_path / "m")], capsys)
+    assert code == 0 and "two error sizes" in out  # none's size 0 is not a second size

@@ -348,3 +348,33 @@ def test_the_limit_check_reads_the_robot_s_own_joints_as_urdfdom_does():
     assert namespaced != bad
     with pytest.raises(ModelError, match="has no effort"):
         RobotModel.from_urdf(namespaced, "link3", "position")
+
+
+def test_a_namespaced_urdf_is_read_and_checked_as_pinocchio_builds_it():
+    """urdfdom ignores an XML namespace (``<robot xmlns="...">``): the checks, the
+    armature from the transmissions and the effort rule read the file as it does. The
+    finger with a namespace has the armature it has without; one joint at effort 0 is
+    refused; a ``<gazebo>`` block's SDF joint (with parent and child) is not a URDF joint
+    for the physics checks either. The robot state after pickling is read-only."""
+    import pickle
+    import re
+
+    text = FINGER_URDF_PATH.read_text()
+    namespaced = text.replace("<robot ", '<robot xmlns="http://example.org/urdf" ', 1)
+    assert namespaced != text
+    plain = RobotModel.from_urdf(text, TIP_FRAME)
+    spaced = RobotModel.from_urdf(namespaced, TIP_FRAME)
+    assert np.all(plain.model.armature > 0)
+    assert np.array_equal(spaced.model.armature, plain.model.armature)
+    zero = re.sub(r'(<joint name="joint2".*?effort=")[^"]*', r"\g<1>0", namespaced, flags=re.S)
+    assert zero != namespaced
+    with pytest.raises(ModelError, match="effort limit 0"):
+        RobotModel.from_urdf(zero, TIP_FRAME)
+    sdf = (
+        '<gazebo><joint name="sdf_joint" type="revolute"><parent>link1</parent>'
+        "<child>link2</child><axis><xyz>0 0 1</xyz></axis></joint></gazebo>"
+    )
+    assert RobotModel.from_urdf(text.replace("</robot>", sdf + "</robot>"), TIP_FRAME).nv == 2
+    plain.update(np.array([0.3, 0.5]), np.zeros(2))
+    twin = pickle.loads(pickle.dumps(plain))
+    assert not twin.state.M_q.flags.writeable and not twin.state.J6_world.flags.writeable

@@ -471,7 +471,7 @@ def _no_figure_reason(specs: Sequence[RunSpec]) -> str:
     if all(s.error_kind in SIZELESS_KINDS for s in specs):
         kinds = " ".join(sorted({s.error_kind for s in specs}))
         return f"--kinds {kinds} take no error size: there is no curve; sweep.csv has the runs"
-    if len({s.error_size for s in specs}) < 2:
+    if len({s.error_size for s in specs if s.error_kind not in SIZELESS_KINDS}) < 2:
         return "a curve needs at least two error sizes; this sweep has one (--sizes)"
     return ""
 
