@@ -69,15 +69,20 @@ def test_cached_transition_equals_textbook_rk4(rng):
 
 
 @pytest.mark.parametrize(
-    "model",
-    [MaxwellModel(**PAPER), VoigtModel(**PAPER), ZenerModel(**PAPER, K_e=[30.0, 50.0])],
-    ids=lambda m: type(m).__name__,
+    "make",
+    [
+        lambda: MaxwellModel(**PAPER),
+        lambda: VoigtModel(**PAPER),
+        lambda: ZenerModel(**PAPER, K_e=[30.0, 50.0]),
+    ],
+    ids=["maxwell", "voigt", "zener"],
 )
-def test_step_map_is_textbook_rk4_and_the_exact_impulse(model, rng):
+def test_step_map_is_textbook_rk4_and_the_exact_impulse(make, rng):
     """``step_map(dt) [x; dx; w; I; F]`` against :func:`rk4_step` of ds = A s + B F for
     (x, dx, w) and ``I + dt F`` for the impulse, at seeded states and forces; read-only,
-    cached per dt, and a bad dt named."""
-    dt = 1e-3
+    cached per dt (one object), and a bad dt named. A model built here: its cache starts
+    empty."""
+    model, dt = make(), 1e-3
     for _ in range(5):
         s, impulse, F = rng.normal(size=6), rng.normal(size=2), rng.normal(size=2)
         out = model.step_map(dt) @ np.concatenate((s, impulse, F))
