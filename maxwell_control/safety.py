@@ -416,13 +416,17 @@ def _set_model_and_velocity_gain(
     ctrl: PlasticDeformationController, model: DeformationModel, G_v: np.ndarray
 ) -> None:
     """Set both: one of the two orders passes the setters' checks when the end state does
-    (each setter checks the pair it leaves)."""
+    (each setter checks the pair it leaves). When neither does, the first order's error
+    (the new model's own, e.g. a limited controller's wall) is raised."""
     try:
         ctrl.deformation = model
         ctrl.G_v = G_v
-    except ParameterError:
-        ctrl.G_v = G_v
-        ctrl.deformation = model
+    except ParameterError as first:
+        try:
+            ctrl.G_v = G_v
+            ctrl.deformation = model
+        except ParameterError:
+            raise first from None
 
 
 class SafetyGuard:
@@ -657,7 +661,9 @@ class SafetyGuard:
             ParameterError: a model of another class or dimension, bad gains, or a
                 combination the stability checks reject, the guard's or the controller's
                 own (a limited controller's wall at its reset pose); nothing is changed
-                then.
+                then. Before activation the controller is not reset, and a check that
+                needs its reset pose runs at the activation (a refusal there latches the
+                fault "activation refused").
         """
         ctrl = self.controller
         old_model = ctrl.deformation
@@ -757,16 +763,17 @@ class SafetyGuard:
             if not new:
                 return self._emit(self.safe_torque(), safe=True)
             self._mode = "taring" if self._tare_steps and not self._tare_done else "active"
-            if self._mode == "active":
-                self._activate(q_arr, dq_arr)
-            else:
+            if self._mode == "active" and (refused := self._activate(q_arr, dq_arr)) is not None:
+                return refused
+            if self._mode == "taring":
                 self._restart_tare()
                 self._tare_periods = 0
                 self._tare_ring_count = 0
                 self._tare_restarts_start = self._tare_restarts
         if self._mode == "taring":
             if new and self._tare(f_arr):
-                self._activate(q_arr, dq_arr)
+                if (refused := self._activate(q_arr, dq_arr)) is not None:
+                    return refused
             else:
                 self._tare_periods += int(new)  # in samples, as the window (a slow sensor waits)
                 if self._age_steps > self._fault_steps:
@@ -959,10 +966,17 @@ class SafetyGuard:
         bands = [f"[{d:g}, {3 * d:g}] {unit}" for _, d, unit in self._bands]
         return " and ".join(bands) + ("" if len(bands) < 2 else " (force and torque rows)")
 
-    def _activate(self, q: np.ndarray, dq: np.ndarray) -> None:
-        """Start the controller at the measured pose, the reference moving with the robot."""
+    def _activate(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray | None:
+        """Start the controller at the measured pose, the reference moving with the robot.
+
+        The controller's reset may refuse the pose (its sampled loop, a limited
+        controller's wall with a model set before activation): that latches a fault,
+        whose torque is returned; None when the controller runs."""
         ctrl = self.controller
-        ctrl.reset(q)
+        try:
+            ctrl.reset(q)
+        except ParameterError as exc:
+            return self._latch("activation refused", f"the controller's reset at q: {exc}")
         robot = self.robot
         robot.update(q, dq)
         ref = ctrl.reference
@@ -972,6 +986,7 @@ class SafetyGuard:
         ctrl.set_reference(ref)
         self._mode = "active"
         self._pending_ramp = True
+        return None
 
     def _condition(self, f_raw: np.ndarray, new: bool) -> np.ndarray:
         """Bias, soft deadband and drift tracking, per row group (see the module, 4.)."""

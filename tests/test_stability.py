@@ -119,3 +119,42 @@ def test_guard_set_parameters_on_a_limited_controller_refused_by_its_wall_change
     assert np.allclose(np.diag(ctrl.G_v), 1e3) and np.allclose(np.diag(ctrl.G_p), 1e4)
     guard.set_parameters(MaxwellModel(0.6, 120.0, 3.0))  # one the wall holds: taken
     assert np.allclose(np.diag(ctrl.deformation.K_d), 120.0)
+
+
+def test_a_model_the_wall_refuses_set_before_activation_latches_a_fault_not_an_error():
+    """Before activation a limited controller is not reset, so its wall check of a new
+    model waits for the activation's reset. A refusal there latches a fault (the hold
+    torque, finite, the reason named) instead of an error raised at every step."""
+    from maxwell_control.reference_limits import LimitedPlasticController, wall_for_arm
+    from sim.physics.finger import Q_INITIAL
+
+    robot = _finger()
+    model = MaxwellModel(0.5, 100.0, 2.0)
+    ctrl = LimitedPlasticController(robot, model, wall_for_arm(robot, model, Q_INITIAL))
+    guard = SafetyGuard(ctrl, GuardSettings(tare_time=0.002))
+    guard.reset(Q_INITIAL)
+    guard.set_parameters(MaxwellModel(0.03, 100.0, 0.5), G_v=500.0)  # taken: not reset yet
+    taus = [guard.step(Q_INITIAL, np.zeros(2), np.zeros(2)) for _ in range(20)]
+    fault = guard.status.fault
+    assert guard.mode == "fault" and "activation refused" in fault and "wall" in fault
+    assert all(np.all(np.isfinite(t)) for t in taus)
+
+
+def test_a_refused_change_names_the_new_model_s_own_problem():
+    """When neither order of the setters passes, the error is the new model's (here the
+    wall's), not the in-between state's (the old model with the new G_v)."""
+    from maxwell_control.reference_limits import LimitedPlasticController, wall_for_arm
+    from sim.physics.finger import Q_INITIAL
+
+    robot = _finger()
+    model = MaxwellModel(0.5, 1000.0, 1.0)
+    ctrl = LimitedPlasticController(robot, model, wall_for_arm(robot, model, Q_INITIAL), G_v=300.0)
+    guard = SafetyGuard(ctrl, GuardSettings(tare_time=0.002))
+    guard.reset(Q_INITIAL)
+    for _ in range(5):
+        guard.step(Q_INITIAL, np.zeros(2), np.zeros(2))
+    assert guard.mode == "active"
+    with pytest.raises(ParameterError, match="wall") as err:
+        guard.set_parameters(MaxwellModel(0.012, 500.0, 1.0), G_v=1000.0)
+    assert "velocity feedback" not in str(err.value)
+    assert ctrl.deformation is model and np.allclose(np.diag(ctrl.G_v), 300.0)
