@@ -153,19 +153,32 @@ def _check_transmissions(root: ET.Element, model: pin.Model, source: str) -> Non
 
 
 def urdf_tree(xml_text: str, source: str = "<urdf string>") -> ET.Element:
-    """The element tree of URDF text with every tag as urdfdom (Pinocchio's URDF parser)
-    reads it: an XML namespace (``<robot xmlns="...">``) is not part of the name there,
-    so it is removed here; the checks then see what Pinocchio builds.
+    """The element tree of URDF text with every tag as urdfdom (Pinocchio's URDF parser,
+    on TinyXML, which knows no namespaces) names it: an element of the default namespace
+    (``<robot xmlns="...">``) by its local name, a prefixed one as ``prefix:local`` (not a
+    URDF element then); the checks see what Pinocchio builds.
 
     Raises:
         ModelError: the text is not well-formed XML.
     """
+    parser = ET.XMLPullParser(events=("start-ns", "start"))
     try:
-        root = ET.fromstring(xml_text)
+        parser.feed(xml_text)
+        parser.close()
     except ET.ParseError as exc:
         raise ModelError(source, f"malformed XML: {exc}") from exc
+    prefixes: dict[str, str] = {}  # namespace URI -> the prefix the text gives it
+    root = None
+    for event, item in parser.read_events():
+        if event == "start-ns":
+            prefixes.setdefault(item[1], item[0])
+        elif root is None:
+            root = item
     for element in root.iter():
-        element.tag = element.tag.rsplit("}", 1)[-1]
+        if element.tag.startswith("{"):
+            uri, _, local = element.tag[1:].partition("}")
+            prefix = prefixes.get(uri, "")
+            element.tag = f"{prefix}:{local}" if prefix else local
     return root
 
 

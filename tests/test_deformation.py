@@ -89,6 +89,8 @@ def test_step_map_is_textbook_rk4_and_the_exact_impulse(make, rng):
         assert np.allclose(out[:6], rk4_step(model.derivative, s, F, dt), rtol=0, atol=1e-14)
         assert np.allclose(out[6:], impulse + dt * F, rtol=0, atol=1e-15)
     assert model.step_map(dt) is model.step_map(1e-3)
+    assert model.step_map(np.float64(dt)) is model.step_map(np.float64(dt)) is model.step_map(dt)
+    assert model.step_map(1) is model.step_map(1) is model.step_map(1.0)  # an int dt too
     assert not model.step_map(dt).flags.writeable
     with pytest.raises(ParameterError, match="dt") as err:
         model.step_map(-1e-3)

@@ -378,3 +378,21 @@ def test_a_namespaced_urdf_is_read_and_checked_as_pinocchio_builds_it():
     plain.update(np.array([0.3, 0.5]), np.zeros(2))
     twin = pickle.loads(pickle.dumps(plain))
     assert not twin.state.M_q.flags.writeable and not twin.state.J6_world.flags.writeable
+
+
+def test_a_prefixed_element_is_not_a_urdf_element():
+    """TinyXML (urdfdom's parser) names a prefixed element ``prefix:local``: a
+    ``<g:transmission>`` adds no armature and a ``<g:joint>`` without a ``<limit>`` is not
+    checked as a joint, as Pinocchio reads them."""
+    text = FINGER_URDF_PATH.read_text()
+    plain = RobotModel.from_urdf(text, TIP_FRAME)
+    extra = (
+        '<g:transmission xmlns:g="http://example.org/g" name="t9"><joint name="joint1"/>'
+        "<actuator name='a9'><mechanicalReduction>10</mechanicalReduction>"
+        "<rotorInertia>1</rotorInertia></actuator></g:transmission>"
+        '<g:joint xmlns:g="http://example.org/g" name="other" type="revolute"/>'
+    )
+    prefixed = text.replace("</robot>", extra + "</robot>")
+    model = RobotModel.from_urdf(prefixed, TIP_FRAME)
+    assert np.array_equal(model.model.armature, plain.model.armature)
+    assert model.nv == 2
