@@ -153,9 +153,7 @@ class DeformationModel:
             )
         # a model is a value: every matrix read-only, since what is derived from them (the
         # inverses, the state matrices, the cached RK4 maps) would not follow an edit
-        for a in vars(self).values():
-            if isinstance(a, np.ndarray):
-                a.setflags(write=False)
+        freeze_arrays(vars(self))
 
     def __setstate__(self, state: dict) -> None:
         """Unpickled or deep-copied, arrays come back writable: read-only again

@@ -137,8 +137,8 @@ class FingertipTask:
         object.__setattr__(self, "rows", rows)
         object.__setattr__(self, "G_p", as_matrix("G_p", self.G_p, m, spd=False, allow_zero=True))
         object.__setattr__(self, "G_v", as_matrix("G_v", self.G_v, m, spd=False, allow_zero=True))
-        for a in (self.rows, self.G_p, self.G_v):  # a task is a value: the controller
-            a.setflags(write=False)  # stacks its gains once (build a new task for others)
+        # a task is a value: the controller stacks its gains once (build a new task for others)
+        freeze_arrays((self.rows, self.G_p, self.G_v))
 
     def __setstate__(self, state: dict) -> None:
         """Unpickled or deep-copied, arrays come back writable: read-only again
@@ -337,7 +337,6 @@ class MultiFingertipController:
             check_rk4_stability(t.deformation, self.dt)
             check_velocity_loop(t.deformation, t.G_v if self.ipl else None, self.dt)
         self._blocks = _StackedBlocks.of(tasks, self.dt)
-        self._rotation = any(r.has_rotation for r in self.robots)
         self.inverse = DampedInverse(singular_threshold, damping_max)
         self.redundant = self.nv > self.task_dim
         #: null-space posture gains as accelerations: K_ns (1/s^2) and D_ns (1/s), (nv,)
@@ -673,7 +672,7 @@ class MultiFingertipController:
         state, b, m = states[0], self._blocks, self.task_dim
         # the stacked task (sum m_i rows, fingertips in order)
         J = np.vstack([c.J for c in coords])
-        J_w = np.vstack([c.J_wrench for c in coords]) if self._rotation else J
+        J_w = np.vstack([c.J_wrench for c in coords])  # J on position rows
         dJdq = np.concatenate([c.dJdq for c in coords])
         r_e = np.concatenate([c.r for c in coords])
         dr_e = J @ dq
@@ -796,8 +795,7 @@ class _StackedBlocks:
                     ]
             o += k
         out = cls(S, M_d_inv, F_x, F_dx, F_w, tracked, G_p, G_v, step_map)
-        for a in vars(out).values():
-            a.setflags(write=False)
+        freeze_arrays(out)
         return out
 
 

@@ -81,9 +81,7 @@ class _Value:
         freeze_arrays(state)
 
     def _seal(self) -> None:
-        for a in vars(self).values():
-            if isinstance(a, np.ndarray):
-                a.setflags(write=False)
+        freeze_arrays(vars(self))
         self._sealed = True
 
 

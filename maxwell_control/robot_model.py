@@ -729,9 +729,17 @@ def build_checked_model(
     if check_physics:
         check_urdf_physics(xml_text, model, source, locked_joints)
     reduced = lock_joints(model, locked_joints, locked_positions, source)
-    if reduced.nv and np.all(reduced.effortLimit <= 0.0):
-        reduced.effortLimit = np.full(reduced.nv, np.inf)
+    unlimited_when_none_given(reduced)
     return reduced
+
+
+def unlimited_when_none_given(model: pin.Model) -> bool:
+    """A file that gives no effort limits (0 on every joint, Pinocchio's reading of none)
+    has none: its limits become ``inf`` N m (not a torque clipped to 0). True when so."""
+    if model.nv and np.all(model.effortLimit <= 0.0):
+        model.effortLimit = np.full(model.nv, np.inf)
+        return True
+    return False
 
 
 def parse_urdf_xml(xml_text: str, source: str = "<urdf string>") -> ET.Element:

@@ -62,6 +62,7 @@ from .robot_model import (
     frame_type_name,
     lock_joints,
     parse_urdf_xml,
+    unlimited_when_none_given,
 )
 
 ERD_DISTRIBUTION = "example-robot-data"
@@ -523,10 +524,7 @@ def spec_from_urdf(
     if check_physics:  # the robot-file checks before the rules: they need a sound model
         model.armature = armature_from_transmissions(xml_text, model, source)
         check_urdf_physics(xml_text, model, source, locked)
-    effort = None
-    if np.all(reduced.effortLimit <= 0.0):
-        effort = float("inf")
-        reduced.effortLimit = np.full(reduced.nv, np.inf)
+    effort = float("inf") if unlimited_when_none_given(reduced) else None
     position_limits = None
     lo, hi = reduced.lowerPositionLimit, reduced.upperPositionLimit
     if np.all(lo >= hi):  # "0 0" everywhere: limits not given
